@@ -1,0 +1,184 @@
+//! Monte Carlo batches: every run of every sweep point, in parallel, with
+//! results delivered in (point, run) order whatever the thread count.
+//!
+//! Runs are processed in chunks; each chunk is computed in parallel by
+//! rayon workers (each with its own reusable [`Runner`]), collected by run
+//! index, then handed to the sink in order, so memory stays bounded and the
+//! output never depends on completion order. `--shard I/M` takes the I-th
+//! of M contiguous slices of the run indices.
+
+use crate::experiment::Point;
+use crate::metrics::{METRICS, RunMetrics};
+use crate::sim::Runner;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+/// Runs per parallel chunk.
+pub const CHUNK: u64 = 2048;
+
+/// A slice of the run indices: shard `index` (1-based) of `count`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    /// I, 1 ≤ I ≤ M.
+    pub index: u64,
+    /// M ≥ 1.
+    pub count: u64,
+}
+
+impl Default for Shard {
+    fn default() -> Self {
+        Shard { index: 1, count: 1 }
+    }
+}
+
+impl Shard {
+    /// The run indices `[lo, hi)` of this shard out of `runs`.
+    pub fn range(&self, runs: u64) -> (u64, u64) {
+        let at = |i: u64| ((i as u128 * runs as u128) / self.count as u128) as u64;
+        (at(self.index - 1), at(self.index))
+    }
+}
+
+/// Per-point accumulation.
+#[derive(Clone, Debug, Default)]
+pub struct PointAgg {
+    /// Runs done.
+    pub runs: u64,
+    /// Successful runs.
+    pub successes: u64,
+    /// Defined values of each metric, in run order.
+    pub values: Vec<Vec<f64>>,
+}
+
+impl PointAgg {
+    /// Empty accumulation.
+    pub fn new() -> Self {
+        PointAgg {
+            runs: 0,
+            successes: 0,
+            values: vec![Vec::new(); METRICS.len()],
+        }
+    }
+
+    /// Adds one run.
+    pub fn add(&mut self, m: &RunMetrics) {
+        self.runs += 1;
+        self.successes += u64::from(m.success);
+        for (v, x) in self.values.iter_mut().zip(m.values.iter()) {
+            if let Some(x) = x {
+                v.push(*x);
+            }
+        }
+    }
+}
+
+/// What a batch produced besides the sink's output.
+#[derive(Clone, Debug)]
+pub struct BatchResult {
+    /// One per point.
+    pub points: Vec<PointAgg>,
+    /// Total events.
+    pub events: u64,
+    /// Wall time (s).
+    pub wall_s: f64,
+    /// Threads used.
+    pub threads: usize,
+    /// False when interrupted.
+    pub complete: bool,
+}
+
+/// Options of a batch.
+pub struct Options<'a> {
+    /// Worker threads ≥ 1.
+    pub threads: usize,
+    /// Shard.
+    pub shard: Shard,
+    /// Set to stop after the current chunk.
+    pub interrupt: Option<&'a AtomicBool>,
+    /// Called after each chunk with the number of runs done.
+    pub progress: Option<&'a (dyn Fn(u64) + Sync)>,
+}
+
+/// Runs every point's runs of this shard, calling `sink(point, run, metrics)`
+/// in order.
+pub fn execute<E>(
+    points: &[Point],
+    opts: &Options,
+    mut sink: impl FnMut(usize, u64, &RunMetrics) -> Result<(), E>,
+) -> Result<BatchResult, E> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.threads.max(1))
+        .build()
+        .ok();
+    let start = Instant::now();
+    let mut aggs = Vec::with_capacity(points.len());
+    let mut events = 0u64;
+    let mut complete = true;
+    let mut done = 0u64;
+    'points: for (pi, point) in points.iter().enumerate() {
+        let sc = &point.scenario;
+        let (lo, hi) = opts.shard.range(sc.runs);
+        let mut agg = PointAgg::new();
+        let mut at = lo;
+        while at < hi {
+            if opts.interrupt.is_some_and(|f| f.load(Ordering::SeqCst)) {
+                complete = false;
+                aggs.push(agg);
+                break 'points;
+            }
+            let end = (at + CHUNK).min(hi);
+            let work = || {
+                (at..end)
+                    .into_par_iter()
+                    .map_init(|| Runner::new(sc), |r, i| r.run(sc, i, None))
+                    .collect::<Vec<_>>()
+            };
+            let results = match &pool {
+                Some(p) => p.install(work),
+                None => work(),
+            };
+            for (k, m) in results.iter().enumerate() {
+                events += m.get("events").unwrap_or(0.0) as u64;
+                agg.add(m);
+                sink(pi, at + k as u64, m)?;
+            }
+            done += end - at;
+            if let Some(p) = opts.progress {
+                p(done);
+            }
+            at = end;
+        }
+        aggs.push(agg);
+    }
+    while aggs.len() < points.len() {
+        aggs.push(PointAgg::new());
+    }
+    Ok(BatchResult {
+        points: aggs,
+        events,
+        wall_s: start.elapsed().as_secs_f64(),
+        threads: opts.threads.max(1),
+        complete,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shards_partition_the_runs() {
+        for runs in [0u64, 1, 7, 10, 1001] {
+            for m in 1..=5u64 {
+                let mut next = 0;
+                for i in 1..=m {
+                    let (lo, hi) = Shard { index: i, count: m }.range(runs);
+                    assert_eq!(lo, next);
+                    next = hi;
+                }
+                assert_eq!(next, runs);
+            }
+        }
+    }
+}

@@ -1,0 +1,170 @@
+//! Fusion tables and rules (SPEC §4).
+//!
+//! | rule | F(K) |
+//! |---|---|
+//! | `min` | smallest entry (thesis eq. 2.4, default) |
+//! | `max` | largest entry (thesis eq. 2.5) |
+//! | `median` | lower median, sorted[(N−1) div 2] |
+//! | `mean` | sum in index order / N |
+//!
+//! Min and max are maintained incrementally (O(1) per update unless the
+//! current extreme is overwritten by a worse value), so an all-to-all round
+//! with N² arrivals does not cost N³.
+
+use serde::{Deserialize, Serialize};
+
+/// A fusion rule.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Rule {
+    /// Minimum (default).
+    #[default]
+    Min,
+    /// Maximum.
+    Max,
+    /// Lower median.
+    Median,
+    /// Arithmetic mean.
+    Mean,
+}
+
+/// What a table entry holds when no timely message arrived.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Fallback {
+    /// Entries persist across rounds (thesis eq. 3.5).
+    #[default]
+    LastReceived,
+    /// Each round resets other entries to the receiver's current t_f
+    /// (thesis Appendix A).
+    PreviousFinalTime,
+}
+
+/// One receiver's fusion table.
+#[derive(Clone, Debug, Default)]
+pub struct Table {
+    v: Vec<f64>,
+    rule: Rule,
+    fused: f64,
+    scratch: Vec<f64>,
+}
+
+impl Table {
+    /// A table of `n` entries, all `init`.
+    pub fn new(n: usize, init: f64, rule: Rule) -> Table {
+        let mut t = Table::default();
+        t.reset(n, init, rule);
+        t
+    }
+
+    /// Re-initialises for a new run (keeps the allocation).
+    pub fn reset(&mut self, n: usize, init: f64, rule: Rule) {
+        self.v.clear();
+        self.v.resize(n, init);
+        self.rule = rule;
+        self.fused = init;
+    }
+
+    /// The entries.
+    pub fn entries(&self) -> &[f64] {
+        &self.v
+    }
+
+    /// F(K) as it stands.
+    pub fn fused(&mut self) -> f64 {
+        match self.rule {
+            Rule::Min | Rule::Max => self.fused,
+            Rule::Median => {
+                self.scratch.clear();
+                self.scratch.extend_from_slice(&self.v);
+                let k = (self.v.len().max(1) - 1) / 2;
+                if self.scratch.is_empty() {
+                    return self.fused;
+                }
+                let (_, m, _) = self.scratch.select_nth_unstable_by(k, f64::total_cmp);
+                *m
+            }
+            Rule::Mean => {
+                if self.v.is_empty() {
+                    return self.fused;
+                }
+                self.v.iter().sum::<f64>() / self.v.len() as f64
+            }
+        }
+    }
+
+    /// Sets entry `i` and returns the new F(K).
+    pub fn set(&mut self, i: usize, value: f64) -> f64 {
+        let Some(slot) = self.v.get_mut(i) else {
+            return self.fused();
+        };
+        let old = std::mem::replace(slot, value);
+        match self.rule {
+            Rule::Min => {
+                if value <= self.fused {
+                    self.fused = value;
+                } else if old == self.fused {
+                    self.fused = self.v.iter().copied().fold(f64::INFINITY, f64::min);
+                }
+            }
+            Rule::Max => {
+                if value >= self.fused {
+                    self.fused = value;
+                } else if old == self.fused {
+                    self.fused = self.v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                }
+            }
+            Rule::Median | Rule::Mean => {}
+        }
+        self.fused()
+    }
+
+    /// Sets every entry except `own` to `value` (fallback previous-final-time).
+    pub fn reset_except(&mut self, own: Option<usize>, value: f64) {
+        for (i, e) in self.v.iter_mut().enumerate() {
+            if Some(i) != own {
+                *e = value;
+            }
+        }
+        self.fused = match self.rule {
+            Rule::Min => self.v.iter().copied().fold(f64::INFINITY, f64::min),
+            Rule::Max => self.v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            _ => value,
+        };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rules_over_a_table() {
+        let vals = [3.0, 1.0, 4.0, 1.5, 9.0, 2.6];
+        for (rule, expect) in [
+            (Rule::Min, 1.0),
+            (Rule::Max, 9.0),
+            (Rule::Median, 2.6), // sorted [1, 1.5, 2.6, 3, 4, 9], index (6−1)/2 = 2
+            (Rule::Mean, 21.1 / 6.0),
+        ] {
+            let mut t = Table::new(vals.len(), 0.0, rule);
+            for (i, v) in vals.iter().enumerate() {
+                t.set(i, *v);
+            }
+            assert!((t.fused() - expect).abs() < 1e-12, "{rule:?}");
+        }
+    }
+
+    #[test]
+    fn incremental_min_recovers_when_the_minimum_is_overwritten() {
+        let mut t = Table::new(3, 20.0, Rule::Min);
+        assert_eq!(t.set(0, 14.0), 14.0);
+        assert_eq!(t.set(1, 16.0), 14.0);
+        assert_eq!(t.set(0, 19.0), 16.0);
+        t.reset_except(Some(2), 17.0);
+        assert_eq!(t.fused(), 17.0);
+        let mut m = Table::new(3, 1.0, Rule::Max);
+        m.set(2, 5.0);
+        assert_eq!(m.set(2, 0.5), 1.0);
+    }
+}

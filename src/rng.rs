@@ -1,0 +1,57 @@
+//! Random streams (SPEC §8).
+//!
+//! **Derivation v1.** Every stream is a ChaCha8 generator (rand_chacha,
+//! a fixed, platform-independent algorithm) whose 32-byte key is
+//! `seed ‖ run ‖ purpose ‖ index`, each a little-endian u64. Nothing else
+//! enters: the same (seed, run, purpose, index) gives the same draws at every
+//! sweep point, thread count and shard.
+//!
+//! | purpose | id | index | consumed |
+//! |---|---|---|---|
+//! | disturbance | 1 | agent | one Bernoulli (+ D normals) per control instant of that agent |
+//! | network | 2 | 0 | per message: loss draw(s), then one delay draw; downlink delays |
+//!
+//! One disturbance stream per agent keeps each agent's k-th draw tied to its
+//! k-th control instant, whatever the others do, so changing only the network
+//! leaves every disturbance draw unchanged (common random numbers).
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+/// The version of the stream derivation written into outputs.
+pub const DERIVATION: &str = "rendezvous-rng-v1 (ChaCha8, key = seed|run|purpose|index LE u64)";
+
+/// What a stream is for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u64)]
+pub enum Purpose {
+    /// Input disturbances (index: agent).
+    Disturbance = 1,
+    /// Network losses and delays (index 0).
+    Network = 2,
+}
+
+/// The stream for (seed, run, purpose, index).
+pub fn stream(seed: u64, run: u64, purpose: Purpose, index: u64) -> ChaCha8Rng {
+    let mut key = [0u8; 32];
+    key[0..8].copy_from_slice(&seed.to_le_bytes());
+    key[8..16].copy_from_slice(&run.to_le_bytes());
+    key[16..24].copy_from_slice(&(purpose as u64).to_le_bytes());
+    key[24..32].copy_from_slice(&index.to_le_bytes());
+    ChaCha8Rng::from_seed(key)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::Rng;
+
+    #[test]
+    fn streams_are_reproducible_and_distinct() {
+        let a = stream(7, 3, Purpose::Network, 0).next_u64();
+        assert_eq!(a, stream(7, 3, Purpose::Network, 0).next_u64());
+        assert_ne!(a, stream(7, 4, Purpose::Network, 0).next_u64());
+        assert_ne!(a, stream(7, 3, Purpose::Disturbance, 0).next_u64());
+        assert_ne!(a, stream(8, 3, Purpose::Network, 0).next_u64());
+    }
+}

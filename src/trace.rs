@@ -1,0 +1,140 @@
+//! Trace recording for `--trace K`: time series of every agent's state and
+//! input on a uniform grid plus at every event, the per-round ETA / t_f log
+//! and every change of t_f.
+
+use crate::agent::Agent;
+use crate::experiment::Scenario;
+
+/// One sample of one agent's axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sample {
+    /// Time.
+    pub t: f64,
+    /// Agent index.
+    pub agent: usize,
+    /// Axis index.
+    pub axis: usize,
+    /// Position.
+    pub p: f64,
+    /// Velocity (n ≥ 2, else the input).
+    pub v: f64,
+    /// Acceleration (n ≥ 3, else 0).
+    pub a: f64,
+    /// Applied input at t (after the event).
+    pub u: f64,
+    /// Agent's t_f.
+    pub tf: f64,
+}
+
+/// One agent's turn in a round.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RoundEntry {
+    /// Round k.
+    pub round: u32,
+    /// Instant t_k.
+    pub t: f64,
+    /// Agent.
+    pub agent: usize,
+    /// ETA sent (None: did not send — arrived or frozen).
+    pub eta: Option<f64>,
+    /// t_f after the round's own processing.
+    pub tf: f64,
+}
+
+/// A change of t_f.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TfChange {
+    /// When.
+    pub t: f64,
+    /// Agent.
+    pub agent: usize,
+    /// Before.
+    pub old: f64,
+    /// After.
+    pub new: f64,
+    /// The proposal was clamped to t + T_min.
+    pub clamped: bool,
+}
+
+/// A traced run's records.
+#[derive(Clone, Debug, Default)]
+pub struct Recorder {
+    /// State samples, in time order.
+    pub samples: Vec<Sample>,
+    /// Per-round log.
+    pub rounds: Vec<RoundEntry>,
+    /// t_f changes.
+    pub changes: Vec<TfChange>,
+    pending_eta: Vec<Option<f64>>,
+    last_t: Option<f64>,
+}
+
+impl Recorder {
+    /// Forgets everything for a new run.
+    pub fn clear(&mut self) {
+        self.samples.clear();
+        self.rounds.clear();
+        self.changes.clear();
+        self.pending_eta.clear();
+        self.last_t = None;
+    }
+
+    /// Samples every agent at `t` (once per distinct time; a later event at
+    /// the same time overwrites, so the row shows the state after it).
+    pub fn sample(&mut self, sc: &Scenario, agents: &[Agent], t: f64) {
+        if self.last_t == Some(t) {
+            let keep = self.samples.len() - agents.len() * sc.d;
+            self.samples.truncate(keep);
+        }
+        self.last_t = Some(t);
+        for (i, a) in agents.iter().enumerate() {
+            for ax in 0..sc.d {
+                let x = a.state_at(&sc.chain, ax, t);
+                let u = a.applied(ax).eval((t - a.seg_start).max(0.0));
+                self.samples.push(Sample {
+                    t,
+                    agent: i,
+                    axis: ax,
+                    p: x[0],
+                    v: if sc.n >= 2 { x[1] } else { u },
+                    a: if sc.n >= 3 { x[2] } else { 0.0 },
+                    u,
+                    tf: a.tf,
+                });
+            }
+        }
+    }
+
+    /// An ETA computed in round k.
+    pub fn eta(&mut self, _k: u32, _t: f64, agent: usize, eta: f64) {
+        if self.pending_eta.len() <= agent {
+            self.pending_eta.resize(agent + 1, None);
+        }
+        self.pending_eta[agent] = Some(eta);
+    }
+
+    /// Closes round k's log with each agent's t_f.
+    pub fn round_done(&mut self, k: u32, t: f64, agents: &[Agent]) {
+        for (i, a) in agents.iter().enumerate() {
+            let eta = self.pending_eta.get_mut(i).and_then(Option::take);
+            self.rounds.push(RoundEntry {
+                round: k,
+                t,
+                agent: i,
+                eta,
+                tf: a.tf,
+            });
+        }
+    }
+
+    /// A change of t_f.
+    pub fn tf_change(&mut self, t: f64, agent: usize, old: f64, new: f64, clamped: bool) {
+        self.changes.push(TfChange {
+            t,
+            agent,
+            old,
+            new,
+            clamped,
+        });
+    }
+}
