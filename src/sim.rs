@@ -269,6 +269,9 @@ impl Runner {
                         if let Some(rng) = self.dist_rngs.get_mut(i) {
                             sc.disturbance.draw(rng, &mut self.factors[..sc.d]);
                             a.factor[..sc.d].copy_from_slice(&self.factors[..sc.d]);
+                            if let Some(r) = fleet.rec.as_deref_mut() {
+                                r.draws.push((i, control_j, a.factor));
+                            }
                         }
                     }
                     control_j += 1;

@@ -65,6 +65,8 @@ pub struct Recorder {
     pub rounds: Vec<RoundEntry>,
     /// t_f changes.
     pub changes: Vec<TfChange>,
+    /// Disturbance factors drawn: (agent, control index, 1 + w per axis).
+    pub draws: Vec<(usize, u64, [f64; crate::experiment::MAX_AXES])>,
     pending_eta: Vec<Option<f64>>,
     last_t: Option<f64>,
 }
@@ -75,6 +77,7 @@ impl Recorder {
         self.samples.clear();
         self.rounds.clear();
         self.changes.clear();
+        self.draws.clear();
         self.pending_eta.clear();
         self.last_t = None;
     }

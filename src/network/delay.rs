@@ -160,3 +160,60 @@ pub fn erf(x: f64) -> f64 {
             * (-x * x).exp();
     if x >= 0.0 { y } else { -y }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::{Purpose, stream};
+
+    /// Each model's sample mean matches its documented mean (fixed seed,
+    /// 200 000 samples: the tolerance is several standard errors).
+    #[test]
+    fn every_delay_model_has_its_documented_mean() {
+        let models = [
+            DelayModel::None,
+            DelayModel::Constant { value: 0.3 },
+            DelayModel::Uniform { low: 0.1, high: 0.7 },
+            DelayModel::FoldedNormal { mu: 0.0, sigma: 0.9 },
+            DelayModel::FoldedNormal {
+                mu: 0.45,
+                sigma: 0.05f64.sqrt(),
+            },
+            DelayModel::Exponential { mean: 0.25 },
+            DelayModel::Lognormal { mu: -1.0, sigma: 0.5 },
+        ];
+        let n = 200_000;
+        for (k, m) in models.iter().enumerate() {
+            let mut rng = stream(42, k as u64, Purpose::Network, 0);
+            let samples: Vec<f64> = (0..n).map(|_| m.sample(&mut rng, 1, 0, None).unwrap()).collect();
+            let mean = samples.iter().sum::<f64>() / n as f64;
+            let var = samples.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+            let se = (var / n as f64).sqrt();
+            let expect = m.mean().unwrap();
+            assert!(
+                (mean - expect).abs() <= 5.0 * se + 1e-9 * expect.abs(),
+                "{m:?}: sample mean {mean}, documented {expect}, se {se}"
+            );
+            assert!(samples.iter().all(|h| *h >= 0.0));
+        }
+        // Thesis §3.1.2: σ = 0.9 folded normal has mean 0.9·√(2/π) ≈ 0.718.
+        let thesis = DelayModel::FoldedNormal { mu: 0.0, sigma: 0.9 };
+        assert!((thesis.mean().unwrap() - 0.718_096).abs() < 1e-5);
+    }
+
+    #[test]
+    fn trace_delays_replay_by_round_and_link() {
+        let m = DelayModel::Trace {
+            rounds: vec![
+                TraceRound::Vector(vec![Some(0.1), None]),
+                TraceRound::Vector(vec![Some(0.2), Some(0.3)]),
+            ],
+            file: None,
+        };
+        let mut rng = stream(0, 0, Purpose::Network, 0);
+        assert_eq!(m.sample(&mut rng, 1, 0, None), Some(0.1));
+        assert_eq!(m.sample(&mut rng, 1, 1, None), None);
+        assert_eq!(m.sample(&mut rng, 2, 1, None), Some(0.3));
+        assert_eq!(m.sample(&mut rng, 3, 0, None), Some(0.1)); // cycles
+    }
+}

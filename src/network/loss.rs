@@ -93,3 +93,30 @@ impl LossModel {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::{Purpose, stream};
+
+    #[test]
+    fn loss_rates_match_their_long_run_values() {
+        let models = [
+            LossModel::Bernoulli { p: 0.2 },
+            LossModel::GilbertElliott {
+                p_good_bad: 0.05,
+                p_bad_good: 0.3,
+                loss_good: 0.01,
+                loss_bad: 0.9,
+            },
+        ];
+        for (k, m) in models.iter().enumerate() {
+            let mut rng = stream(3, k as u64, Purpose::Network, 0);
+            let mut bad = false;
+            let n = 200_000;
+            let lost = (0..n).filter(|_| m.lost(&mut rng, &mut bad)).count();
+            let rate = lost as f64 / n as f64;
+            assert!((rate - m.mean_loss()).abs() < 0.01, "{m:?}: {rate} vs {}", m.mean_loss());
+        }
+    }
+}

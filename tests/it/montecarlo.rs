@@ -1,0 +1,146 @@
+//! Issue: Monte Carlo runs, sweeps, threads, shards and merge.
+
+use crate::common::*;
+use assert_cmd::Command;
+use serde_json::Value;
+use std::path::Path;
+
+pub fn bin() -> Command {
+    let mut c = Command::cargo_bin("rendezvous").unwrap();
+    c.current_dir(root());
+    c
+}
+
+fn summary_without_perf(dir: &Path) -> Value {
+    let mut v: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    v.as_object_mut().unwrap().remove("perf");
+    v
+}
+
+fn read(dir: &Path, f: &str) -> String {
+    std::fs::read_to_string(dir.join(f)).unwrap()
+}
+
+/// `--threads 1` and `--threads 2` give byte-identical runs.csv and
+/// summary.json (perf aside).
+#[test]
+fn thread_count_does_not_change_results() {
+    let tmp = tempfile::tempdir().unwrap();
+    for t in ["1", "2"] {
+        bin()
+            .args(["run", "experiments/thesis-3.1.2-all-to-all.json", "--runs", "3000", "--threads", t, "--out"])
+            .arg(tmp.path().join(t))
+            .assert()
+            .success();
+    }
+    let (a, b) = (tmp.path().join("1"), tmp.path().join("2"));
+    assert_eq!(read(&a, "runs.csv"), read(&b, "runs.csv"));
+    assert_eq!(read(&a, "metrics.csv"), read(&b, "metrics.csv"));
+    assert_eq!(summary_without_perf(&a), summary_without_perf(&b));
+    assert_eq!(read(&a, "summary.csv"), read(&b, "summary.csv"));
+}
+
+/// Two shards merged equal the unsharded run (a sweep, so points interleave).
+#[test]
+fn merged_shards_equal_the_unsharded_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let exp = "experiments/thesis-3.3.2-delay-sweep.json";
+    bin().args(["run", exp, "--runs", "50", "--out"]).arg(tmp.path().join("full")).assert().success();
+    for s in ["1/2", "2/2"] {
+        bin()
+            .args(["run", exp, "--runs", "50", "--shard", s, "--out"])
+            .arg(tmp.path().join(s.replace('/', "of")))
+            .assert()
+            .success();
+    }
+    bin()
+        .args(["merge"])
+        .arg(tmp.path().join("2of2"))
+        .arg(tmp.path().join("1of2"))
+        .arg("--out")
+        .arg(tmp.path().join("merged"))
+        .assert()
+        .success();
+    let (full, merged) = (tmp.path().join("full"), tmp.path().join("merged"));
+    assert_eq!(read(&full, "runs.csv"), read(&merged, "runs.csv"));
+    assert_eq!(summary_without_perf(&full), summary_without_perf(&merged));
+    assert_eq!(read(&full, "summary.csv"), read(&merged, "summary.csv"));
+    // A shard alone does not merge into a full result.
+    bin()
+        .args(["merge"])
+        .arg(tmp.path().join("1of2"))
+        .arg("--out")
+        .arg(tmp.path().join("partial"))
+        .assert()
+        .code(2);
+}
+
+/// Thesis §3.3.2: success falls as the delay offset passes h_max = 0.5.
+#[test]
+fn delay_offset_sweep_loses_the_rendezvous_past_the_timeout() {
+    let p = points("experiments/thesis-3.3.2-delay-sweep.json", &[]);
+    let rate = |mu: f64| {
+        let point = p.iter().find(|q| q.params[0].1.as_f64() == Some(mu)).unwrap();
+        let runs = run(point, 300);
+        runs.iter().filter(|m| m.success).count() as f64 / runs.len() as f64
+    };
+    let (early, late) = (rate(0.1), rate(1.1));
+    assert!(early > late + 0.2, "success {early} at μ = 0.1 vs {late} at μ = 1.1");
+    // Past the timeout nothing is delivered at all.
+    let far = p.iter().find(|q| q.params[0].1.as_f64() == Some(1.1)).unwrap();
+    let delivered: f64 = run(far, 50).iter().map(|m| m.get("messages_delivered").unwrap()).sum();
+    assert!(delivered < 0.05 * run(far, 50).iter().map(|m| m.get("messages_sent").unwrap()).sum::<f64>());
+}
+
+/// The undisturbed control sweep cannot fail (SPEC §12).
+#[test]
+fn undisturbed_delay_sweep_always_meets() {
+    for point in points("experiments/thesis-3.3.2-delay-sweep-undisturbed.json", &[]) {
+        assert!(run(&point, 20).iter().all(|m| m.success), "{:?}", point.params);
+    }
+}
+
+/// summary.json, summary.csv and runs.csv have the SPEC §10 shapes.
+#[test]
+fn outputs_have_the_contract_shapes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("o");
+    bin()
+        .args(["run", "experiments/thesis-3.3.1-disturbance-sweep.json", "--runs", "20", "--out"])
+        .arg(&out)
+        .assert()
+        .success();
+    let runs = read(&out, "runs.csv");
+    assert_eq!(
+        runs.lines().next().unwrap(),
+        "point,run,seed,success,rendezvous_time,arrival_spread,max_miss,energy_total,peak_input,messages_sent,messages_delivered,messages_late,messages_lost,tf_updates,events"
+    );
+    assert_eq!(runs.lines().count(), 1 + 6 * 20);
+    assert!(!runs.contains("NaN") && !runs.contains("inf"));
+    let s: Value = serde_json::from_str(&read(&out, "summary.json")).unwrap();
+    for key in ["experiment", "seed", "runs", "points", "perf"] {
+        assert!(s.get(key).is_some(), "summary.json lacks {key}");
+    }
+    let pts = s["points"].as_array().unwrap();
+    assert_eq!(pts.len(), 6);
+    assert_eq!(pts[3]["params"]["disturbance.sigma"].as_f64(), Some(1.0 / 30.0));
+    for p in pts {
+        let ci = p["success_ci95"].as_array().unwrap();
+        assert!(ci[0].as_f64().unwrap() <= p["success_rate"].as_f64().unwrap());
+        for stat in ["n", "mean", "std", "min", "p05", "p50", "p95", "max"] {
+            assert!(p["metrics"]["energy_total"].get(stat).is_some());
+        }
+    }
+    for key in ["events", "wall_s", "events_per_s", "runs_per_s", "threads"] {
+        assert!(s["perf"].get(key).is_some());
+    }
+    assert!(s["perf"]["events"].as_u64().unwrap() > 0);
+    let csv = read(&out, "summary.csv");
+    assert_eq!(csv.lines().count(), 7);
+    assert!(csv.lines().next().unwrap().starts_with("point,disturbance.sigma,runs,success_rate,success_ci95_lo"));
+    // Sweep figures.
+    for f in ["sweep-success.svg", "sweep-spread.svg", "sweep-overlay.svg"] {
+        let svg = read(&out.join("plots"), f);
+        assert!(svg.contains("<svg") && svg.len() > 2000, "{f}");
+    }
+}

@@ -1,0 +1,149 @@
+//! Issue: network — delays, losses, timeouts, fusion, topologies, `fuse`.
+
+use crate::common::*;
+use rendezvous::fuse::{self, FuseInput};
+use rendezvous::network::topology::AnyTopology;
+use serde_json::json;
+
+fn replay(doc: serde_json::Value) -> Vec<Vec<f64>> {
+    let input: FuseInput = fuse::parse(&doc.to_string(), "test").unwrap();
+    fuse::replay(&input).rounds.into_iter().map(|r| r.tf).collect()
+}
+
+/// SPEC §4 replay check (thesis Tables 3.1, 3.3, 3.4): central unit, min,
+/// previous-final-time, h_max = 1, tf0 = 20 → 20.0000, 16.0275, 16.0275.
+#[test]
+fn central_unit_replay_matches_thesis_tables_3_1_to_3_4() {
+    let tf = replay(json!({
+        "topology": "central-unit", "rule": "min", "fallback": "previous-final-time",
+        "h_max": 1.0, "initial_tf": 20.0,
+        "rounds": [
+            {"eta": [19.9982, 14.0863, 20.0015], "delay": [1.7243, 2.3702, 1.4989]},
+            {"eta": [16.0275, 19.9977, 37.8605], "delay": [0.0321, 1.0971, 0.6383]},
+            {"eta": [16.0283, 16.0280, 16.0277], "delay": [0.2711, 0.4884, 1.4527]}
+        ]
+    }));
+    let expect = [20.0, 16.0275, 16.0275];
+    for (k, round) in tf.iter().enumerate() {
+        for v in round {
+            assert!((v - expect[k]).abs() < 5e-5, "round {k}: {v} vs {}", expect[k]);
+        }
+    }
+}
+
+fn lcg(state: &mut u64) -> f64 {
+    *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    (*state >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// All-to-all with every delay ≤ h_max and min fusion: after each round
+/// every agent holds the same t_f, the minimum of that round's ETAs (every
+/// entry of every table was overwritten).
+#[test]
+fn all_to_all_timely_delivery_gives_every_agent_the_same_tf() {
+    let mut s = 7u64;
+    for n in [2usize, 3, 5, 9] {
+        for fallback in ["last-received", "previous-final-time"] {
+            let rounds: Vec<serde_json::Value> = (0..4)
+                .map(|_| {
+                    let eta: Vec<f64> = (0..n).map(|_| 10.0 + 10.0 * lcg(&mut s)).collect();
+                    let delay: Vec<Vec<f64>> = (0..n).map(|_| (0..n).map(|_| lcg(&mut s)).collect()).collect();
+                    json!({"eta": eta, "delay": delay})
+                })
+                .collect();
+            let tf = replay(json!({
+                "topology": "all-to-all", "rule": "min", "fallback": fallback,
+                "h_max": 1.0, "initial_tf": 20.0, "rounds": rounds
+            }));
+            for (k, round) in tf.iter().enumerate() {
+                let etas: Vec<f64> = rounds[k]["eta"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+                let min = etas.iter().copied().fold(f64::INFINITY, f64::min);
+                assert!(round.iter().all(|v| *v == round[0]), "n={n} {fallback} round {k}: {round:?}");
+                assert_eq!(round[0], min, "n={n} {fallback} round {k}");
+            }
+        }
+    }
+}
+
+/// Every delay > h_max (or lost): nothing is delivered and each agent fuses
+/// only its own estimates — its table holds its own latest ETA among the
+/// initial values (last-received: its own entry is overwritten each round).
+#[test]
+fn all_late_messages_leave_each_agent_with_its_own_estimate() {
+    let tf = replay(json!({
+        "topology": "all-to-all", "rule": "min", "fallback": "last-received",
+        "h_max": 0.5, "initial_tf": 20.0,
+        "rounds": [
+            {"eta": [18.0, 19.0, 21.0], "delay": [[0, 0.6, 0.7], [0.8, 0, 2.0], [0.51, 0.9, 0]]},
+            {"eta": [17.0, 22.0, 19.5], "delay": [[0, null, 0.7], [0.8, 0, 2.0], [0.51, null, 0]]}
+        ]
+    }));
+    assert_eq!(tf[0], vec![18.0, 19.0, 20.0]);
+    assert_eq!(tf[1], vec![17.0, 20.0, 19.5]);
+}
+
+/// Loss = 1 in a full simulation: every message is sent and counted lost,
+/// none delivered or late, and no t_f ever changes through the network.
+#[test]
+fn total_loss_delivers_nothing() {
+    for file in ["experiments/thesis-3.1.2-all-to-all.json", "experiments/thesis-3.1.2-central.json"] {
+        let p = points(file, &[("network.loss", r#"{"model": "bernoulli", "p": 1}"#)]);
+        for m in run(&p[0], 20) {
+            let sent = m.get("messages_sent").unwrap();
+            assert!(sent > 0.0);
+            assert_eq!(m.get("messages_lost"), Some(sent), "{file}");
+            assert_eq!(m.get("messages_delivered"), Some(0.0));
+            assert_eq!(m.get("messages_late"), Some(0.0));
+        }
+        // Central unit: nothing arrives, so t_f never moves.
+        if file.contains("central") {
+            for m in run(&p[0], 20) {
+                assert_eq!(m.get("tf_updates"), Some(0.0));
+            }
+        }
+    }
+}
+
+/// sent = delivered + late + lost, and delays above h_max are late.
+#[test]
+fn message_accounting_adds_up() {
+    let p = points("experiments/thesis-3.1.2-all-to-all.json", &[("network.loss", r#"{"model": "bernoulli", "p": 0.2}"#)]);
+    let mut late = 0.0;
+    for m in run(&p[0], 50) {
+        let parts = m.get("messages_delivered").unwrap() + m.get("messages_late").unwrap() + m.get("messages_lost").unwrap();
+        assert_eq!(m.get("messages_sent"), Some(parts));
+        late += m.get("messages_late").unwrap();
+    }
+    // |N(0, 0.9²)| > 1 has probability ≈ 0.27: late messages must occur.
+    assert!(late > 0.0);
+}
+
+/// Central unit: on-arrival and deadline give the same fused value after
+/// a round, but the decision happens at different instants.
+#[test]
+fn central_unit_decision_modes_agree_on_value_but_not_on_time() {
+    let base = "experiments/thesis-3.1.2-central.json";
+    let mut compared = 0;
+    for run_index in 0..40 {
+        let on = points(base, &[("network.decision", "\"on-arrival\"")]);
+        let dl = points(base, &[("network.decision", "\"deadline\"")]);
+        let (_, _, ron) = traced(&on[0], run_index);
+        let (_, _, rdl) = traced(&dl[0], run_index);
+        let (AnyTopology::CentralUnit(a), AnyTopology::CentralUnit(b)) = (ron.topology(), rdl.topology()) else {
+            panic!("central unit expected");
+        };
+        // Round 1 (t_1 = 4, h_max = 1): identical ETAs and draws in both modes.
+        let in_round1 = |d: &&(f64, f64)| d.0 > 4.0 && d.0 <= 5.0;
+        let a1: Vec<_> = a.decisions.iter().filter(in_round1).collect();
+        let b1: Vec<_> = b.decisions.iter().filter(in_round1).collect();
+        if let (Some(last_on), Some(dec)) = (a1.last(), b1.first()) {
+            assert_eq!(b1.len(), 1, "deadline mode decides once per round");
+            assert_eq!(last_on.1, dec.1, "run {run_index}: same fused value");
+            assert!(dec.0 >= last_on.0, "the deadline decision is not earlier than the last arrival");
+            if a1.iter().any(|d| d.0 != dec.0) {
+                compared += 1;
+            }
+        }
+    }
+    assert!(compared > 0, "some round must show different decision instants");
+}
