@@ -173,19 +173,30 @@ mod tests {
         let models = [
             DelayModel::None,
             DelayModel::Constant { value: 0.3 },
-            DelayModel::Uniform { low: 0.1, high: 0.7 },
-            DelayModel::FoldedNormal { mu: 0.0, sigma: 0.9 },
+            DelayModel::Uniform {
+                low: 0.1,
+                high: 0.7,
+            },
+            DelayModel::FoldedNormal {
+                mu: 0.0,
+                sigma: 0.9,
+            },
             DelayModel::FoldedNormal {
                 mu: 0.45,
                 sigma: 0.05f64.sqrt(),
             },
             DelayModel::Exponential { mean: 0.25 },
-            DelayModel::Lognormal { mu: -1.0, sigma: 0.5 },
+            DelayModel::Lognormal {
+                mu: -1.0,
+                sigma: 0.5,
+            },
         ];
         let n = 200_000;
         for (k, m) in models.iter().enumerate() {
             let mut rng = stream(42, k as u64, Purpose::Network, 0);
-            let samples: Vec<f64> = (0..n).map(|_| m.sample(&mut rng, 1, 0, None).unwrap()).collect();
+            let samples: Vec<f64> = (0..n)
+                .map(|_| m.sample(&mut rng, 1, 0, None).unwrap())
+                .collect();
             let mean = samples.iter().sum::<f64>() / n as f64;
             let var = samples.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
             let se = (var / n as f64).sqrt();
@@ -197,7 +208,10 @@ mod tests {
             assert!(samples.iter().all(|h| *h >= 0.0));
         }
         // Thesis §3.1.2: σ = 0.9 folded normal has mean 0.9·√(2/π) ≈ 0.718.
-        let thesis = DelayModel::FoldedNormal { mu: 0.0, sigma: 0.9 };
+        let thesis = DelayModel::FoldedNormal {
+            mu: 0.0,
+            sigma: 0.9,
+        };
         assert!((thesis.mean().unwrap() - 0.718_096).abs() < 1e-5);
     }
 

@@ -116,7 +116,11 @@ mod tests {
             let n = 200_000;
             let lost = (0..n).filter(|_| m.lost(&mut rng, &mut bad)).count();
             let rate = lost as f64 / n as f64;
-            assert!((rate - m.mean_loss()).abs() < 0.01, "{m:?}: {rate} vs {}", m.mean_loss());
+            assert!(
+                (rate - m.mean_loss()).abs() < 0.01,
+                "{m:?}: {rate} vs {}",
+                m.mean_loss()
+            );
         }
     }
 }

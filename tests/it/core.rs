@@ -60,16 +60,29 @@ fn replanning_without_disturbance_reproduces_the_open_loop_plan() {
         assert!(rec.samples.len() > 100);
         for s in &rec.samples {
             let expect = chain.flow(&x0, &u, s.t.min(6.0));
-            assert!((s.p - expect[0]).abs() < 1e-9, "n={n} t={} p {} vs {}", s.t, s.p, expect[0]);
+            assert!(
+                (s.p - expect[0]).abs() < 1e-9,
+                "n={n} t={} p {} vs {}",
+                s.t,
+                s.p,
+                expect[0]
+            );
             if n >= 2 {
                 assert!((s.v - expect[1]).abs() < 1e-9, "n={n} t={}", s.t);
             }
             if s.t < 6.0 {
-                assert!((s.u - u.eval(s.t)).abs() < 1e-8 * (1.0 + u.eval(s.t).abs()), "n={n} t={}", s.t);
+                assert!(
+                    (s.u - u.eval(s.t)).abs() < 1e-8 * (1.0 + u.eval(s.t).abs()),
+                    "n={n} t={}",
+                    s.t
+                );
             }
         }
         let energy = m.get("energy_total").unwrap();
-        assert!((energy - j_star).abs() < 1e-9 * (1.0 + j_star), "n={n}: {energy} vs J* {j_star}");
+        assert!(
+            (energy - j_star).abs() < 1e-9 * (1.0 + j_star),
+            "n={n}: {energy} vs J* {j_star}"
+        );
     }
 }
 
@@ -88,7 +101,10 @@ fn thesis_2_2_energy_is_the_golden_value() {
 /// A moving target is intercepted where it will be, with its velocity.
 #[test]
 fn moving_target_is_intercepted_with_its_velocity() {
-    for file in ["experiments/thesis-3.2.2.json", "experiments/example-1d-moving-target.json"] {
+    for file in [
+        "experiments/thesis-3.2.2.json",
+        "experiments/example-1d-moving-target.json",
+    ] {
         let p = points(file, &QUIET);
         let (m, rec, runner) = traced(&p[0], 0);
         let sc = &p[0].scenario;

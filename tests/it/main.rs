@@ -1,7 +1,9 @@
 //! Integration tests: one binary, one file per behaviour area.
 
+mod cli;
 mod common;
 mod core;
 mod montecarlo;
 mod network;
 mod protocol;
+mod robustness;

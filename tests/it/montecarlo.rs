@@ -12,7 +12,8 @@ pub fn bin() -> Command {
 }
 
 fn summary_without_perf(dir: &Path) -> Value {
-    let mut v: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let mut v: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     v.as_object_mut().unwrap().remove("perf");
     v
 }
@@ -28,7 +29,15 @@ fn thread_count_does_not_change_results() {
     let tmp = tempfile::tempdir().unwrap();
     for t in ["1", "2"] {
         bin()
-            .args(["run", "experiments/thesis-3.1.2-all-to-all.json", "--runs", "3000", "--threads", t, "--out"])
+            .args([
+                "run",
+                "experiments/thesis-3.1.2-all-to-all.json",
+                "--runs",
+                "3000",
+                "--threads",
+                t,
+                "--out",
+            ])
             .arg(tmp.path().join(t))
             .assert()
             .success();
@@ -45,7 +54,11 @@ fn thread_count_does_not_change_results() {
 fn merged_shards_equal_the_unsharded_run() {
     let tmp = tempfile::tempdir().unwrap();
     let exp = "experiments/thesis-3.3.2-delay-sweep.json";
-    bin().args(["run", exp, "--runs", "50", "--out"]).arg(tmp.path().join("full")).assert().success();
+    bin()
+        .args(["run", exp, "--runs", "50", "--out"])
+        .arg(tmp.path().join("full"))
+        .assert()
+        .success();
     for s in ["1/2", "2/2"] {
         bin()
             .args(["run", exp, "--runs", "50", "--shard", s, "--out"])
@@ -80,23 +93,46 @@ fn merged_shards_equal_the_unsharded_run() {
 fn delay_offset_sweep_loses_the_rendezvous_past_the_timeout() {
     let p = points("experiments/thesis-3.3.2-delay-sweep.json", &[]);
     let rate = |mu: f64| {
-        let point = p.iter().find(|q| q.params[0].1.as_f64() == Some(mu)).unwrap();
+        let point = p
+            .iter()
+            .find(|q| q.params[0].1.as_f64() == Some(mu))
+            .unwrap();
         let runs = run(point, 300);
         runs.iter().filter(|m| m.success).count() as f64 / runs.len() as f64
     };
     let (early, late) = (rate(0.1), rate(1.1));
-    assert!(early > late + 0.2, "success {early} at μ = 0.1 vs {late} at μ = 1.1");
+    assert!(
+        early > late + 0.2,
+        "success {early} at μ = 0.1 vs {late} at μ = 1.1"
+    );
     // Past the timeout nothing is delivered at all.
-    let far = p.iter().find(|q| q.params[0].1.as_f64() == Some(1.1)).unwrap();
-    let delivered: f64 = run(far, 50).iter().map(|m| m.get("messages_delivered").unwrap()).sum();
-    assert!(delivered < 0.05 * run(far, 50).iter().map(|m| m.get("messages_sent").unwrap()).sum::<f64>());
+    let far = p
+        .iter()
+        .find(|q| q.params[0].1.as_f64() == Some(1.1))
+        .unwrap();
+    let delivered: f64 = run(far, 50)
+        .iter()
+        .map(|m| m.get("messages_delivered").unwrap())
+        .sum();
+    assert!(
+        delivered
+            < 0.05
+                * run(far, 50)
+                    .iter()
+                    .map(|m| m.get("messages_sent").unwrap())
+                    .sum::<f64>()
+    );
 }
 
 /// The undisturbed control sweep cannot fail (SPEC §12).
 #[test]
 fn undisturbed_delay_sweep_always_meets() {
     for point in points("experiments/thesis-3.3.2-delay-sweep-undisturbed.json", &[]) {
-        assert!(run(&point, 20).iter().all(|m| m.success), "{:?}", point.params);
+        assert!(
+            run(&point, 20).iter().all(|m| m.success),
+            "{:?}",
+            point.params
+        );
     }
 }
 
@@ -106,7 +142,13 @@ fn outputs_have_the_contract_shapes() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("o");
     bin()
-        .args(["run", "experiments/thesis-3.3.1-disturbance-sweep.json", "--runs", "20", "--out"])
+        .args([
+            "run",
+            "experiments/thesis-3.3.1-disturbance-sweep.json",
+            "--runs",
+            "20",
+            "--out",
+        ])
         .arg(&out)
         .assert()
         .success();
@@ -123,7 +165,10 @@ fn outputs_have_the_contract_shapes() {
     }
     let pts = s["points"].as_array().unwrap();
     assert_eq!(pts.len(), 6);
-    assert_eq!(pts[3]["params"]["disturbance.sigma"].as_f64(), Some(1.0 / 30.0));
+    assert_eq!(
+        pts[3]["params"]["disturbance.sigma"].as_f64(),
+        Some(1.0 / 30.0)
+    );
     for p in pts {
         let ci = p["success_ci95"].as_array().unwrap();
         assert!(ci[0].as_f64().unwrap() <= p["success_rate"].as_f64().unwrap());
@@ -137,7 +182,12 @@ fn outputs_have_the_contract_shapes() {
     assert!(s["perf"]["events"].as_u64().unwrap() > 0);
     let csv = read(&out, "summary.csv");
     assert_eq!(csv.lines().count(), 7);
-    assert!(csv.lines().next().unwrap().starts_with("point,disturbance.sigma,runs,success_rate,success_ci95_lo"));
+    assert!(
+        csv.lines()
+            .next()
+            .unwrap()
+            .starts_with("point,disturbance.sigma,runs,success_rate,success_ci95_lo")
+    );
     // Sweep figures.
     for f in ["sweep-success.svg", "sweep-spread.svg", "sweep-overlay.svg"] {
         let svg = read(&out.join("plots"), f);

@@ -7,7 +7,11 @@ use serde_json::json;
 
 fn replay(doc: serde_json::Value) -> Vec<Vec<f64>> {
     let input: FuseInput = fuse::parse(&doc.to_string(), "test").unwrap();
-    fuse::replay(&input).rounds.into_iter().map(|r| r.tf).collect()
+    fuse::replay(&input)
+        .rounds
+        .into_iter()
+        .map(|r| r.tf)
+        .collect()
 }
 
 /// SPEC §4 replay check (thesis Tables 3.1, 3.3, 3.4): central unit, min,
@@ -26,13 +30,19 @@ fn central_unit_replay_matches_thesis_tables_3_1_to_3_4() {
     let expect = [20.0, 16.0275, 16.0275];
     for (k, round) in tf.iter().enumerate() {
         for v in round {
-            assert!((v - expect[k]).abs() < 5e-5, "round {k}: {v} vs {}", expect[k]);
+            assert!(
+                (v - expect[k]).abs() < 5e-5,
+                "round {k}: {v} vs {}",
+                expect[k]
+            );
         }
     }
 }
 
 fn lcg(state: &mut u64) -> f64 {
-    *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    *state = state
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
     (*state >> 11) as f64 / (1u64 << 53) as f64
 }
 
@@ -47,7 +57,9 @@ fn all_to_all_timely_delivery_gives_every_agent_the_same_tf() {
             let rounds: Vec<serde_json::Value> = (0..4)
                 .map(|_| {
                     let eta: Vec<f64> = (0..n).map(|_| 10.0 + 10.0 * lcg(&mut s)).collect();
-                    let delay: Vec<Vec<f64>> = (0..n).map(|_| (0..n).map(|_| lcg(&mut s)).collect()).collect();
+                    let delay: Vec<Vec<f64>> = (0..n)
+                        .map(|_| (0..n).map(|_| lcg(&mut s)).collect())
+                        .collect();
                     json!({"eta": eta, "delay": delay})
                 })
                 .collect();
@@ -56,9 +68,17 @@ fn all_to_all_timely_delivery_gives_every_agent_the_same_tf() {
                 "h_max": 1.0, "initial_tf": 20.0, "rounds": rounds
             }));
             for (k, round) in tf.iter().enumerate() {
-                let etas: Vec<f64> = rounds[k]["eta"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+                let etas: Vec<f64> = rounds[k]["eta"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_f64().unwrap())
+                    .collect();
                 let min = etas.iter().copied().fold(f64::INFINITY, f64::min);
-                assert!(round.iter().all(|v| *v == round[0]), "n={n} {fallback} round {k}: {round:?}");
+                assert!(
+                    round.iter().all(|v| *v == round[0]),
+                    "n={n} {fallback} round {k}: {round:?}"
+                );
                 assert_eq!(round[0], min, "n={n} {fallback} round {k}");
             }
         }
@@ -86,8 +106,14 @@ fn all_late_messages_leave_each_agent_with_its_own_estimate() {
 /// none delivered or late, and no t_f ever changes through the network.
 #[test]
 fn total_loss_delivers_nothing() {
-    for file in ["experiments/thesis-3.1.2-all-to-all.json", "experiments/thesis-3.1.2-central.json"] {
-        let p = points(file, &[("network.loss", r#"{"model": "bernoulli", "p": 1}"#)]);
+    for file in [
+        "experiments/thesis-3.1.2-all-to-all.json",
+        "experiments/thesis-3.1.2-central.json",
+    ] {
+        let p = points(
+            file,
+            &[("network.loss", r#"{"model": "bernoulli", "p": 1}"#)],
+        );
         for m in run(&p[0], 20) {
             let sent = m.get("messages_sent").unwrap();
             assert!(sent > 0.0);
@@ -107,10 +133,15 @@ fn total_loss_delivers_nothing() {
 /// sent = delivered + late + lost, and delays above h_max are late.
 #[test]
 fn message_accounting_adds_up() {
-    let p = points("experiments/thesis-3.1.2-all-to-all.json", &[("network.loss", r#"{"model": "bernoulli", "p": 0.2}"#)]);
+    let p = points(
+        "experiments/thesis-3.1.2-all-to-all.json",
+        &[("network.loss", r#"{"model": "bernoulli", "p": 0.2}"#)],
+    );
     let mut late = 0.0;
     for m in run(&p[0], 50) {
-        let parts = m.get("messages_delivered").unwrap() + m.get("messages_late").unwrap() + m.get("messages_lost").unwrap();
+        let parts = m.get("messages_delivered").unwrap()
+            + m.get("messages_late").unwrap()
+            + m.get("messages_lost").unwrap();
         assert_eq!(m.get("messages_sent"), Some(parts));
         late += m.get("messages_late").unwrap();
     }
@@ -129,7 +160,9 @@ fn central_unit_decision_modes_agree_on_value_but_not_on_time() {
         let dl = points(base, &[("network.decision", "\"deadline\"")]);
         let (_, _, ron) = traced(&on[0], run_index);
         let (_, _, rdl) = traced(&dl[0], run_index);
-        let (AnyTopology::CentralUnit(a), AnyTopology::CentralUnit(b)) = (ron.topology(), rdl.topology()) else {
+        let (AnyTopology::CentralUnit(a), AnyTopology::CentralUnit(b)) =
+            (ron.topology(), rdl.topology())
+        else {
             panic!("central unit expected");
         };
         // Round 1 (t_1 = 4, h_max = 1): identical ETAs and draws in both modes.
@@ -139,11 +172,17 @@ fn central_unit_decision_modes_agree_on_value_but_not_on_time() {
         if let (Some(last_on), Some(dec)) = (a1.last(), b1.first()) {
             assert_eq!(b1.len(), 1, "deadline mode decides once per round");
             assert_eq!(last_on.1, dec.1, "run {run_index}: same fused value");
-            assert!(dec.0 >= last_on.0, "the deadline decision is not earlier than the last arrival");
+            assert!(
+                dec.0 >= last_on.0,
+                "the deadline decision is not earlier than the last arrival"
+            );
             if a1.iter().any(|d| d.0 != dec.0) {
                 compared += 1;
             }
         }
     }
-    assert!(compared > 0, "some round must show different decision instants");
+    assert!(
+        compared > 0,
+        "some round must show different decision instants"
+    );
 }

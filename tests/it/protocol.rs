@@ -8,13 +8,35 @@ use crate::common::*;
 #[test]
 fn estimators_return_tf_on_undisturbed_runs() {
     for (estimator, tol) in [("history-fit", 1e-6), ("held-input", 1e-9)] {
-        for file in ["experiments/thesis-3.1.1.json", "experiments/thesis-3.2.2.json", "experiments/thesis-2.3-two-vehicles.json"] {
-            let p = points(file, &[QUIET[0], QUIET[1], QUIET[2], ("protocol.estimator", &format!("\"{estimator}\""))]);
+        for file in [
+            "experiments/thesis-3.1.1.json",
+            "experiments/thesis-3.2.2.json",
+            "experiments/thesis-2.3-two-vehicles.json",
+        ] {
+            let p = points(
+                file,
+                &[
+                    QUIET[0],
+                    QUIET[1],
+                    QUIET[2],
+                    ("protocol.estimator", &format!("\"{estimator}\"")),
+                ],
+            );
             let (_, rec, _) = traced(&p[0], 0);
-            let sent: Vec<_> = rec.rounds.iter().filter_map(|r| r.eta.map(|e| (r, e))).collect();
+            let sent: Vec<_> = rec
+                .rounds
+                .iter()
+                .filter_map(|r| r.eta.map(|e| (r, e)))
+                .collect();
             assert!(!sent.is_empty(), "{file}");
             for (r, eta) in sent {
-                assert!((eta - r.tf).abs() < tol, "{estimator} {file} round {} agent {}: eta {eta} tf {}", r.round, r.agent, r.tf);
+                assert!(
+                    (eta - r.tf).abs() < tol,
+                    "{estimator} {file} round {} agent {}: eta {eta} tf {}",
+                    r.round,
+                    r.agent,
+                    r.tf
+                );
             }
         }
     }
@@ -24,12 +46,19 @@ fn estimators_return_tf_on_undisturbed_runs() {
 /// exactly: arrival spread and miss below 1e-9.
 #[test]
 fn every_thesis_scenario_meets_exactly_when_undisturbed() {
-    for file in shipped().into_iter().filter(|f| f.to_string_lossy().contains("thesis-")) {
+    for file in shipped()
+        .into_iter()
+        .filter(|f| f.to_string_lossy().contains("thesis-"))
+    {
         for point in points(&file, &QUIET) {
             for m in run(&point, 2) {
                 let spread = m.get("arrival_spread").unwrap();
                 let miss = m.get("max_miss").unwrap();
-                assert!(spread < 1e-9 && miss < 1e-9, "{}: spread {spread} miss {miss}", file.display());
+                assert!(
+                    spread < 1e-9 && miss < 1e-9,
+                    "{}: spread {spread} miss {miss}",
+                    file.display()
+                );
                 assert!(m.success);
             }
         }
@@ -42,7 +71,10 @@ fn every_thesis_scenario_meets_exactly_when_undisturbed() {
 fn thesis_3_1_1_updates_tf_and_mostly_meets() {
     let p = points("experiments/thesis-3.1.1.json", &[]);
     let runs = run(&p[0], 400);
-    let updated = runs.iter().filter(|m| m.get("tf_updates").unwrap() > 0.0).count();
+    let updated = runs
+        .iter()
+        .filter(|m| m.get("tf_updates").unwrap() > 0.0)
+        .count();
     let met = runs.iter().filter(|m| m.success).count();
     assert!(updated > 390, "{updated} of 400 runs changed t_f");
     assert!(met as f64 >= 0.9 * 400.0, "{met} of 400 met");
@@ -60,7 +92,10 @@ fn thesis_3_1_1_updates_tf_and_mostly_meets() {
 fn frozen_agents_neither_send_nor_accept() {
     // T_freeze = 17 with tf0 = 20: every agent is frozen from t = 3 on, so
     // no round (t = 4, 8, …) sends anything and t_f never moves.
-    let p = points("experiments/thesis-3.1.1.json", &[("protocol.t_freeze", "17")]);
+    let p = points(
+        "experiments/thesis-3.1.1.json",
+        &[("protocol.t_freeze", "17")],
+    );
     for m in run(&p[0], 10) {
         assert_eq!(m.get("messages_sent"), Some(0.0));
         assert_eq!(m.get("tf_updates"), Some(0.0));
@@ -70,16 +105,30 @@ fn frozen_agents_neither_send_nor_accept() {
     // agent that was within T_freeze of its t_f.
     let p = points(
         "experiments/thesis-3.1.1.json",
-        &[("protocol.control_period", "0.1"), ("protocol.comm_period", "0.5"), ("protocol.t_freeze", "1.0")],
+        &[
+            ("protocol.control_period", "0.1"),
+            ("protocol.comm_period", "0.5"),
+            ("protocol.t_freeze", "1.0"),
+        ],
     );
     for run_index in 0..20 {
         let (_, rec, _) = traced(&p[0], run_index);
         for c in &rec.changes {
-            assert!(c.old - c.t >= 1.0, "run {run_index}: accepted a change at {} with t_f {}", c.t, c.old);
+            assert!(
+                c.old - c.t >= 1.0,
+                "run {run_index}: accepted a change at {} with t_f {}",
+                c.t,
+                c.old
+            );
         }
         for r in rec.rounds.iter().filter(|r| r.eta.is_none()) {
             // Not sending means arrived or frozen at that instant.
-            assert!(r.tf - r.t < 1.0 || r.tf <= r.t, "run {run_index}: silent at {} with t_f {}", r.t, r.tf);
+            assert!(
+                r.tf - r.t < 1.0 || r.tf <= r.t,
+                "run {run_index}: silent at {} with t_f {}",
+                r.t,
+                r.tf
+            );
         }
     }
 }
@@ -89,7 +138,13 @@ fn frozen_agents_neither_send_nor_accept() {
 #[test]
 fn changing_the_delay_model_keeps_the_disturbance_draws() {
     let a = points("experiments/thesis-3.1.2-all-to-all.json", &[]);
-    let b = points("experiments/thesis-3.1.2-all-to-all.json", &[("network.delay", r#"{"model": "uniform", "low": 0.0, "high": 0.3}"#)]);
+    let b = points(
+        "experiments/thesis-3.1.2-all-to-all.json",
+        &[(
+            "network.delay",
+            r#"{"model": "uniform", "low": 0.0, "high": 0.3}"#,
+        )],
+    );
     for run_index in 0..10 {
         let (_, ra, _) = traced(&a[0], run_index);
         let (_, rb, _) = traced(&b[0], run_index);
