@@ -366,6 +366,24 @@ fn run_validate_fuse_and_merge_succeed_on_good_input() {
     assert!(!tmp.path().join("m").exists());
 }
 
+/// The scaling benchmarks' experiments validate; the small ones run and meet
+/// without disturbance (the large ones are for `cargo bench`).
+#[test]
+fn scale_experiments_validate_and_the_small_ones_run() {
+    for file in crate::common::all_shipped() {
+        let name = file.file_stem().unwrap().to_string_lossy().to_string();
+        if !name.starts_with("scale-") {
+            continue;
+        }
+        bin().arg("validate").arg(&file).assert().success();
+        if name.ends_with("-10") || name.ends_with("-100") {
+            let p = crate::common::points(&file, &crate::common::QUIET);
+            let m = &crate::common::run(&p[0], 1)[0];
+            assert!(m.success, "{name}");
+        }
+    }
+}
+
 /// Every shipped experiment validates and runs with --trace 1, producing
 /// non-empty SVG figures.
 #[test]

@@ -11,8 +11,16 @@ pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// Every shipped experiment file, sorted.
+/// Every shipped experiment file except the `scale-*` benchmarks, sorted.
 pub fn shipped() -> Vec<PathBuf> {
+    all_shipped()
+        .into_iter()
+        .filter(|p| !p.file_name().unwrap().to_string_lossy().starts_with("scale-"))
+        .collect()
+}
+
+/// Every shipped experiment file, sorted.
+pub fn all_shipped() -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("experiments"))
         .unwrap()
         .map(|e| e.unwrap().path())

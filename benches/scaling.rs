@@ -1,0 +1,35 @@
+//! Time per run and events per second as the fleet grows: all-to-all with
+//! N = 10, 100, 1 000 and central unit with N = 10, 1 000, 100 000
+//! (experiments/scale-*.json).
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use rendezvous::experiment::Document;
+use rendezvous::sim::Runner;
+use std::hint::black_box;
+use std::path::Path;
+
+fn scaling(c: &mut Criterion) {
+    let mut g = c.benchmark_group("scaling");
+    g.sample_size(10);
+    for name in [
+        "scale-all-to-all-10",
+        "scale-all-to-all-100",
+        "scale-all-to-all-1000",
+        "scale-central-10",
+        "scale-central-1000",
+        "scale-central-100000",
+    ] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments").join(format!("{name}.json"));
+        let p = Document::load(&path).unwrap().points().unwrap();
+        let sc = &p[0].scenario;
+        let mut r = Runner::new(sc);
+        // Throughput in events: measured once (deterministic for run 0).
+        let events = r.run(sc, 0, None).get("events").unwrap() as u64;
+        g.throughput(Throughput::Elements(events));
+        g.bench_function(name, |b| b.iter(|| black_box(r.run(sc, 0, None))));
+    }
+    g.finish();
+}
+
+criterion_group!(benches, scaling);
+criterion_main!(benches);

@@ -1,0 +1,57 @@
+//! One run of thesis-3.1.2-all-to-all and of thesis-3.2.3b (reused runner),
+//! and a 10 000-run batch on 1 and 2 threads (runs per second).
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use rendezvous::batch::{Options, Shard, execute};
+use rendezvous::experiment::{Document, Point};
+use rendezvous::sim::Runner;
+use std::hint::black_box;
+use std::path::Path;
+
+fn load(name: &str) -> Vec<Point> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments").join(name);
+    Document::load(&path).unwrap().points().unwrap()
+}
+
+fn one_run(c: &mut Criterion) {
+    let mut g = c.benchmark_group("one-run");
+    for name in ["thesis-3.1.2-all-to-all.json", "thesis-3.2.3b.json"] {
+        let p = load(name);
+        let sc = &p[0].scenario;
+        let mut r = Runner::new(sc);
+        let mut i = 0u64;
+        g.bench_function(name.trim_end_matches(".json"), |b| {
+            b.iter(|| {
+                i += 1;
+                black_box(r.run(sc, i, None))
+            })
+        });
+    }
+    g.finish();
+}
+
+fn batch(c: &mut Criterion) {
+    let mut g = c.benchmark_group("batch-10000");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(10_000));
+    let mut p = load("thesis-3.1.2-all-to-all.json");
+    p[0].scenario.runs = 10_000;
+    for threads in [1usize, 2] {
+        g.bench_with_input(BenchmarkId::new("thesis-3.1.2-all-to-all", threads), &threads, |b, &t| {
+            let opts = Options {
+                threads: t,
+                shard: Shard::default(),
+                interrupt: None,
+                progress: None,
+            };
+            b.iter(|| {
+                let r = execute(&p, &opts, |_, _, _| Ok::<(), ()>(())).unwrap();
+                black_box(r.events)
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, one_run, batch);
+criterion_main!(benches);
