@@ -70,8 +70,12 @@ fn flow(c: &mut Criterion) {
         let dt = DU / div as f64;
         let mut err = 0.0;
         let end = rk4(&chain, dt, &mut err);
-        let drift = (0..3).map(|i| (end[i] - final_exact[i]).abs()).fold(0.0, f64::max);
-        eprintln!("rk4 dt = Δu/{div}: max per-interval state error {err:.3e}, final state error {drift:.3e}");
+        let drift = (0..3)
+            .map(|i| (end[i] - final_exact[i]).abs())
+            .fold(0.0, f64::max);
+        eprintln!(
+            "rk4 dt = Δu/{div}: max per-interval state error {err:.3e}, final state error {drift:.3e}"
+        );
         g.bench_with_input(BenchmarkId::new("rk4", div), &dt, |b, &dt| {
             b.iter(|| {
                 let mut e = 0.0;

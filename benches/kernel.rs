@@ -17,7 +17,9 @@ const OPS: usize = 100_000;
 
 fn increments() -> Vec<f64> {
     let mut rng = stream(1, 0, Purpose::Network, 0);
-    (0..1 << 16).map(|_| -rng.random::<f64>().max(1e-12).ln()).collect()
+    (0..1 << 16)
+        .map(|_| -rng.random::<f64>().max(1e-12).ln())
+        .collect()
 }
 
 fn storm(c: &mut Criterion) {
@@ -29,13 +31,20 @@ fn storm(c: &mut Criterion) {
         g.bench_with_input(BenchmarkId::new("kernel", size), &size, |b, &size| {
             let mut q = Queue::new();
             for i in 0..size {
-                q.schedule(Slot::Arrival(i as u32), Time(inc[i & mask]), Kind::Arrival, i as u32);
+                q.schedule(
+                    Slot::Arrival(i as u32),
+                    Time(inc[i & mask]),
+                    Kind::Arrival,
+                    i as u32,
+                );
             }
             let mut k = size;
             b.iter(|| {
                 for _ in 0..OPS {
                     let (slot, key) = q.pop().unwrap();
-                    let Slot::Arrival(i) = slot else { unreachable!() };
+                    let Slot::Arrival(i) = slot else {
+                        unreachable!()
+                    };
                     k += 1;
                     q.schedule(slot, Time(key.time.0 + inc[k & mask]), Kind::Arrival, i);
                 }

@@ -19,7 +19,9 @@ fn scaling(c: &mut Criterion) {
         "scale-central-1000",
         "scale-central-100000",
     ] {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments").join(format!("{name}.json"));
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("experiments")
+            .join(format!("{name}.json"));
         let p = Document::load(&path).unwrap().points().unwrap();
         let sc = &p[0].scenario;
         let mut r = Runner::new(sc);

@@ -9,7 +9,9 @@ use std::hint::black_box;
 use std::path::Path;
 
 fn load(name: &str) -> Vec<Point> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments").join(name);
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("experiments")
+        .join(name);
     Document::load(&path).unwrap().points().unwrap()
 }
 
@@ -37,18 +39,22 @@ fn batch(c: &mut Criterion) {
     let mut p = load("thesis-3.1.2-all-to-all.json");
     p[0].scenario.runs = 10_000;
     for threads in [1usize, 2] {
-        g.bench_with_input(BenchmarkId::new("thesis-3.1.2-all-to-all", threads), &threads, |b, &t| {
-            let opts = Options {
-                threads: t,
-                shard: Shard::default(),
-                interrupt: None,
-                progress: None,
-            };
-            b.iter(|| {
-                let r = execute(&p, &opts, |_, _, _| Ok::<(), ()>(())).unwrap();
-                black_box(r.events)
-            })
-        });
+        g.bench_with_input(
+            BenchmarkId::new("thesis-3.1.2-all-to-all", threads),
+            &threads,
+            |b, &t| {
+                let opts = Options {
+                    threads: t,
+                    shard: Shard::default(),
+                    interrupt: None,
+                    progress: None,
+                };
+                b.iter(|| {
+                    let r = execute(&p, &opts, |_, _, _| Ok::<(), ()>(())).unwrap();
+                    black_box(r.events)
+                })
+            },
+        );
     }
     g.finish();
 }

@@ -51,6 +51,19 @@ pub struct Key {
     pub seq: u64,
 }
 
+impl Key {
+    /// The key of an event.
+    #[inline]
+    pub fn new(time: Time, kind: Kind, agent: u32, seq: u64) -> Key {
+        Key {
+            time,
+            kind,
+            agent,
+            seq,
+        }
+    }
+}
+
 /// The identity of a pending event in the queue.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Slot {
@@ -69,33 +82,57 @@ pub enum Slot {
 }
 
 /// Slots are tiny and never iterated into an output: hash them cheaply and
-/// deterministically (FNV-1a over the written bytes).
+/// deterministically (a multiply-rotate mix of the written words).
 #[derive(Default, Clone, Copy)]
 pub struct SlotHasher(u64);
 
+impl SlotHasher {
+    #[inline]
+    fn mix(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+}
+
 impl Hasher for SlotHasher {
+    #[inline]
     fn finish(&self) -> u64 {
         self.0
     }
     fn write(&mut self, bytes: &[u8]) {
-        let mut h = if self.0 == 0 {
-            0xcbf2_9ce4_8422_2325
-        } else {
-            self.0
-        };
         for b in bytes {
-            h ^= u64::from(*b);
-            h = h.wrapping_mul(0x0100_0000_01b3);
+            self.mix(u64::from(*b));
         }
-        self.0 = h;
+    }
+    #[inline]
+    fn write_u32(&mut self, v: u32) {
+        self.mix(u64::from(v));
+    }
+    #[inline]
+    fn write_u64(&mut self, v: u64) {
+        self.mix(v);
+    }
+    #[inline]
+    fn write_isize(&mut self, v: isize) {
+        self.mix(v as u64);
+    }
+    #[inline]
+    fn write_usize(&mut self, v: usize) {
+        self.mix(v as u64);
     }
 }
 
 /// The event queue.
+///
+/// `pop` leaves the popped slot in the heap until the next queue operation:
+/// when its handler reschedules the same slot (the next control instant,
+/// the next message of a stream), that is one in-place priority change
+/// instead of a removal and an insertion.
 #[derive(Default)]
 pub struct Queue {
     pq: PriorityQueue<Slot, Reverse<Key>, BuildHasherDefault<SlotHasher>>,
     seq: u64,
+    /// The slot last returned by `pop`, still in `pq` unless rescheduled.
+    current: Option<Slot>,
 }
 
 impl Queue {
@@ -108,49 +145,69 @@ impl Queue {
     pub fn clear(&mut self) {
         self.pq.clear();
         self.seq = 0;
+        self.current = None;
+    }
+
+    /// Drops the last popped slot if its handler did not reschedule it.
+    #[inline]
+    fn settle(&mut self) {
+        if let Some(c) = self.current.take() {
+            if self.pq.peek().is_some_and(|(s, _)| *s == c) {
+                self.pq.pop();
+            } else {
+                self.pq.remove(&c);
+            }
+        }
     }
 
     /// Schedules (or reschedules) `slot` at `time`.
     pub fn schedule(&mut self, slot: Slot, time: Time, kind: Kind, agent: u32) {
         self.seq += 1;
-        let key = Key {
-            time,
-            kind,
-            agent,
-            seq: self.seq,
-        };
-        self.pq.push(slot, Reverse(key));
+        self.schedule_key(slot, Key::new(time, kind, agent, self.seq));
     }
 
     /// Schedules `slot` with a fully given key (message streams carry their
     /// own scheduling order).
     pub fn schedule_key(&mut self, slot: Slot, key: Key) {
-        self.pq.push(slot, Reverse(key));
+        if self.current == Some(slot) {
+            self.current = None;
+            self.pq.change_priority(&slot, Reverse(key));
+        } else {
+            self.pq.push(slot, Reverse(key));
+        }
     }
 
     /// Removes a pending slot, if any.
     pub fn cancel(&mut self, slot: Slot) {
+        if self.current == Some(slot) {
+            self.current = None;
+        }
         self.pq.remove(&slot);
     }
 
     /// The earliest pending event, without removing it.
-    pub fn peek(&self) -> Option<(Slot, Key)> {
+    pub fn peek(&mut self) -> Option<(Slot, Key)> {
+        self.settle();
         self.pq.peek().map(|(s, k)| (*s, k.0))
     }
 
     /// Removes and returns the earliest pending event.
     pub fn pop(&mut self) -> Option<(Slot, Key)> {
-        self.pq.pop().map(|(s, k)| (s, k.0))
+        self.settle();
+        let (s, k) = self.pq.peek().map(|(s, k)| (*s, k.0))?;
+        self.current = Some(s);
+        Some((s, k))
     }
 
     /// Number of pending slots.
-    pub fn len(&self) -> usize {
+    pub fn len(&mut self) -> usize {
+        self.settle();
         self.pq.len()
     }
 
     /// True when nothing is pending.
-    pub fn is_empty(&self) -> bool {
-        self.pq.is_empty()
+    pub fn is_empty(&mut self) -> bool {
+        self.len() == 0
     }
 }
 
@@ -185,12 +242,7 @@ pub struct Msg {
 impl Msg {
     /// The queue key of this message.
     pub fn key(&self) -> Key {
-        Key {
-            time: self.time,
-            kind: Kind::Message,
-            agent: self.order,
-            seq: self.seq,
-        }
+        Key::new(self.time, Kind::Message, self.order, self.seq)
     }
 }
 
@@ -311,6 +363,33 @@ mod tests {
                 (Kind::Trace, 0)
             ]
         );
+    }
+
+    #[test]
+    fn key_order_matches_total_cmp_of_times() {
+        let ts = [
+            -3.5,
+            -0.0,
+            0.0,
+            1e-300,
+            0.1,
+            0.30000000000000004,
+            4.0,
+            1e300,
+        ];
+        for a in ts {
+            for b in ts {
+                let (ka, kb) = (
+                    Key::new(Time(a), Kind::Round, 0, 0),
+                    Key::new(Time(b), Kind::Round, 0, 0),
+                );
+                assert_eq!(ka.cmp(&kb), a.total_cmp(&b), "{a} vs {b}");
+            }
+        }
+        let t = Time(1.0);
+        assert!(Key::new(t, Kind::Message, 9, 9) < Key::new(t, Kind::Deadline, 0, 0));
+        assert!(Key::new(t, Kind::Control, 1, 0) < Key::new(t, Kind::Control, 2, 0));
+        assert!(Key::new(t, Kind::Control, 1, 3) < Key::new(t, Kind::Control, 1, 4));
     }
 
     #[test]

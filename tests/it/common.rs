@@ -15,7 +15,12 @@ pub fn root() -> PathBuf {
 pub fn shipped() -> Vec<PathBuf> {
     all_shipped()
         .into_iter()
-        .filter(|p| !p.file_name().unwrap().to_string_lossy().starts_with("scale-"))
+        .filter(|p| {
+            !p.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with("scale-")
+        })
         .collect()
 }
 
