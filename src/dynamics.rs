@@ -113,9 +113,12 @@ impl Chain {
     pub fn plan(&self, x: &AxisState, goal: &AxisState, t: f64) -> (Poly, f64) {
         let n = self.n;
         let phi = self.free_flow(x, t);
+        // T^(n−i−1/2) and T^(−1/2−k) from one square root and integer powers
+        // (powf dominated the profile).
+        let root = t.sqrt();
         let mut sd = [0.0; MAX_ORDER]; // S⁻¹ d
         for i in 0..n {
-            sd[i] = (goal[i] - phi[i]) / t.powf(n as f64 - i as f64 - 0.5);
+            sd[i] = (goal[i] - phi[i]) / (t.powi((n - i - 1) as i32) * root);
         }
         let mut mu = [0.0; MAX_ORDER];
         let mut energy = 0.0;
@@ -124,10 +127,11 @@ impl Chain {
             energy += 0.5 * sd[i] * mu[i];
         }
         let mut c = [0.0; MAX_ORDER];
+        let mut scale = 1.0 / root; // (−1)^k T^(−1/2−k) / k!
         for (k, ck) in c.iter_mut().enumerate().take(n) {
             let s: f64 = (0..n - k).map(|i| mu[i] / factorial(n - 1 - i - k)).sum();
-            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
-            *ck = sign * t.powf(-0.5 - k as f64) / factorial(k) * s;
+            *ck = scale * s;
+            scale *= -1.0 / (t * (k + 1) as f64);
         }
         (Poly::new(&c[..n]), energy)
     }

@@ -1,6 +1,7 @@
 //! Integration tests: one binary, one file per behaviour area.
 
 mod cli;
+mod cluster;
 mod common;
 mod core;
 mod montecarlo;
