@@ -27,10 +27,9 @@ fn events() -> Vec<(f64, Option<f64>)> {
 fn tf_at(t: f64) -> f64 {
     CHANGES
         .iter()
-        .filter(|c| c.0 <= t)
-        .map(|c| c.1)
-        .last()
-        .unwrap_or(20.0)
+        .rev()
+        .find(|c| c.0 <= t)
+        .map_or(20.0, |c| c.1)
 }
 
 /// Exact: advance to each event, replan from the true state.
