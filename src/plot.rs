@@ -57,8 +57,10 @@ pub struct Line {
     pub points: Vec<(f64, f64)>,
     /// Palette index.
     pub color: usize,
-    /// Draw dashed-looking (thin grey) as a reference line.
+    /// Draw as a grey reference line.
     pub reference: bool,
+    /// Draw circles at the points instead of a line.
+    pub markers: bool,
 }
 
 /// Draws lines into an SVG string.
@@ -104,6 +106,12 @@ fn line_chart(
             } else {
                 color(l.color).stroke_width(2)
             };
+            if l.markers {
+                chart
+                    .draw_series(l.points.iter().map(|p| Circle::new(*p, 4, style.filled())))
+                    .map_err(err)?;
+                continue;
+            }
             let series = chart
                 .draw_series(LineSeries::new(l.points.iter().copied(), style))
                 .map_err(err)?;
@@ -176,6 +184,7 @@ pub fn run_figures(
                 points: per(&|s| Some((s.t, s.p)), i, 0),
                 color: i,
                 reference: false,
+                markers: false,
             });
         }
         lines.push(Line {
@@ -183,6 +192,7 @@ pub fn run_figures(
             points: times.iter().map(|&t| (t, sc.target_at(0, t))).collect(),
             color: 0,
             reference: true,
+            markers: false,
         });
         emit(
             "positions",
@@ -203,6 +213,7 @@ pub fn run_figures(
                 points: xs.iter().zip(&ys).map(|(a, b)| (a.1, b.1)).collect(),
                 color: i,
                 reference: false,
+                markers: false,
             });
         }
         lines.push(Line {
@@ -213,6 +224,7 @@ pub fn run_figures(
                 .collect(),
             color: 0,
             reference: true,
+            markers: false,
         });
         emit(
             "trajectories",
@@ -248,6 +260,7 @@ pub fn run_figures(
                     points: per(&|s| Some((s.t, f(s))), i, ax),
                     color: i * sc.d + ax,
                     reference: false,
+                    markers: false,
                 });
             }
         }
@@ -282,6 +295,7 @@ pub fn run_figures(
             points: pts,
             color: i,
             reference: false,
+            markers: false,
         });
     }
     let ydesc = if sc.d == 1 {
@@ -300,31 +314,37 @@ pub fn run_figures(
         )?,
     )?;
 
-    // t_f at communication instants (step lines through the round log).
+    // t_f over time (steps through every sample) with circles at the
+    // communication instants where the vehicle sent its ETA.
     let mut lines = Vec::new();
     for i in 0..n_agents {
-        let mut pts = vec![(sc.clock.t0, sc.tf0)];
-        for r in rec.rounds.iter().filter(|r| r.agent == i) {
-            pts.push((r.t, r.tf));
-        }
-        // Changes between rounds (late-accepted messages) as steps.
-        let mut all: Vec<(f64, f64)> = pts;
-        for c in rec.changes.iter().filter(|c| c.agent == i) {
-            all.push((c.t, c.new));
-        }
-        all.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let mut steps = Vec::new();
-        for (k, p) in all.iter().enumerate() {
-            if k > 0 {
-                steps.push((p.0, all[k - 1].1));
+        let mut steps: Vec<(f64, f64)> = Vec::new();
+        for s in rec.samples.iter().filter(|s| s.agent == i && s.axis == 0) {
+            if let Some(&(_, prev)) = steps.last() {
+                if prev != s.tf {
+                    steps.push((s.t, prev));
+                }
             }
-            steps.push(*p);
+            steps.push((s.t, s.tf));
         }
         lines.push(Line {
             label: agent_label(i),
             points: steps,
             color: i,
             reference: false,
+            markers: false,
+        });
+        lines.push(Line {
+            label: String::new(),
+            points: rec
+                .rounds
+                .iter()
+                .filter(|r| r.agent == i && r.eta.is_some())
+                .map(|r| (r.t, r.tf))
+                .collect(),
+            color: i,
+            reference: false,
+            markers: true,
         });
     }
     emit(
@@ -422,6 +442,7 @@ pub fn sweep_figures(
                 .collect(),
             color: 1,
             reference: false,
+            markers: false,
         },
         Line {
             label: "5 % / 95 % quantiles".into(),
@@ -431,6 +452,7 @@ pub fn sweep_figures(
                 .collect(),
             color: 0,
             reference: true,
+            markers: false,
         },
         Line {
             label: String::new(),
@@ -440,6 +462,7 @@ pub fn sweep_figures(
                 .collect(),
             color: 0,
             reference: true,
+            markers: false,
         },
     ];
     let svg = line_chart(
