@@ -320,10 +320,8 @@ pub fn run_figures(
     for i in 0..n_agents {
         let mut steps: Vec<(f64, f64)> = Vec::new();
         for s in rec.samples.iter().filter(|s| s.agent == i && s.axis == 0) {
-            if let Some(&(_, prev)) = steps.last() {
-                if prev != s.tf {
-                    steps.push((s.t, prev));
-                }
+            if let Some(&(_, prev)) = steps.last().filter(|p| p.1 != s.tf) {
+                steps.push((s.t, prev));
             }
             steps.push((s.t, s.tf));
         }
