@@ -428,63 +428,49 @@ fn sweep_plots(
 }
 
 fn write_traces(dir: &Path, prefix: &str, rec: &Recorder) -> Result<(), Failure> {
-    let csv_err = |e: csv::Error| Failure::Other(e.into());
-    let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(["t", "agent", "axis", "p", "v", "a", "u", "tf"])
-        .map_err(csv_err)?;
-    for s in &rec.samples {
-        w.write_record([
-            output::num(Some(s.t)),
-            s.agent.to_string(),
-            s.axis.to_string(),
-            output::num(Some(s.p)),
-            output::num(Some(s.v)),
-            output::num(Some(s.a)),
-            output::num(Some(s.u)),
-            output::num(Some(s.tf)),
-        ])
-        .map_err(csv_err)?;
-    }
-    let bytes = w
-        .into_inner()
-        .map_err(|e| Failure::Other(anyhow::anyhow!("{e}")))?;
-    write_atomic(&dir.join(format!("{prefix}.csv")), &bytes)?;
-
-    let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(["round", "t", "agent", "eta", "tf"])
-        .map_err(csv_err)?;
-    for r in &rec.rounds {
-        w.write_record([
-            r.round.to_string(),
-            output::num(Some(r.t)),
-            r.agent.to_string(),
-            output::num(r.eta),
-            output::num(Some(r.tf)),
-        ])
-        .map_err(csv_err)?;
-    }
-    let bytes = w
-        .into_inner()
-        .map_err(|e| Failure::Other(anyhow::anyhow!("{e}")))?;
-    write_atomic(&dir.join(format!("{prefix}-rounds.csv")), &bytes)?;
-
-    let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(["t", "agent", "old_tf", "new_tf", "clamped"])
-        .map_err(csv_err)?;
-    for c in &rec.changes {
-        w.write_record([
-            output::num(Some(c.t)),
-            c.agent.to_string(),
-            output::num(Some(c.old)),
-            output::num(Some(c.new)),
-            c.clamped.to_string(),
-        ])
-        .map_err(csv_err)?;
-    }
-    let bytes = w
-        .into_inner()
-        .map_err(|e| Failure::Other(anyhow::anyhow!("{e}")))?;
-    write_atomic(&dir.join(format!("{prefix}-tf.csv")), &bytes)?;
+    let f = |v: f64| output::num(Some(v));
+    output::write_csv(
+        &dir.join(format!("{prefix}.csv")),
+        &["t", "agent", "axis", "p", "v", "a", "u", "tf"],
+        rec.samples.iter().map(|s| {
+            vec![
+                f(s.t),
+                s.agent.to_string(),
+                s.axis.to_string(),
+                f(s.p),
+                f(s.v),
+                f(s.a),
+                f(s.u),
+                f(s.tf),
+            ]
+        }),
+    )?;
+    output::write_csv(
+        &dir.join(format!("{prefix}-rounds.csv")),
+        &["round", "t", "agent", "eta", "tf"],
+        rec.rounds.iter().map(|r| {
+            vec![
+                r.round.to_string(),
+                f(r.t),
+                r.agent.to_string(),
+                output::num(r.eta),
+                f(r.tf),
+            ]
+        }),
+    )?;
+    output::write_csv(
+        &dir.join(format!("{prefix}-tf.csv")),
+        &["t", "agent", "old_tf", "new_tf", "clamped"],
+        rec.changes.iter().map(|c| {
+            vec![
+                f(c.t),
+                c.agent.to_string(),
+                f(c.old),
+                f(c.new),
+                c.clamped.to_string(),
+            ]
+        }),
+    )?;
     Ok(())
 }
 

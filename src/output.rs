@@ -61,6 +61,23 @@ fn tmp_path(path: &Path) -> PathBuf {
     path.with_file_name(name)
 }
 
+/// Writes a small CSV file atomically from a header and rows.
+pub fn write_csv(
+    path: &Path,
+    header: &[&str],
+    rows: impl Iterator<Item = Vec<String>>,
+) -> io::Result<()> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(header)?;
+    for row in rows {
+        w.write_record(&row)?;
+    }
+    let bytes = w
+        .into_inner()
+        .map_err(|e| io::Error::other(e.to_string()))?;
+    write_atomic(path, &bytes)
+}
+
 /// Prepares an output folder: creates it, or refuses an existing non-empty
 /// one unless `force`, in which case this tool's own outputs are removed
 /// first (nothing else in the folder is touched).
