@@ -3,7 +3,7 @@
 
 use nalgebra::{Complex, SMatrix};
 
-/// All complex roots of `c[0] + c[1] x + … + c[d] x^d` (c[d] ≠ 0, finite),
+/// All complex roots of `c[0] + c[1] x + … + c[d] x^d` (`c[d]` ≠ 0, finite),
 /// as eigenvalues of the companion matrix (backward stable). Degree 1 is
 /// solved directly. Non-finite or degenerate input yields no roots.
 pub fn complex_roots(c: &[f64], out: &mut Vec<Complex<f64>>) {

@@ -119,3 +119,27 @@ fn moving_target_is_intercepted_with_its_velocity() {
         assert!(!rec.samples.is_empty());
     }
 }
+
+/// Three axes with a moving target: a common t_f, exact interception.
+#[test]
+fn three_axes_meet_a_moving_target_exactly() {
+    let doc = Document::from_value(
+        json!({
+            "name": "three-d",
+            "dynamics": {"order": 3, "axes": 3},
+            "target": {"position": [1, -2, 0.5], "velocity": [0.3, 0.1, -0.2]},
+            "protocol": {"tf0": 12.0, "control_period": 0.25, "comm_period": 2.0, "estimator": "history-fit"},
+            "agents": [{"position": [10, 4, -3]}, {"position": [-5, 8, 6], "velocity": [0.2, 0, 0]}, {"position": [0, -9, 2]}]
+        }),
+        "inline",
+        std::path::Path::new("."),
+    )
+    .unwrap();
+    let p = doc.points().unwrap();
+    let (m, _, runner) = traced(&p[0], 0);
+    assert!(m.success);
+    assert!(m.get("arrival_spread").unwrap() < 1e-9 && m.get("max_miss").unwrap() < 1e-9);
+    for a in runner.agents() {
+        assert!((a.arrival_time - 12.0).abs() < 1e-6);
+    }
+}

@@ -186,3 +186,48 @@ fn central_unit_decision_modes_agree_on_value_but_not_on_time() {
         "some round must show different decision instants"
     );
 }
+
+/// A trace delay model read from a file next to the network model replays
+/// the recorded delays: every message of round 1 late, of round 2 on time.
+#[test]
+fn trace_delays_from_a_file_drive_a_simulation() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    std::fs::create_dir_all(dir.join("models")).unwrap();
+    // Central unit, 3 agents: round 1 all late (h_max = 1), round 2 timely, one lost.
+    std::fs::write(
+        dir.join("models/delays.json"),
+        json!({"rounds": [[1.5, 2.0, 1.2], [0.1, null, 0.3]]}).to_string(),
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("models/net.json"),
+        json!({"topology": "central-unit", "delay": {"model": "trace", "file": "delays.json"}, "h_max": 1.0}).to_string(),
+    )
+    .unwrap();
+    let mut doc: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("experiments/thesis-3.1.2-central.json")).unwrap(),
+    )
+    .unwrap();
+    for key in ["dynamics", "target", "disturbance"] {
+        let rel = doc[key].as_str().unwrap().to_string();
+        doc[key] = serde_json::from_str(
+            &std::fs::read_to_string(root().join("experiments").join(rel)).unwrap(),
+        )
+        .unwrap();
+    }
+    doc["network"] = json!("models/net.json");
+    let file = dir.join("e.json");
+    std::fs::write(&file, doc.to_string()).unwrap();
+    let d = rendezvous::experiment::Document::load(&file).unwrap();
+    let p = d.points().unwrap();
+    let (m, _, runner) = traced(&p[0], 0);
+    let AnyTopology::CentralUnit(cu) = runner.topology() else {
+        panic!()
+    };
+    // Round 1 at t = 4: nothing timely; round 2 at t = 8: arrivals at 8.1 and 8.3.
+    assert!(cu.decisions.iter().all(|d| d.0 > 8.0));
+    assert!(cu.decisions.iter().any(|d| (d.0 - 8.1).abs() < 1e-12));
+    assert!(m.get("messages_late").unwrap() >= 3.0);
+    assert!(m.get("messages_lost").unwrap() >= 1.0);
+}
