@@ -27,17 +27,39 @@ pub const OWNED: [&str; 8] = [
     "summary.txt",
 ];
 
-/// Number formatting: shortest round-trip decimal form; undefined → empty.
+/// Number formatting: the shortest digits that round-trip, positional for
+/// 1e-5 ≤ |x| < 1e15 (integers without a fraction), scientific outside;
+/// undefined or non-finite → empty.
 pub fn num(v: Option<f64>) -> String {
     match v {
         Some(x) if x.is_finite() => {
             if x == x.trunc() && x.abs() < 1e15 {
                 format!("{}", x as i64)
-            } else {
+            } else if x.abs() >= 1e-5 && x.abs() < 1e15 {
                 format!("{x}")
+            } else {
+                format!("{x:e}")
             }
         }
         _ => String::new(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::num;
+
+    #[test]
+    fn numbers_round_trip_in_their_shortest_form() {
+        for x in [0.1, 1.2, 5.0, -3.0, 6.071532165918825e-18, 1e300, 123456.789, 2.5e-5, -0.0, 1e15, 7e-310] {
+            let s = num(Some(x));
+            assert_eq!(s.parse::<f64>().unwrap(), x, "{s}");
+        }
+        assert_eq!(num(Some(1.2)), "1.2");
+        assert_eq!(num(Some(5.0)), "5");
+        assert_eq!(num(Some(6.071532165918825e-18)), "6.071532165918825e-18");
+        assert_eq!(num(Some(f64::NAN)), "");
+        assert_eq!(num(None), "");
     }
 }
 
