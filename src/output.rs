@@ -51,7 +51,19 @@ mod tests {
 
     #[test]
     fn numbers_round_trip_in_their_shortest_form() {
-        for x in [0.1, 1.2, 5.0, -3.0, 6.071532165918825e-18, 1e300, 123456.789, 2.5e-5, -0.0, 1e15, 7e-310] {
+        for x in [
+            0.1,
+            1.2,
+            5.0,
+            -3.0,
+            6.071532165918825e-18,
+            1e300,
+            123456.789,
+            2.5e-5,
+            -0.0,
+            1e15,
+            7e-310,
+        ] {
             let s = num(Some(x));
             assert_eq!(s.parse::<f64>().unwrap(), x, "{s}");
         }
