@@ -45,36 +45,6 @@ pub fn num(v: Option<f64>) -> String {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::num;
-
-    #[test]
-    fn numbers_round_trip_in_their_shortest_form() {
-        for x in [
-            0.1,
-            1.2,
-            5.0,
-            -3.0,
-            6.071532165918825e-18,
-            1e300,
-            123456.789,
-            2.5e-5,
-            -0.0,
-            1e15,
-            7e-310,
-        ] {
-            let s = num(Some(x));
-            assert_eq!(s.parse::<f64>().unwrap(), x, "{s}");
-        }
-        assert_eq!(num(Some(1.2)), "1.2");
-        assert_eq!(num(Some(5.0)), "5");
-        assert_eq!(num(Some(6.071532165918825e-18)), "6.071532165918825e-18");
-        assert_eq!(num(Some(f64::NAN)), "");
-        assert_eq!(num(None), "");
-    }
-}
-
 /// Writes `bytes` to `path` through a temp file and a rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
     let tmp = tmp_path(path);
@@ -395,4 +365,34 @@ pub fn table(name: &str, reports: &[PointReport], batch: &BatchResult) -> String
         );
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::num;
+
+    #[test]
+    fn numbers_round_trip_in_their_shortest_form() {
+        for x in [
+            0.1,
+            1.2,
+            5.0,
+            -3.0,
+            6.071532165918825e-18,
+            1e300,
+            123456.789,
+            2.5e-5,
+            -0.0,
+            1e15,
+            7e-310,
+        ] {
+            let s = num(Some(x));
+            assert_eq!(s.parse::<f64>().unwrap(), x, "{s}");
+        }
+        assert_eq!(num(Some(1.2)), "1.2");
+        assert_eq!(num(Some(5.0)), "5");
+        assert_eq!(num(Some(6.071532165918825e-18)), "6.071532165918825e-18");
+        assert_eq!(num(Some(f64::NAN)), "");
+        assert_eq!(num(None), "");
+    }
 }
