@@ -231,3 +231,35 @@ fn trace_delays_from_a_file_drive_a_simulation() {
     assert!(m.get("messages_late").unwrap() >= 3.0);
     assert!(m.get("messages_lost").unwrap() >= 1.0);
 }
+
+/// Replayed through `fuse`, on-arrival and deadline decisions leave every
+/// agent with the same t_f after every round (only the instants differ).
+#[test]
+fn central_unit_decision_modes_agree_after_every_replayed_round() {
+    let mut s = 11u64;
+    for fallback in ["last-received", "previous-final-time"] {
+        let rounds: Vec<serde_json::Value> = (0..6)
+            .map(|_| {
+                let eta: Vec<f64> = (0..5).map(|_| 10.0 + 10.0 * lcg(&mut s)).collect();
+                let delay: Vec<serde_json::Value> = (0..5)
+                    .map(|_| {
+                        let u = lcg(&mut s);
+                        if u < 0.1 {
+                            serde_json::Value::Null
+                        } else {
+                            json!(1.6 * u)
+                        }
+                    })
+                    .collect();
+                json!({"eta": eta, "delay": delay})
+            })
+            .collect();
+        let run = |decision: &str| {
+            replay(
+                json!({"topology": "central-unit", "rule": "min", "fallback": fallback, "decision": decision,
+                          "h_max": 1.0, "initial_tf": 20.0, "rounds": rounds}),
+            )
+        };
+        assert_eq!(run("on-arrival"), run("deadline"), "{fallback}");
+    }
+}
