@@ -9,7 +9,9 @@
 //!
 //! Min and max are maintained incrementally (O(1) per update unless the
 //! current extreme is overwritten by a worse value), so an all-to-all round
-//! with N² arrivals does not cost N³.
+//! with N² arrivals does not cost N³. The median keeps a sorted copy
+//! (binary search and one short memmove per update). The mean is summed in
+//! index order at each query, as SPEC §4 defines it (O(N)).
 
 use serde::{Deserialize, Serialize};
 
@@ -46,7 +48,8 @@ pub struct Table {
     v: Vec<f64>,
     rule: Rule,
     fused: f64,
-    scratch: Vec<f64>,
+    /// The entries in ascending order (median rule only).
+    sorted: Vec<f64>,
 }
 
 impl Table {
@@ -63,6 +66,10 @@ impl Table {
         self.v.resize(n, init);
         self.rule = rule;
         self.fused = init;
+        self.sorted.clear();
+        if rule == Rule::Median {
+            self.sorted.resize(n, init);
+        }
     }
 
     /// The entries.
@@ -75,14 +82,8 @@ impl Table {
         match self.rule {
             Rule::Min | Rule::Max => self.fused,
             Rule::Median => {
-                self.scratch.clear();
-                self.scratch.extend_from_slice(&self.v);
-                let k = (self.v.len().max(1) - 1) / 2;
-                if self.scratch.is_empty() {
-                    return self.fused;
-                }
-                let (_, m, _) = self.scratch.select_nth_unstable_by(k, f64::total_cmp);
-                *m
+                let k = (self.sorted.len().max(1) - 1) / 2;
+                self.sorted.get(k).copied().unwrap_or(self.fused)
             }
             Rule::Mean => {
                 if self.v.is_empty() {
@@ -114,7 +115,13 @@ impl Table {
                     self.fused = self.v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
                 }
             }
-            Rule::Median | Rule::Mean => {}
+            Rule::Median => {
+                let at = self.sorted.partition_point(|x| x.total_cmp(&old).is_lt());
+                self.sorted.remove(at);
+                let to = self.sorted.partition_point(|x| x.total_cmp(&value).is_lt());
+                self.sorted.insert(to, value);
+            }
+            Rule::Mean => {}
         }
         self.fused()
     }
@@ -131,6 +138,11 @@ impl Table {
             Rule::Max => self.v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
             _ => value,
         };
+        if self.rule == Rule::Median {
+            self.sorted.clear();
+            self.sorted.extend_from_slice(&self.v);
+            self.sorted.sort_unstable_by(f64::total_cmp);
+        }
     }
 }
 
@@ -152,6 +164,44 @@ mod tests {
                 t.set(i, *v);
             }
             assert!((t.fused() - expect).abs() < 1e-12, "{rule:?}");
+        }
+    }
+
+    /// The incremental rules agree with recomputing F from scratch after
+    /// every update (a slow, obviously-correct reference).
+    #[test]
+    fn incremental_rules_match_a_full_recomputation() {
+        let mut state = 5u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 33) as f64 / (1u64 << 31) as f64
+        };
+        for rule in [Rule::Min, Rule::Max, Rule::Median, Rule::Mean] {
+            for n in [1usize, 2, 5, 8] {
+                let mut t = Table::new(n, 20.0, rule);
+                for step in 0..400 {
+                    let i = (next() * n as f64) as usize % n;
+                    // Repeated values exercise ties.
+                    let v = (next() * 8.0).floor() + 10.0;
+                    let got = if step % 50 == 49 {
+                        t.reset_except(Some(i), v);
+                        t.fused()
+                    } else {
+                        t.set(i, v)
+                    };
+                    let mut sorted = t.entries().to_vec();
+                    sorted.sort_by(f64::total_cmp);
+                    let expect = match rule {
+                        Rule::Min => sorted[0],
+                        Rule::Max => sorted[n - 1],
+                        Rule::Median => sorted[(n - 1) / 2],
+                        Rule::Mean => t.entries().iter().sum::<f64>() / n as f64,
+                    };
+                    assert_eq!(got, expect, "{rule:?} n={n} step {step}");
+                }
+            }
         }
     }
 
