@@ -363,6 +363,7 @@ fn finish_outputs(
             std::fs::create_dir_all(&plots)?;
             let prefix = format!("point{pi}-run{run}");
             write_traces(&traces, &prefix, &rec)?;
+            write_agents(&traces, &prefix, &runner)?;
             let title = format!("{} (point {pi}, run {run})", sc.name);
             plot::run_figures(&plots, &prefix, sc, &rec, &title)?;
             if run == 0 {
@@ -468,6 +469,43 @@ fn write_traces(dir: &Path, prefix: &str, rec: &Recorder) -> Result<(), Failure>
                 f(c.old),
                 f(c.new),
                 c.clamped.to_string(),
+            ]
+        }),
+    )?;
+    Ok(())
+}
+
+/// Per-agent results of a traced run (SPEC §9's per-agent metrics).
+fn write_agents(dir: &Path, prefix: &str, runner: &Runner) -> Result<(), Failure> {
+    let f = |v: f64| output::num(Some(v));
+    let miss = runner.miss();
+    output::write_csv(
+        &dir.join(format!("{prefix}-agents.csv")),
+        &[
+            "agent",
+            "arrived",
+            "arrival_time",
+            "miss",
+            "terminal_error",
+            "terminal_speed_error",
+            "energy",
+            "peak_input",
+            "tf_updates",
+            "clamped_updates",
+        ],
+        runner.agents().iter().enumerate().map(|(i, a)| {
+            let at_arrival = |v: f64| if a.arrived { f(v) } else { String::new() };
+            vec![
+                i.to_string(),
+                a.arrived.to_string(),
+                at_arrival(a.arrival_time),
+                f(miss.get(i).copied().unwrap_or(0.0)),
+                at_arrival(a.terminal_error),
+                at_arrival(a.terminal_speed_error),
+                f(a.energy),
+                f(a.peak),
+                a.tf_updates.to_string(),
+                a.clamped.to_string(),
             ]
         }),
     )?;

@@ -159,6 +159,11 @@ impl Runner {
         &self.topology
     }
 
+    /// miss[i] = ‖p_i(t*) − p_T(t*)‖ of the last run (0 when nobody arrived).
+    pub fn miss(&self) -> &[f64] {
+        &self.miss
+    }
+
     /// Runs run `run` of `sc`; records traces into `rec` when given.
     pub fn run(&mut self, sc: &Scenario, run: u64, mut rec: Option<&mut Recorder>) -> RunMetrics {
         let n_agents = sc.agents();

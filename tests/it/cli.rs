@@ -415,5 +415,13 @@ fn every_shipped_experiment_validates_and_traces() {
             assert!(svg.len() > 1500, "{} is nearly empty", p.display());
         }
         assert!(Path::new(&out.join("traces/point0-run0.csv")).exists());
+        let agents = std::fs::read_to_string(out.join("traces/point0-run0-agents.csv")).unwrap();
+        let p = crate::common::points(&rel, &[]);
+        assert_eq!(
+            agents.lines().count(),
+            1 + p[0].scenario.agents(),
+            "{}",
+            rel.display()
+        );
     }
 }
