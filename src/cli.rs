@@ -124,6 +124,9 @@ pub fn main() -> ExitCode {
 
 const CLI: &str = "command line";
 
+/// Largest fleet that `--trace` (and the sweep overlay figure) records.
+pub const MAX_TRACED_AGENTS: usize = 100;
+
 fn load(
     experiment: &Path,
     set: &[String],
@@ -370,7 +373,7 @@ fn finish_outputs(
                 keep = Some(rec);
             }
         }
-        if sweep && keep.is_none() && lo == 0 && hi > 0 {
+        if sweep && keep.is_none() && lo == 0 && hi > 0 && sc.agents() <= MAX_TRACED_AGENTS {
             let mut rec = Recorder::default();
             runner.run(sc, 0, Some(&mut rec));
             keep = Some(rec);

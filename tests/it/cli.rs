@@ -269,6 +269,27 @@ fn bad_inputs_exit_2_naming_the_path_and_write_nothing() {
     }
 }
 
+/// Tracing a large fleet is refused up front (it would record every agent
+/// at every event).
+#[test]
+fn tracing_a_large_fleet_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("o");
+    let a = bin()
+        .args([
+            "run",
+            "experiments/scale-central-1000.json",
+            "--trace",
+            "1",
+            "--out",
+        ])
+        .arg(&out)
+        .assert()
+        .code(2);
+    assert!(String::from_utf8_lossy(&a.get_output().stderr).contains("--trace"));
+    assert!(!out.exists());
+}
+
 /// A model file's error names the model file, not only the experiment.
 #[test]
 fn errors_inside_model_files_name_the_model_file() {
