@@ -238,6 +238,16 @@ fn dispatch(cli: Cli) -> Result<ExitCode, Failure> {
                     "{CLI}: --trace: at most 1000 traced runs per point"
                 )));
             }
+            let most = points
+                .iter()
+                .map(|p| p.scenario.agents())
+                .max()
+                .unwrap_or(0);
+            if trace > 0 && most > MAX_TRACED_AGENTS {
+                return Err(Failure::Input(format!(
+                    "{CLI}: --trace: traces record every agent at every event; at most {MAX_TRACED_AGENTS} agents, this experiment has {most}"
+                )));
+            }
             let name = points[0].scenario.name.clone();
             let dir = out.unwrap_or_else(|| Path::new("results").join(&name));
             output::prepare_dir(&dir, force).map_err(Failure::Input)?;
