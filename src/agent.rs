@@ -54,6 +54,13 @@ impl Agent {
         };
     }
 
+    /// En route and not frozen at `t`: computes, sends and accepts values
+    /// (frozen: fewer than `t_freeze` seconds left to t_f, SPEC §3).
+    #[inline]
+    pub fn listening(&self, t: f64, t_freeze: f64) -> bool {
+        !self.arrived && !(self.tf - t < t_freeze)
+    }
+
     /// Applied input on `axis` in local time from `seg_start`.
     #[inline]
     pub fn applied(&self, axis: usize) -> Poly {

@@ -50,13 +50,12 @@ impl Fleet for FleetView<'_, '_> {
         !self.agents[i].arrived
     }
     fn listening(&self, i: usize, t: Time) -> bool {
-        let a = &self.agents[i];
-        !a.arrived && !(a.tf - t.0 < self.sc.t_freeze)
+        self.agents[i].listening(t.0, self.sc.t_freeze)
     }
     fn tf(&self, i: usize) -> f64 {
         self.agents[i].tf
     }
-    fn eta(&mut self, i: usize, k: u32, t: Time) -> f64 {
+    fn eta(&mut self, i: usize, _round: u32, t: Time) -> f64 {
         let sc = self.sc;
         let a = &mut self.agents[i];
         a.advance(&sc.chain, sc.d, t.0);
@@ -79,7 +78,7 @@ impl Fleet for FleetView<'_, '_> {
         });
         let eta = self.est.eta(&sc.chain, t.0, a.tf, views);
         if let Some(rec) = self.rec.as_deref_mut() {
-            rec.eta(k, t.0, i, eta);
+            rec.eta(i, eta);
         }
         eta
     }
@@ -106,7 +105,7 @@ fn propose(
     queue: &mut Queue,
     rec: Option<&mut &mut Recorder>,
 ) {
-    if a.arrived || a.tf - t < sc.t_freeze || value == a.tf || !value.is_finite() {
+    if !a.listening(t, sc.t_freeze) || value == a.tf || !value.is_finite() {
         return;
     }
     let mut v = value;

@@ -108,8 +108,8 @@ impl Recorder {
         }
     }
 
-    /// An ETA computed in round k.
-    pub fn eta(&mut self, _k: u32, _t: f64, agent: usize, eta: f64) {
+    /// An ETA computed (and sent) in the current round.
+    pub fn eta(&mut self, agent: usize, eta: f64) {
         if self.pending_eta.len() <= agent {
             self.pending_eta.resize(agent + 1, None);
         }
