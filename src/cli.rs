@@ -423,7 +423,7 @@ fn sweep_plots(
             let label = p
                 .params
                 .iter()
-                .map(|(k, v)| format!("{}={v}", k.rsplit('.').next().unwrap_or(k)))
+                .map(|(k, v)| output::param_label(k, v))
                 .collect::<Vec<_>>()
                 .join(", ");
             let s = r.metric("arrival_spread");

@@ -301,6 +301,18 @@ pub fn summary_csv(reports: &[PointReport]) -> io::Result<Vec<u8>> {
     w.into_inner().map_err(|e| io::Error::other(e.to_string()))
 }
 
+/// `leaf=value` for tables and figure labels, numbers to 4 decimals at most.
+pub fn param_label(path: &str, v: &Value) -> String {
+    let leaf = path.rsplit('.').next().unwrap_or(path);
+    match v.as_f64() {
+        Some(x) if !v.is_u64() && !v.is_i64() => {
+            let s = format!("{x:.4}");
+            format!("{leaf}={}", s.trim_end_matches('0').trim_end_matches('.'))
+        }
+        _ => format!("{leaf}={v}"),
+    }
+}
+
 fn short(v: Option<f64>) -> String {
     match v {
         None => "-".into(),
@@ -345,7 +357,7 @@ pub fn table(name: &str, reports: &[PointReport], batch: &BatchResult) -> String
         } else {
             r.params
                 .iter()
-                .map(|(p, v)| format!("{}={v}", p.rsplit('.').next().unwrap_or(p)))
+                .map(|(p, v)| param_label(p, v))
                 .collect::<Vec<_>>()
                 .join(",")
         };

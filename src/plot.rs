@@ -525,6 +525,22 @@ pub fn sweep_figures(
                     .label_style(("sans-serif", 11))
                     .draw()
                     .map_err(err)?;
+                // The target's path (grey) over the traced times.
+                let mut times: Vec<f64> = rec.samples.iter().map(|s| s.t).collect();
+                times.dedup();
+                let target: Vec<(f64, f64)> = times
+                    .iter()
+                    .map(|&t| {
+                        if two_d {
+                            (sc.target_at(0, t), sc.target_at(1, t))
+                        } else {
+                            (t, sc.target_at(0, t))
+                        }
+                    })
+                    .collect();
+                chart
+                    .draw_series(LineSeries::new(target, BLACK.mix(0.55).stroke_width(2)))
+                    .map_err(err)?;
                 for (i, s) in series.into_iter().enumerate() {
                     chart
                         .draw_series(LineSeries::new(s, color(i).stroke_width(2)))
