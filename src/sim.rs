@@ -222,6 +222,12 @@ impl Runner {
                 break;
             };
             let t = key.time;
+            if let Some(r) = rec
+                .as_deref_mut()
+                .filter(|r| slot != Slot::Trace && t.0 > clock.t0 && r.is_new_time(t.0))
+            {
+                r.sample(sc, &self.agents, t.0);
+            }
             if slot != Slot::Trace {
                 events += 1;
             }

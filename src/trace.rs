@@ -69,6 +69,8 @@ pub struct Recorder {
     pub draws: Vec<(usize, u64, [f64; crate::experiment::MAX_AXES])>,
     pending_eta: Vec<Option<f64>>,
     last_t: Option<f64>,
+    /// Row groups already recorded at `last_t` (1: before its events, 2: after).
+    groups_at_last: usize,
 }
 
 impl Recorder {
@@ -80,14 +82,28 @@ impl Recorder {
         self.draws.clear();
         self.pending_eta.clear();
         self.last_t = None;
+        self.groups_at_last = 0;
     }
 
-    /// Samples every agent at `t` (once per distinct time; a later event at
-    /// the same time overwrites, so the row shows the state after it).
+    /// True when nothing has been recorded at `t` yet.
+    pub fn is_new_time(&self, t: f64) -> bool {
+        self.last_t != Some(t)
+    }
+
+    /// Samples every agent at `t`. At an event time the first call records
+    /// the state just before the time's events (the input's left limit) and
+    /// later calls keep only the latest state after them, so input jumps
+    /// show as vertical steps.
     pub fn sample(&mut self, sc: &Scenario, agents: &[Agent], t: f64) {
         if self.last_t == Some(t) {
-            let keep = self.samples.len() - agents.len() * sc.d;
-            self.samples.truncate(keep);
+            if self.groups_at_last >= 2 {
+                let keep = self.samples.len() - agents.len() * sc.d;
+                self.samples.truncate(keep);
+            } else {
+                self.groups_at_last += 1;
+            }
+        } else {
+            self.groups_at_last = 1;
         }
         self.last_t = Some(t);
         for (i, a) in agents.iter().enumerate() {

@@ -85,6 +85,16 @@ fn thesis_3_1_1_updates_tf_and_mostly_meets() {
         let k = c.t / 4.0;
         assert!((k - k.round()).abs() < 1e-12, "change at {}", c.t);
     }
+    // The trace holds the input's left and right limits at a change.
+    let c = &rec.changes[0];
+    let at: Vec<f64> = rec
+        .samples
+        .iter()
+        .filter(|s| s.t == c.t && s.agent == c.agent && s.axis == 0)
+        .map(|s| s.u)
+        .collect();
+    assert_eq!(at.len(), 2, "two rows at the change instant {}", c.t);
+    assert_ne!(at[0], at[1], "the input jumps when t_f changes");
 }
 
 /// Freeze: within T_freeze of t_f an agent neither sends nor accepts.
