@@ -321,6 +321,8 @@ pub struct Document {
     pub base: PathBuf,
     /// Model key → the model file it was read from.
     pub sources: BTreeMap<String, String>,
+    /// Patched paths and who patched them (`--set`, a sweep), latest last.
+    pub patched: Vec<(String, String)>,
 }
 
 /// One point of a sweep.
@@ -361,6 +363,7 @@ impl Document {
             file: shown,
             base: path.parent().map(Path::to_path_buf).unwrap_or_default(),
             sources: BTreeMap::new(),
+            patched: Vec::new(),
         };
         doc.compose()?;
         Ok(doc)
@@ -377,6 +380,7 @@ impl Document {
             file: file.into(),
             base: base.to_path_buf(),
             sources: BTreeMap::new(),
+            patched: Vec::new(),
         };
         doc.compose()?;
         Ok(doc)
@@ -442,6 +446,11 @@ impl Document {
 
     /// The file a JSON path's value came from, for error messages.
     pub fn file_of(&self, path: &str) -> String {
+        // A value set by a patch is the patch's fault, not the file's.
+        let under = |p: &str| path == p || path.starts_with(&format!("{p}."));
+        if let Some((_, origin)) = self.patched.iter().rev().find(|(p, _)| under(p)) {
+            return origin.clone();
+        }
         let top = path.split('.').next().unwrap_or("");
         self.sources
             .get(top)
@@ -509,6 +518,7 @@ impl Document {
                 }
             };
         }
+        self.patched.push((path.to_string(), origin.to_string()));
         // A patch may name a model file (e.g. --set network=...).
         self.compose()
     }

@@ -310,6 +310,21 @@ fn errors_inside_model_files_name_the_model_file() {
         err.contains("net.json") && err.contains("`network.h_max`"),
         "{err}"
     );
+    // A value patched on the command line is blamed on the command line.
+    let a = bin()
+        .args([
+            "validate",
+            "experiments/thesis-3.1.1.json",
+            "--set",
+            "network.h_max=9",
+        ])
+        .assert()
+        .code(2);
+    let err = String::from_utf8_lossy(&a.get_output().stderr).to_string();
+    assert!(
+        err.contains("command line (--set network.h_max=9)") && !err.contains("perfect.json"),
+        "{err}"
+    );
 }
 
 #[test]
