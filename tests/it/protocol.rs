@@ -170,3 +170,52 @@ fn changing_the_delay_model_keeps_the_disturbance_draws() {
         assert!(shared > 60);
     }
 }
+
+/// After all events of a communication instant (round, zero-delay
+/// messages, control step) the input is the minimum-energy plan from the
+/// exact state at t_k to the goal at the fused t_f, times the disturbance
+/// factor drawn at that control instant.
+#[test]
+fn input_after_a_round_is_the_plan_to_the_fused_tf() {
+    use rendezvous::dynamics::MAX_ORDER;
+    let p = points("experiments/thesis-3.1.1.json", &[]);
+    let sc = &p[0].scenario;
+    let m = sc.clock.m.unwrap();
+    for run_index in 0..5 {
+        let (_, rec, _) = traced(&p[0], run_index);
+        let mut checked = 0;
+        for k in 1..5u64 {
+            let tk = sc.clock.round(k).unwrap().0;
+            for agent in 0..sc.agents() {
+                // The last sample at t_k is the state after all its events.
+                let Some(s) = rec
+                    .samples
+                    .iter()
+                    .rev()
+                    .find(|s| s.t == tk && s.agent == agent)
+                else {
+                    continue;
+                };
+                if s.tf - tk < sc.t_min {
+                    continue; // kept plan or arrived
+                }
+                let Some(draw) = rec.draws.iter().find(|d| d.0 == agent && d.1 == k * m) else {
+                    continue;
+                };
+                let x = [s.p, s.v, s.a, 0.0];
+                let mut goal = [0.0; MAX_ORDER];
+                goal[0] = sc.target_at(0, s.tf);
+                goal[1] = sc.target_v[0];
+                let (u, _) = sc.chain.plan(&x, &goal, s.tf - tk);
+                let expect = draw.2[0] * u.eval(0.0);
+                assert!(
+                    (s.u - expect).abs() < 1e-9 * (1.0 + expect.abs()),
+                    "run {run_index} k {k} agent {agent}: {} vs {expect}",
+                    s.u
+                );
+                checked += 1;
+            }
+        }
+        assert!(checked >= 6, "run {run_index}: only {checked} checks");
+    }
+}
