@@ -219,3 +219,61 @@ fn input_after_a_round_is_the_plan_to_the_fused_tf() {
         assert!(checked >= 6, "run {run_index}: only {checked} checks");
     }
 }
+
+/// The logged history-fit ETA of each round equals the estimate recomputed
+/// from the traced velocities at t_k − jΔu, j = 2n−2 … 0, and the position
+/// at t_k: the window is the last 2n−1 control instants including t_k
+/// itself, taken before that instant's control step.
+#[test]
+fn logged_etas_match_the_history_fit_of_the_traced_velocities() {
+    use rendezvous::estimate::{AxisView, Estimator, EstimatorKind};
+    use rendezvous::poly::Poly;
+    let p = points("experiments/thesis-3.1.1.json", &[]);
+    let sc = &p[0].scenario;
+    let mut est = Estimator::new(
+        EstimatorKind::HistoryFit,
+        sc.n,
+        sc.clock.du,
+        sc.clock.t0,
+        sc.t_max,
+    );
+    let mut compared = 0;
+    for run_index in 0..5 {
+        let (_, rec, _) = traced(&p[0], run_index);
+        for r in rec.rounds.iter().filter(|r| r.eta.is_some()) {
+            let at = |t: f64| {
+                rec.samples
+                    .iter()
+                    .find(|s| s.agent == r.agent && (s.t - t).abs() < 1e-9)
+                    .copied()
+            };
+            let window: Option<Vec<f64>> = (0..5)
+                .rev()
+                .map(|j| at(r.t - j as f64 * sc.clock.du).map(|s| s.v))
+                .collect();
+            let (Some(window), Some(now)) = (window, at(r.t)) else {
+                continue;
+            };
+            let x = [now.p, now.v, now.a, 0.0];
+            let zero = Poly::zero();
+            let view = AxisView {
+                x: &x,
+                applied: &zero,
+                velocities: &window,
+                target_p: sc.target_at(0, r.t),
+                target_v: 0.0,
+            };
+            if let Some(eta) = est.axis_eta(&sc.chain, r.t, &view) {
+                let logged = r.eta.unwrap();
+                assert!(
+                    (eta - logged).abs() < 1e-9 * logged,
+                    "run {run_index} round {} agent {}: {eta} vs {logged}",
+                    r.round,
+                    r.agent
+                );
+                compared += 1;
+            }
+        }
+    }
+    assert!(compared > 20, "{compared}");
+}
