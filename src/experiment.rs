@@ -578,7 +578,7 @@ impl Document {
             let scenario = validate(&typed, &doc)?;
             out.push(Point { params, scenario });
         }
-        let runs_total = out.len() as u64 * exp.runs;
+        let runs_total = (out.len() as u64).saturating_mul(exp.runs);
         if runs_total > MAX_TOTAL_RUNS {
             return Err(InputError::new(
                 &self.file,

@@ -179,6 +179,7 @@ fn cases() -> Vec<(Case, &'static str)> {
         (Set("trace.dt", json!(0)), "`trace.dt`"),
         (Set("runs", json!(0)), "`runs`"),
         (Set("runs", json!(-5)), "`runs`"),
+        (Set("runs", json!(u64::MAX)), "`runs`"),
         (Set("name", json!("a/b")), "`name`"),
         (
             Set("sweep", json!({"protocol.tff": [1, 2]})),

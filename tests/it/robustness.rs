@@ -98,7 +98,15 @@ fn mutate(doc: &mut Value, path: &[String], op: usize) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 2000, failure_persistence: None, ..ProptestConfig::default() })]
+    // A fixed seed keeps CI deterministic; PROPTEST_RNG_SEED=N explores others.
+    #![proptest_config(ProptestConfig {
+        cases: 2000,
+        failure_persistence: None,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(
+            std::env::var("PROPTEST_RNG_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(20_261_212),
+        ),
+        ..ProptestConfig::default()
+    })]
 
     /// Mutated documents (deletions, type swaps, extreme numbers) give a
     /// clean error or a valid scenario that runs; never a panic.
