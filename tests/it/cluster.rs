@@ -2,7 +2,7 @@
 //! separate processes and merged, equal one unsharded run.
 
 use crate::common::root;
-use crate::montecarlo::bin;
+use crate::montecarlo::{assert_same_results, bin};
 use std::process::Command;
 
 #[test]
@@ -25,16 +25,5 @@ fn sharded_script_merges_into_the_unsharded_result() {
         .status()
         .unwrap();
     assert!(status.success());
-    let read = |p: &str| std::fs::read_to_string(tmp.path().join(p)).unwrap();
-    assert_eq!(read("full/runs.csv"), read("sharded/merged/runs.csv"));
-    assert_eq!(read("full/summary.csv"), read("sharded/merged/summary.csv"));
-    let strip = |t: String| {
-        let mut v: serde_json::Value = serde_json::from_str(&t).unwrap();
-        v.as_object_mut().unwrap().remove("perf");
-        v
-    };
-    assert_eq!(
-        strip(read("full/summary.json")),
-        strip(read("sharded/merged/summary.json"))
-    );
+    assert_same_results(&tmp.path().join("full"), &tmp.path().join("sharded/merged"));
 }

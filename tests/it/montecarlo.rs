@@ -22,6 +22,15 @@ fn read(dir: &Path, f: &str) -> String {
     std::fs::read_to_string(dir.join(f)).unwrap()
 }
 
+/// Two output folders hold the same results: runs.csv, metrics.csv and
+/// summary.csv byte for byte, summary.json apart from its perf block.
+pub fn assert_same_results(a: &Path, b: &Path) {
+    for f in ["runs.csv", "metrics.csv", "summary.csv"] {
+        assert_eq!(read(a, f), read(b, f), "{f} differs");
+    }
+    assert_eq!(summary_without_perf(a), summary_without_perf(b));
+}
+
 /// `--threads 1` and `--threads 2` give byte-identical runs.csv and
 /// summary.json (perf aside).
 #[test]
@@ -42,11 +51,7 @@ fn thread_count_does_not_change_results() {
             .assert()
             .success();
     }
-    let (a, b) = (tmp.path().join("1"), tmp.path().join("2"));
-    assert_eq!(read(&a, "runs.csv"), read(&b, "runs.csv"));
-    assert_eq!(read(&a, "metrics.csv"), read(&b, "metrics.csv"));
-    assert_eq!(summary_without_perf(&a), summary_without_perf(&b));
-    assert_eq!(read(&a, "summary.csv"), read(&b, "summary.csv"));
+    assert_same_results(&tmp.path().join("1"), &tmp.path().join("2"));
 }
 
 /// Two shards merged equal the unsharded run (a sweep, so points interleave).
@@ -74,10 +79,7 @@ fn merged_shards_equal_the_unsharded_run() {
         .arg(tmp.path().join("merged"))
         .assert()
         .success();
-    let (full, merged) = (tmp.path().join("full"), tmp.path().join("merged"));
-    assert_eq!(read(&full, "runs.csv"), read(&merged, "runs.csv"));
-    assert_eq!(summary_without_perf(&full), summary_without_perf(&merged));
-    assert_eq!(read(&full, "summary.csv"), read(&merged, "summary.csv"));
+    assert_same_results(&tmp.path().join("full"), &tmp.path().join("merged"));
     // A shard alone does not merge into a full result.
     bin()
         .args(["merge"])
