@@ -229,13 +229,7 @@ pub fn replay(input: &FuseInput) -> FuseOutput {
             }
             let deadline = net.deadline.take();
             streams.flush(&mut queue);
-            match deadline {
-                Some(Some(d)) => {
-                    queue.schedule(Slot::Deadline, d, crate::kernel::Kind::Deadline, 0)
-                }
-                Some(None) => queue.cancel(Slot::Deadline),
-                None => {}
-            }
+            queue.request_deadline(deadline);
         }
         out.push(RoundOut {
             tf: fleet.tf.clone(),

@@ -177,6 +177,16 @@ impl Queue {
         }
     }
 
+    /// Applies a handler's deadline request: `Some(Some(t))` schedules the
+    /// central unit's deadline at t, `Some(None)` cancels it.
+    pub fn request_deadline(&mut self, request: Option<Option<Time>>) {
+        match request {
+            Some(Some(at)) => self.schedule(Slot::Deadline, at, Kind::Deadline, 0),
+            Some(None) => self.cancel(Slot::Deadline),
+            None => {}
+        }
+    }
+
     /// Removes a pending slot, if any.
     pub fn cancel(&mut self, slot: Slot) {
         if self.current == Some(slot) {

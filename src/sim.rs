@@ -328,11 +328,7 @@ impl Runner {
             }
             let deadline = net.deadline.take();
             net.streams.flush(fleet.queue);
-            match deadline {
-                Some(Some(at)) => fleet.queue.schedule(Slot::Deadline, at, Kind::Deadline, 0),
-                Some(None) => fleet.queue.cancel(Slot::Deadline),
-                None => {}
-            }
+            fleet.queue.request_deadline(deadline);
             if let Some(r) = rec.as_deref_mut() {
                 r.sample(sc, &self.agents, t.0);
             }
