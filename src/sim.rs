@@ -158,7 +158,7 @@ impl Runner {
         &self.topology
     }
 
-    /// miss[i] = ‖p_i(t*) − p_T(t*)‖ of the last run (0 when nobody arrived).
+    /// miss\[i\] = ‖p_i(t*) − p_T(t*)‖ of the last run (0 when nobody arrived).
     pub fn miss(&self) -> &[f64] {
         &self.miss
     }

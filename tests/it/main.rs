@@ -4,6 +4,7 @@ mod cli;
 mod cluster;
 mod common;
 mod core;
+mod golden;
 mod montecarlo;
 mod network;
 mod protocol;
