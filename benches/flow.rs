@@ -7,7 +7,7 @@
 //! and the final-state error of RK4 against the exact flow (printed per dt).
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use rendezvous::dynamics::{AxisState, Chain, MAX_ORDER};
+use rendezvous::plant::chain::{AxisState, Chain, MAX_ORDER};
 use rendezvous::poly::Poly;
 use std::hint::black_box;
 

@@ -6,7 +6,7 @@
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use rand::RngExt;
-use rendezvous::kernel::{Kind, Queue, Slot};
+use rendezvous::kernel::{Queue, Slot};
 use rendezvous::rng::{Purpose, stream};
 use rendezvous::time::Time;
 use std::cmp::Reverse;
@@ -31,12 +31,7 @@ fn storm(c: &mut Criterion) {
         g.bench_with_input(BenchmarkId::new("kernel", size), &size, |b, &size| {
             let mut q = Queue::new();
             for i in 0..size {
-                q.schedule(
-                    Slot::Arrival(i as u32),
-                    Time(inc[i & mask]),
-                    Kind::Arrival,
-                    i as u32,
-                );
+                q.schedule(Slot::Arrival(i as u32), Time(inc[i & mask]), i as u32);
             }
             let mut k = size;
             b.iter(|| {
@@ -46,7 +41,7 @@ fn storm(c: &mut Criterion) {
                         unreachable!()
                     };
                     k += 1;
-                    q.schedule(slot, Time(key.time.0 + inc[k & mask]), Kind::Arrival, i);
+                    q.schedule(slot, Time(key.time.0 + inc[k & mask]), i);
                 }
                 black_box(q.len())
             });

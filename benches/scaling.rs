@@ -4,7 +4,7 @@
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rendezvous::experiment::Document;
-use rendezvous::sim::Runner;
+use rendezvous::protocol::{RunId, Runner};
 use std::hint::black_box;
 use std::path::Path;
 
@@ -24,11 +24,15 @@ fn scaling(c: &mut Criterion) {
             .join(format!("{name}.json"));
         let p = Document::load(&path).unwrap().points().unwrap();
         let sc = &p[0].scenario;
+        let id = RunId {
+            seed: p[0].seed,
+            run: 0,
+        };
         let mut r = Runner::new(sc);
         // Throughput in events: measured once (deterministic for run 0).
-        let events = r.run(sc, 0, None).get("events").unwrap() as u64;
+        let events = r.run(id, &mut ()).events;
         g.throughput(Throughput::Elements(events));
-        g.bench_function(name, |b| b.iter(|| black_box(r.run(sc, 0, None))));
+        g.bench_function(name, |b| b.iter(|| black_box(r.run(id, &mut ()))));
     }
     g.finish();
 }

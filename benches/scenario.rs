@@ -3,29 +3,31 @@
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use rendezvous::batch::{Options, Shard, execute};
-use rendezvous::experiment::{Document, Point};
-use rendezvous::sim::Runner;
+use rendezvous::experiment::{Batch, Document, Point};
+use rendezvous::protocol::{RunId, Runner};
 use std::hint::black_box;
 use std::path::Path;
 
-fn load(name: &str) -> Vec<Point> {
+fn load(name: &str) -> (Batch, Vec<Point>) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("experiments")
         .join(name);
-    Document::load(&path).unwrap().points().unwrap()
+    let doc = Document::load(&path).unwrap();
+    (doc.batch().unwrap(), doc.points().unwrap())
 }
 
 fn one_run(c: &mut Criterion) {
     let mut g = c.benchmark_group("one-run");
     for name in ["thesis-3.1.2-all-to-all.json", "thesis-3.2.3b.json"] {
-        let p = load(name);
+        let (_, p) = load(name);
         let sc = &p[0].scenario;
+        let seed = p[0].seed;
         let mut r = Runner::new(sc);
         let mut i = 0u64;
         g.bench_function(name.trim_end_matches(".json"), |b| {
             b.iter(|| {
                 i += 1;
-                black_box(r.run(sc, i, None))
+                black_box(r.run(RunId { seed, run: i }, &mut ()))
             })
         });
     }
@@ -36,8 +38,8 @@ fn batch(c: &mut Criterion) {
     let mut g = c.benchmark_group("batch-10000");
     g.sample_size(10);
     g.throughput(Throughput::Elements(10_000));
-    let mut p = load("thesis-3.1.2-all-to-all.json");
-    p[0].scenario.runs = 10_000;
+    let (mut batch, p) = load("thesis-3.1.2-all-to-all.json");
+    batch.runs = 10_000;
     for threads in [1usize, 2] {
         g.bench_with_input(
             BenchmarkId::new("thesis-3.1.2-all-to-all", threads),
@@ -50,7 +52,7 @@ fn batch(c: &mut Criterion) {
                     progress: None,
                 };
                 b.iter(|| {
-                    let r = execute(&p, &opts, |_, _, _| Ok::<(), ()>(())).unwrap();
+                    let r = execute(&batch, &p, &opts, |_, _, _| Ok::<(), ()>(())).unwrap();
                     black_box(r.events)
                 })
             },

@@ -7,9 +7,9 @@
 //! output never depends on completion order. `--shard I/M` takes the I-th
 //! of M contiguous slices of the run indices.
 
-use crate::experiment::Point;
-use crate::metrics::{METRICS, RunMetrics};
-use crate::sim::Runner;
+use crate::experiment::{Batch, Point};
+use crate::metrics::RunMetrics;
+use crate::protocol::{RunId, Runner};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -57,7 +57,7 @@ impl PointAgg {
         PointAgg {
             runs: 0,
             successes: 0,
-            values: vec![Vec::new(); METRICS.len()],
+            values: vec![Vec::new(); RunMetrics::NAMES.len()],
         }
     }
 
@@ -65,7 +65,7 @@ impl PointAgg {
     pub fn add(&mut self, m: &RunMetrics) {
         self.runs += 1;
         self.successes += u64::from(m.success);
-        for (v, x) in self.values.iter_mut().zip(m.values.iter()) {
+        for (v, x) in self.values.iter_mut().zip(m.values().iter()) {
             if let Some(x) = x {
                 v.push(*x);
             }
@@ -103,6 +103,7 @@ pub struct Options<'a> {
 /// Runs every point's runs of this shard, calling `sink(point, run, metrics)`
 /// in order.
 pub fn execute<E>(
+    batch: &Batch,
     points: &[Point],
     opts: &Options,
     mut sink: impl FnMut(usize, u64, &RunMetrics) -> Result<(), E>,
@@ -118,7 +119,8 @@ pub fn execute<E>(
     let mut done = 0u64;
     'points: for (pi, point) in points.iter().enumerate() {
         let sc = &point.scenario;
-        let (lo, hi) = opts.shard.range(sc.runs);
+        let (lo, hi) = opts.shard.range(batch.runs);
+        let seed = point.seed;
         let mut agg = PointAgg::new();
         let mut at = lo;
         while at < hi {
@@ -131,7 +133,10 @@ pub fn execute<E>(
             let work = || {
                 (at..end)
                     .into_par_iter()
-                    .map_init(|| Runner::new(sc), |r, i| r.run(sc, i, None))
+                    .map_init(
+                        || Runner::new(sc),
+                        |r, run| r.run(RunId { seed, run }, &mut ()),
+                    )
                     .collect::<Vec<_>>()
             };
             let results = match &pool {
@@ -139,7 +144,7 @@ pub fn execute<E>(
                 None => work(),
             };
             for (k, m) in results.iter().enumerate() {
-                events += m.get("events").unwrap_or(0.0) as u64;
+                events += m.events;
                 agg.add(m);
                 sink(pi, at + k as u64, m)?;
             }

@@ -1,5 +1,7 @@
-//! The `rendezvous` binary: a thin wrapper over [`rendezvous::cli`].
+//! The `rendezvous` binary: the command line over the library's public API.
+
+mod cli;
 
 fn main() -> std::process::ExitCode {
-    rendezvous::cli::main()
+    cli::main()
 }

@@ -18,6 +18,9 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+/// A random stream: the fixed-algorithm generator every purpose uses.
+pub type Stream = ChaCha8Rng;
+
 /// The version of the stream derivation written into outputs.
 pub const DERIVATION: &str = "rendezvous-rng-v1 (ChaCha8, key = seed|run|purpose|index LE u64)";
 

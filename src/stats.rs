@@ -1,10 +1,10 @@
 //! Aggregates over runs: quantiles, moments, Wilson intervals.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Summary of one metric over the runs of a point. All `None` when n = 0;
 /// `std` (with n − 1) is `None` when n < 2.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
 pub struct Summary {
     /// Number of defined values used.
     pub n: usize,

@@ -6,14 +6,14 @@
 
 use libfuzzer_sys::fuzz_target;
 use rendezvous::experiment::Document;
-use rendezvous::sim::Runner;
+use rendezvous::protocol::{RunId, Runner};
 use std::path::Path;
 
 fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else { return };
-    if let Ok(input) = rendezvous::fuse::parse(text, "fuzz") {
+    if let Ok(input) = rendezvous::protocol::fuse::parse(text, "fuzz") {
         if input.rounds.len() <= 64 && input.rounds[0].eta.len() <= 64 {
-            let _ = rendezvous::fuse::replay(&input);
+            let _ = rendezvous::protocol::fuse::replay(&input);
         }
     }
     let Ok(value) = serde_json::from_str::<serde_json::Value>(text) else { return };
@@ -25,8 +25,8 @@ fuzz_target!(|data: &[u8]| {
         let sc = &p.scenario;
         let instants = (sc.t_max - sc.clock.t0) / sc.clock.du;
         if instants <= 5_000.0 && sc.agents() <= 16 {
-            let m = Runner::new(sc).run(sc, 0, None);
-            assert!(m.values.iter().flatten().all(|v| v.is_finite()));
+            let m = Runner::new(sc).run(RunId { seed: p.seed, run: 0 }, &mut ());
+            assert!(m.values().iter().flatten().all(|v| v.is_finite()));
         }
     }
 });

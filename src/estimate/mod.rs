@@ -1,184 +1,128 @@
 //! ETA estimators (SPEC §6), evaluated at communication instants.
 //!
-//! * [`EstimatorKind::HistoryFit`] — thesis eq. 2.32–2.33: interpolate the true
-//!   velocity at the last 2n−1 control instants by a polynomial of degree
-//!   2n−2, integrate to position, apply the root rule.
-//! * [`EstimatorKind::HeldInput`] — exact position under the input that was
-//!   being applied before t_k, continued; root rule.
-//! * [`EstimatorKind::Plan`] — ETA = current t_f (the control group).
+//! | estimator | file | ETA |
+//! |---|---|---|
+//! | `history-fit` | [`history_fit`] | thesis eq. 2.32–2.33: fit the last 2n−1 velocities, integrate, root rule |
+//! | `held-input` | [`held_input`] | exact position under the input applied before t_k, continued; root rule |
+//! | `plan` | [`plan`] | the agent's current t_f (the control group) |
 //!
-//! Fits and roots are in local time τ = t − t_k. This module sees one agent's
-//! axis data at a time; it owns no agent state.
+//! An estimator implements [`Estimate`]: it keeps whatever per-agent memory
+//! it needs (history-fit: the velocity samples) and sees one agent at a time
+//! through an [`AgentView`]. The root rule lives in [`root_rule`]. A new
+//! estimator is one file plus one line in the `estimators!` list.
 
-pub mod roots;
+pub mod held_input;
+pub mod history_fit;
+pub mod plan;
+pub mod root_rule;
 
-use crate::dynamics::{AxisState, Chain};
-use crate::poly::Poly;
-use roots::{AxisRoot, RootScratch, largest_real_cluster};
+use crate::experiment::InputError;
+use crate::experiment::check::Check;
+use crate::plant::{AnyPlant, AnySignal, AnyState, MAX_AXES};
 use serde::{Deserialize, Serialize};
 
-/// Which ETA estimator agents use.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum EstimatorKind {
+/// One agent at a communication or control instant, as an estimator sees it.
+pub struct AgentView<'a> {
+    /// The agent's plant.
+    pub plant: &'a AnyPlant,
+    /// Its true state now.
+    pub x: &'a AnyState,
+    /// The input it was applying just before now (disturbance included), in
+    /// local time from now; `None` at control instants.
+    pub applied: Option<&'a AnySignal>,
+    /// Now (s).
+    pub t: f64,
+    /// Its current t_f (s).
+    pub tf: f64,
+    /// Target position now, per axis.
+    pub target_p: [f64; MAX_AXES],
+    /// Target velocity, per axis.
+    pub target_v: [f64; MAX_AXES],
+}
+
+/// What an estimator is built from.
+#[derive(Clone, Copy, Debug)]
+pub struct Setup {
+    /// Chain length n, for chain plants.
+    pub order: Option<usize>,
+    /// Control period Δu (s).
+    pub du: f64,
+    /// Communication period in control periods (`None`: no rounds).
+    pub m: Option<u64>,
+    /// t0 (s).
+    pub t0: f64,
+    /// t_max (s).
+    pub t_max: f64,
+}
+
+/// An ETA estimator with per-agent memory.
+pub trait Estimate: Sized {
+    /// Checks that the estimator can run in `setup`.
+    fn validate(setup: &Setup, c: &Check) -> Result<(), InputError>;
+    /// Builds the estimator.
+    fn new(setup: &Setup) -> Self;
+    /// Forgets every agent's memory for a run of `agents`.
+    fn reset(&mut self, _agents: usize) {}
+    /// Agent `i` reached a control instant (before it replans).
+    fn on_control(&mut self, _i: usize, _view: &AgentView) {}
+    /// Agent `i`'s ETA at a communication instant.
+    fn eta(&mut self, i: usize, view: &AgentView) -> f64;
+}
+
+/// Generates [`EstimatorKind`] (the `protocol.estimator` field) and
+/// [`AnyEstimator`] with its dispatch: one line per estimator.
+macro_rules! estimators {
+    ($($(#[$m:meta])* $name:ident($ty:ty) = $tag:literal),* $(,)?) => {
+        /// Which ETA estimator agents use.
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+        pub enum EstimatorKind {
+            $($(#[$m])* #[serde(rename = $tag)] $name,)*
+        }
+
+        /// Every estimator, by value (one per runner, so variant sizes do
+        /// not matter).
+        #[derive(Clone, Debug)]
+        #[allow(clippy::large_enum_variant)]
+        pub enum AnyEstimator {
+            $(#[doc = stringify!($ty)] $name($ty),)*
+        }
+
+        impl EstimatorKind {
+            /// Checks that this estimator can run in `setup`.
+            pub fn validate(self, setup: &Setup, c: &Check) -> Result<(), InputError> {
+                match self { $(Self::$name => <$ty>::validate(setup, c),)* }
+            }
+        }
+
+        impl AnyEstimator {
+            /// Builds the estimator of kind `kind`.
+            pub fn new(kind: EstimatorKind, setup: &Setup) -> AnyEstimator {
+                match kind { $(EstimatorKind::$name => Self::$name(<$ty>::new(setup)),)* }
+            }
+            /// See [`Estimate::reset`].
+            pub fn reset(&mut self, agents: usize) {
+                match self { $(Self::$name(e) => e.reset(agents),)* }
+            }
+            /// See [`Estimate::on_control`].
+            #[inline]
+            pub fn on_control(&mut self, i: usize, view: &AgentView) {
+                match self { $(Self::$name(e) => e.on_control(i, view),)* }
+            }
+            /// See [`Estimate::eta`].
+            #[inline]
+            pub fn eta(&mut self, i: usize, view: &AgentView) -> f64 {
+                match self { $(Self::$name(e) => e.eta(i, view),)* }
+            }
+        }
+    };
+}
+
+estimators! {
     /// Velocity history fit (the thesis's estimator). Requires 2 ≤ n ≤ 3.
     #[default]
-    HistoryFit,
-    /// Exact extrapolation of the held input polynomial.
-    HeldInput,
+    HistoryFit(history_fit::HistoryFit) = "history-fit",
+    /// Exact extrapolation of the held input.
+    HeldInput(held_input::HeldInput) = "held-input",
     /// The agent's own current t_f (no estimation).
-    Plan,
-}
-
-/// Maximum number of velocity samples (2n−1 for n ≤ 3).
-pub const MAX_SAMPLES: usize = 5;
-
-/// One axis of one agent at a communication instant.
-pub struct AxisView<'a> {
-    /// True state at t_k.
-    pub x: &'a AxisState,
-    /// Applied input (disturbance factor included) in local time from t_k.
-    pub applied: &'a Poly,
-    /// Velocities at t_k − jΔu for j = 2n−2 … 0 (oldest first; last is at t_k).
-    pub velocities: &'a [f64],
-    /// Target position at t_k on this axis.
-    pub target_p: f64,
-    /// Target velocity on this axis.
-    pub target_v: f64,
-}
-
-/// An ETA estimator with its precomputed fit matrix and root scratch space.
-#[derive(Clone, Debug)]
-pub struct Estimator {
-    kind: EstimatorKind,
-    n: usize,
-    du: f64,
-    horizon: f64,
-    t_max: f64,
-    /// Inverse Vandermonde matrix for nodes s = 0, −1, …, −(2n−2).
-    vinv: [[f64; MAX_SAMPLES]; MAX_SAMPLES],
-    scratch: RootScratch,
-}
-
-impl Estimator {
-    /// `horizon` is H = t_max − t0.
-    pub fn new(kind: EstimatorKind, n: usize, du: f64, t0: f64, t_max: f64) -> Self {
-        let samples = Self::samples_for(n);
-        let mut vinv = [[0.0; MAX_SAMPLES]; MAX_SAMPLES];
-        if kind == EstimatorKind::HistoryFit && samples <= MAX_SAMPLES {
-            let v = nalgebra::DMatrix::from_fn(samples, samples, |j, k| {
-                // Row j: node s_j = −(samples − 1 − j) (oldest first).
-                let s = -((samples - 1 - j) as f64);
-                s.powi(k as i32)
-            });
-            if let Some(inv) = v.try_inverse() {
-                for (k, row) in vinv.iter_mut().enumerate().take(samples) {
-                    for (j, e) in row.iter_mut().enumerate().take(samples) {
-                        *e = inv[(k, j)];
-                    }
-                }
-            }
-        }
-        Estimator {
-            kind,
-            n,
-            du,
-            horizon: t_max - t0,
-            t_max,
-            vinv,
-            scratch: RootScratch::default(),
-        }
-    }
-
-    /// Number of velocity samples history-fit uses: 2n−1.
-    pub fn samples_for(n: usize) -> usize {
-        2 * n - 1
-    }
-
-    /// The estimator kind.
-    pub fn kind(&self) -> EstimatorKind {
-        self.kind
-    }
-
-    /// The position model p̂(τ) of one axis.
-    pub fn position_model(&self, chain: &Chain, a: &AxisView) -> Poly {
-        match self.kind {
-            EstimatorKind::HeldInput | EstimatorKind::Plan => chain.position_poly(a.x, a.applied),
-            EstimatorKind::HistoryFit => {
-                let m = Self::samples_for(self.n).min(MAX_SAMPLES);
-                let mut c = [0.0; MAX_SAMPLES];
-                let mut scale = 1.0;
-                for (k, ck) in c.iter_mut().enumerate().take(m) {
-                    let s: f64 = (0..m).map(|j| self.vinv[k][j] * a.velocities[j]).sum();
-                    *ck = s / scale;
-                    scale *= self.du;
-                }
-                Poly::new(&c[..m]).integral(a.x[0])
-            }
-        }
-    }
-
-    /// The axis ETA (absolute time) or `None` when the axis gives no
-    /// estimate (identically zero, no kept root, or beyond t_max).
-    pub fn axis_eta(&mut self, chain: &Chain, tk: f64, a: &AxisView) -> Option<f64> {
-        let p = self.position_model(chain, a);
-        let r = p.sub(&Poly::new(&[a.target_p, a.target_v]));
-        let zero_scale = 1f64.max(a.x[0].abs()).max(a.target_p.abs());
-        match largest_real_cluster(r.coeffs(), self.horizon, zero_scale, &mut self.scratch) {
-            AxisRoot::At(tau) => {
-                let eta = tk + tau;
-                (eta <= self.t_max).then_some(eta)
-            }
-            AxisRoot::Zero | AxisRoot::None => None,
-        }
-    }
-
-    /// The agent's ETA: minimum over axes with an estimate, else `current_tf`.
-    pub fn eta<'a>(
-        &mut self,
-        chain: &Chain,
-        tk: f64,
-        current_tf: f64,
-        axes: impl Iterator<Item = AxisView<'a>>,
-    ) -> f64 {
-        if self.kind == EstimatorKind::Plan {
-            return current_tf;
-        }
-        let mut best: Option<f64> = None;
-        for a in axes {
-            if let Some(e) = self.axis_eta(chain, tk, &a) {
-                best = Some(best.map_or(e, |b: f64| b.min(e)));
-            }
-        }
-        best.unwrap_or(current_tf)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn history_fit_reproduces_a_quartic_velocity_exactly() {
-        // Velocity v(τ) = 1 − 0.5τ + 0.1τ² − 0.02τ³ + 0.003τ⁴ sampled at
-        // τ = −4Δu … 0 must be interpolated exactly (degree 2n−2 = 4, n = 3).
-        let du = 0.4;
-        let est = Estimator::new(EstimatorKind::HistoryFit, 3, du, 0.0, 60.0);
-        let v = Poly::new(&[1.0, -0.5, 0.1, -0.02, 0.003]);
-        let samples: Vec<f64> = (0..5).rev().map(|j| v.eval(-(j as f64) * du)).collect();
-        let x = [7.0, v.eval(0.0), 0.0, 0.0];
-        let zero = Poly::zero();
-        let view = AxisView {
-            x: &x,
-            applied: &zero,
-            velocities: &samples,
-            target_p: 0.0,
-            target_v: 0.0,
-        };
-        let p = est.position_model(&Chain::new(3), &view);
-        let expect = v.integral(7.0);
-        for &t in &[0.0, 1.0, 5.0, 12.0] {
-            assert!((p.eval(t) - expect.eval(t)).abs() < 1e-9 * (1.0 + expect.eval(t).abs()));
-        }
-    }
+    Plan(plan::PlanEstimator) = "plan",
 }

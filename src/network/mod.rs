@@ -1,53 +1,33 @@
-//! The network: links with delay and loss models, fusion tables, topologies.
+//! The network: sending, classification, counting and timers, over delay
+//! and loss models, with fusion tables for the topologies.
 //!
-//! * [`delay`] — delay models (SPEC §7).
-//! * [`loss`] — Bernoulli and Gilbert–Elliott loss.
+//! * [`delay`] — delay models (SPEC §7), one file each.
+//! * [`loss`] — loss models, one file each; stateful ones own their state.
 //! * [`fusion`] — fusion tables and rules (SPEC §4).
-//! * [`topology`] — who sends to whom and who fuses: all-to-all, central unit.
 //!
 //! A message is classified when it is sent (lost, late, delivered); only
 //! delivered messages are scheduled. The network owns its random stream and
-//! its counters; it never touches agent state except through the
-//! [`topology::Fleet`] interface.
+//! its counters; it never touches agent state. Who sends to whom is the
+//! topology's business ([`crate::topology`]).
 
 pub mod delay;
 pub mod fusion;
 pub mod loss;
-pub mod topology;
 
-use crate::kernel::{Dest, Streams};
+use crate::kernel::streams::{Keyed, Streams};
+use crate::kernel::{Key, Kind};
+use crate::rng::Stream;
 use crate::time::Time;
-use delay::DelayModel;
+use crate::topology::TopologyKind;
+use crate::topology::central_unit::Decision;
+use delay::{DelayModel, Link};
 use loss::LossModel;
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-/// Which topology.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum TopologyKind {
-    /// No communication at all (no rounds).
-    None,
-    /// Every agent sends to every other (thesis §3.1.2, second part).
-    #[default]
-    AllToAll,
-    /// Agents send to a central unit, which broadcasts its fused t_f.
-    CentralUnit,
-}
-
-/// When the central unit decides.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum Decision {
-    /// After each accepted arrival (matches the thesis figures).
-    #[default]
-    OnArrival,
-    /// Once per round, at t_k + h_max or when all messages have arrived.
-    Deadline,
-}
-
-/// The network model (a `models/network/*.json` file).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// The network model (a `models/network/*.json` file). Topology-specific
+/// settings are optional fields here (the file format is flat, SPEC §4);
+/// each topology reads and validates its own and rejects the others'.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct NetworkModel {
     /// Free text.
@@ -65,26 +45,68 @@ pub struct NetworkModel {
     /// Timeout h_max (s), 0 < h_max ≤ Δc; default Δc.
     #[serde(default)]
     pub h_max: Option<f64>,
-    /// Central-unit decision mode, default `on-arrival`.
-    #[serde(default)]
-    pub decision: Decision,
-    /// Central-unit downlink delay; default instantaneous.
-    #[serde(default)]
+    /// Central unit only: decision mode, default `on-arrival`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub decision: Option<Decision>,
+    /// Central unit only: downlink delay; default instantaneous.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub downlink_delay: Option<DelayModel>,
 }
 
-impl Default for NetworkModel {
-    /// The perfect network of SPEC §4 (h_max defaults to Δc).
-    fn default() -> Self {
-        NetworkModel {
-            description: String::new(),
-            topology: TopologyKind::AllToAll,
-            delay: DelayModel::None,
-            loss: LossModel::default(),
-            h_max: None,
-            decision: Decision::OnArrival,
-            downlink_delay: None,
+/// A node of the network: an agent, or an infrastructure node (the
+/// central unit is `Infra(0)`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum NodeId {
+    /// Agent `i`.
+    Agent(u32),
+    /// Infrastructure node `k`.
+    Infra(u32),
+}
+
+impl NodeId {
+    /// The agent index, for an agent.
+    #[inline]
+    pub fn agent(self) -> Option<usize> {
+        match self {
+            NodeId::Agent(i) => Some(i as usize),
+            NodeId::Infra(_) => None,
         }
+    }
+}
+
+/// A message in flight.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Msg {
+    /// Arrival time.
+    pub time: Time,
+    /// The agent it ranks by at equal times (receiver; sender for uplinks).
+    pub order: u32,
+    /// Scheduling order.
+    pub seq: u64,
+    /// Receiver.
+    pub to: NodeId,
+    /// Sender (the last hop).
+    pub sender: NodeId,
+    /// The node whose value it carries.
+    pub origin: NodeId,
+    /// The origin's communication round.
+    pub round: u32,
+    /// When the origin sent it.
+    pub sent_at: Time,
+    /// Hops travelled (1: sent by its origin).
+    pub hops: u8,
+    /// Carried value (an ETA, or a central unit's t_f).
+    pub value: f64,
+}
+
+impl Keyed for Msg {
+    #[inline]
+    fn key(&self) -> Key {
+        Key::new(self.time, Kind::Message, self.order, self.seq)
+    }
+    #[inline]
+    fn set_seq(&mut self, seq: u64) {
+        self.seq = seq;
     }
 }
 
@@ -101,40 +123,50 @@ pub struct Counters {
     pub lost: u64,
 }
 
+/// A timer request of a topology handler: (timer id, ranking agent, when;
+/// `None` cancels).
+pub type TimerRequest = (u32, u32, Option<Time>);
+
 /// What the network offers a topology during one handler: sampling,
-/// classification, counting and sending.
+/// classification, counting, sending and timers.
 pub struct Net<'a> {
-    /// The model.
-    pub model: &'a NetworkModel,
-    /// Timeout.
-    pub h_max: f64,
+    /// Per-message delay model.
+    pub(crate) delay: &'a DelayModel,
+    /// Per-message loss model with its run state.
+    pub(crate) loss: &'a mut LossModel,
+    /// Timeout (s).
+    pub(crate) h_max: f64,
     /// The run's network stream.
-    pub rng: &'a mut ChaCha8Rng,
-    /// Gilbert–Elliott link states.
-    pub bad: &'a mut Vec<bool>,
+    pub(crate) rng: &'a mut Stream,
     /// Counters.
-    pub counters: &'a mut Counters,
+    pub(crate) counters: &'a mut Counters,
     /// Outgoing messages.
-    pub streams: &'a mut Streams,
-    /// A deadline the handler asks for (`Some(None)`: cancel).
-    pub deadline: Option<Option<Time>>,
+    pub(crate) streams: &'a mut Streams<Msg>,
+    /// Timers the handler asks for, applied after it returns.
+    pub(crate) timers: &'a mut Vec<TimerRequest>,
 }
 
 impl Net<'_> {
-    /// Sends a counted message on link `link` at time `t` in round `round`:
-    /// one loss draw then one delay draw (always both, SPEC §4), classified
-    /// as lost, late or delivered; delivered ones are queued.
-    pub fn send(&mut self, t: Time, round: u32, from: usize, dest: Dest, link: usize, value: f64) {
-        let mut bad = self.bad.get(link).copied().unwrap_or(false);
-        let lost = self.model.loss.lost(self.rng, &mut bad);
-        if let Some(b) = self.bad.get_mut(link) {
-            *b = bad;
-        }
-        let to = match dest {
-            Dest::Agent(j) => Some(j as usize),
-            Dest::Unit => None,
-        };
-        let h = self.model.delay.sample(self.rng, round, from, to);
+    /// The timeout h_max (s).
+    #[inline]
+    pub fn h_max(&self) -> f64 {
+        self.h_max
+    }
+
+    /// Sends a counted message from agent `from` to `to` on link `link` at
+    /// time `t` in round `round`: one loss draw then one delay draw (always
+    /// both, SPEC §4), classified as lost, late or delivered; delivered ones
+    /// are queued.
+    pub fn send(&mut self, t: Time, round: u32, from: usize, to: NodeId, link: usize, value: f64) {
+        let lost = self.loss.get_mut().lost(self.rng, link);
+        let h = self.delay.get().sample(
+            self.rng,
+            Link {
+                round,
+                from,
+                to: to.agent(),
+            },
+        );
         self.counters.sent += 1;
         match h {
             _ if lost => self.counters.lost += 1,
@@ -142,29 +174,56 @@ impl Net<'_> {
             Some(h) if !(h <= self.h_max) => self.counters.late += 1,
             Some(h) => {
                 self.counters.delivered += 1;
-                self.streams
-                    .send(Time(t.0 + h), dest, from as u32, round, value);
+                let sender = NodeId::Agent(from as u32);
+                self.post(Time(t.0 + h), t, round, sender, to, value);
             }
         }
     }
 
-    /// Sends an uncounted downlink from the central unit to agent `to`.
-    /// Returns `false` when the downlink is instantaneous (the caller
-    /// applies it at once).
-    pub fn downlink(&mut self, t: Time, round: u32, to: usize, value: f64) -> bool {
-        match &self.model.downlink_delay {
-            None => false,
-            Some(d) => {
-                let h = d.sample(self.rng, round, to, None).unwrap_or(0.0);
-                self.streams.send(
-                    Time(t.0 + h),
-                    Dest::Agent(to as u32),
-                    to as u32,
-                    round,
-                    value,
-                );
-                true
-            }
-        }
+    /// Draws one delay from `model` on this run's network stream (for a
+    /// topology's own uncounted links, e.g. downlinks).
+    pub fn sample(&mut self, model: &DelayModel, link: Link) -> Option<f64> {
+        model.get().sample(self.rng, link)
+    }
+
+    /// Queues an uncounted message from `sender` (its own origin) arriving
+    /// at `to` at time `at`.
+    pub fn post(
+        &mut self,
+        at: Time,
+        sent_at: Time,
+        round: u32,
+        sender: NodeId,
+        to: NodeId,
+        value: f64,
+    ) {
+        let order = match (to, sender) {
+            (NodeId::Agent(j), _) => j,
+            (NodeId::Infra(_), NodeId::Agent(i)) => i,
+            (NodeId::Infra(_), NodeId::Infra(_)) => 0,
+        };
+        self.streams.send(Msg {
+            time: at,
+            order,
+            seq: 0,
+            to,
+            sender,
+            origin: sender,
+            round,
+            sent_at,
+            hops: 1,
+            value,
+        });
+    }
+
+    /// Asks for timer `id` at `at`, ranked by agent `order` (replaces a
+    /// pending one).
+    pub fn set_timer(&mut self, id: u32, order: u32, at: Time) {
+        self.timers.push((id, order, Some(at)));
+    }
+
+    /// Cancels timer `id`.
+    pub fn cancel_timer(&mut self, id: u32) {
+        self.timers.push((id, 0, None));
     }
 }

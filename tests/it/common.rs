@@ -2,8 +2,8 @@
 
 use rendezvous::experiment::{Document, Point, parse_value};
 use rendezvous::metrics::RunMetrics;
-use rendezvous::sim::Runner;
-use rendezvous::trace::Recorder;
+use rendezvous::observe::trace::Recorder;
+use rendezvous::protocol::{RunId, Runner};
 use std::path::{Path, PathBuf};
 
 /// The crate root.
@@ -39,6 +39,15 @@ pub fn all_shipped() -> Vec<PathBuf> {
 pub fn points(path: impl AsRef<Path>, patches: &[(&str, &str)]) -> Vec<Point> {
     let path = root().join(path);
     let mut doc = Document::load(&path).unwrap();
+    // A patch that replaces a whole model also drops the sweep axes inside
+    // it (the sweep would patch fields the replacement does not have).
+    if let Some(sweep) = doc.root.get_mut("sweep").and_then(|s| s.as_object_mut()) {
+        sweep.retain(|axis, _| {
+            !patches
+                .iter()
+                .any(|(p, _)| axis.starts_with(&format!("{p}.")))
+        });
+    }
     for (p, v) in patches {
         doc.patch(p, parse_value(v), "test").unwrap();
     }
@@ -48,20 +57,43 @@ pub fn points(path: impl AsRef<Path>, patches: &[(&str, &str)]) -> Vec<Point> {
 /// Runs `runs` runs of a point, optionally recording run 0.
 pub fn run(point: &Point, runs: u64) -> Vec<RunMetrics> {
     let mut r = Runner::new(&point.scenario);
-    (0..runs).map(|i| r.run(&point.scenario, i, None)).collect()
+    (0..runs)
+        .map(|run| {
+            r.run(
+                RunId {
+                    seed: point.seed,
+                    run,
+                },
+                &mut (),
+            )
+        })
+        .collect()
 }
 
 /// Runs one traced run.
-pub fn traced(point: &Point, run: u64) -> (RunMetrics, Recorder, Runner) {
+pub fn traced(point: &Point, run: u64) -> (RunMetrics, Recorder, Runner<'_>) {
     let mut r = Runner::new(&point.scenario);
     let mut rec = Recorder::default();
-    let m = r.run(&point.scenario, run, Some(&mut rec));
+    let m = r.run(
+        RunId {
+            seed: point.seed,
+            run,
+        },
+        &mut rec,
+    );
     (m, rec, r)
 }
 
+/// A disturbance that never occurs, and still accepts the `sigma` a
+/// disturbance sweep patches in (the `none` model has no fields).
+pub const NO_DISTURBANCE: (&str, &str) = (
+    "disturbance",
+    r#"{"model": "sporadic-multiplicative", "probability": 0, "sigma": 0}"#,
+);
+
 /// Patches that switch disturbance and delays (and losses) off.
 pub const QUIET: [(&str, &str); 3] = [
-    ("disturbance", r#"{"model": "none"}"#),
+    NO_DISTURBANCE,
     ("network.delay", r#"{"model": "none"}"#),
     ("network.loss", r#"{"model": "bernoulli", "p": 0}"#),
 ];

@@ -1,8 +1,9 @@
 //! Issue: core dynamics, planner, kernel and first end-to-end runs.
 
 use crate::common::*;
-use rendezvous::dynamics::{Chain, MAX_ORDER};
 use rendezvous::experiment::Document;
+use rendezvous::plant::Plant;
+use rendezvous::plant::chain::{Chain, MAX_ORDER};
 use serde_json::json;
 
 /// Without disturbance every agent of every shipped experiment reaches its
@@ -10,12 +11,12 @@ use serde_json::json;
 #[test]
 fn undisturbed_agents_reach_their_goal_exactly_in_every_shipped_experiment() {
     for file in shipped() {
-        for point in points(&file, &[("disturbance", r#"{"model": "none"}"#)]) {
+        for point in points(&file, &[NO_DISTURBANCE]) {
             for (k, m) in run(&point, 3).iter().enumerate() {
                 let name = format!("{} {:?} run {k}", file.display(), point.params);
                 let pos = m.get("max_terminal_error").expect("some agent arrived");
                 assert!(pos < 1e-9, "{name}: position error {pos}");
-                if point.scenario.n >= 2 {
+                if point.scenario.order.unwrap_or(1) >= 2 {
                     let vel = m.get("max_terminal_speed_error").unwrap();
                     assert!(vel < 1e-9, "{name}: velocity error {vel}");
                 }
@@ -54,7 +55,7 @@ fn replanning_without_disturbance_reproduces_the_open_loop_plan() {
         let point = single_agent(n, 0.05);
         let sc = &point.scenario;
         let chain = Chain::new(n);
-        let x0 = sc.initial[0][0];
+        let x0 = sc.initial[0].as_chain().unwrap()[0];
         let (u, j_star) = chain.plan(&x0, &[0.0; MAX_ORDER], 6.0);
         let (m, rec, _) = traced(&point, 0);
         assert!(rec.samples.len() > 100);
@@ -110,10 +111,14 @@ fn moving_target_is_intercepted_with_its_velocity() {
         let sc = &p[0].scenario;
         assert!(m.success, "{file}");
         for a in runner.agents() {
-            for ax in 0..sc.d {
-                let target = sc.target_at(ax, a.arrival_time);
-                assert!((a.x[ax][0] - target).abs() < 1e-9, "{file}");
-                assert!((a.x[ax][1] - sc.target_v[ax]).abs() < 1e-9, "{file}");
+            for ax in 0..sc.axes() {
+                let target = sc.target_at(ax, a.arrival_time());
+                let (p, v) = (
+                    sc.plant.position(a.state(), ax),
+                    sc.plant.velocity(a.state(), ax).unwrap(),
+                );
+                assert!((p - target).abs() < 1e-9, "{file}");
+                assert!((v - sc.target_v[ax]).abs() < 1e-9, "{file}");
             }
         }
         assert!(!rec.samples.is_empty());
@@ -140,6 +145,6 @@ fn three_axes_meet_a_moving_target_exactly() {
     assert!(m.success);
     assert!(m.get("arrival_spread").unwrap() < 1e-9 && m.get("max_miss").unwrap() < 1e-9);
     for a in runner.agents() {
-        assert!((a.arrival_time - 12.0).abs() < 1e-6);
+        assert!((a.arrival_time() - 12.0).abs() < 1e-6);
     }
 }

@@ -1,8 +1,8 @@
 //! Issue: network — delays, losses, timeouts, fusion, topologies, `fuse`.
 
 use crate::common::*;
-use rendezvous::fuse::{self, FuseInput};
-use rendezvous::network::topology::AnyTopology;
+use rendezvous::protocol::fuse::{self, FuseInput};
+use rendezvous::topology::AnyTopology;
 use serde_json::json;
 
 fn replay(doc: serde_json::Value) -> Vec<Vec<f64>> {

@@ -177,7 +177,7 @@ fn changing_the_delay_model_keeps_the_disturbance_draws() {
 /// factor drawn at that control instant.
 #[test]
 fn input_after_a_round_is_the_plan_to_the_fused_tf() {
-    use rendezvous::dynamics::MAX_ORDER;
+    use rendezvous::plant::chain::MAX_ORDER;
     let p = points("experiments/thesis-3.1.1.json", &[]);
     let sc = &p[0].scenario;
     let m = sc.clock.m.unwrap();
@@ -206,7 +206,8 @@ fn input_after_a_round_is_the_plan_to_the_fused_tf() {
                 let mut goal = [0.0; MAX_ORDER];
                 goal[0] = sc.target_at(0, s.tf);
                 goal[1] = sc.target_v[0];
-                let (u, _) = sc.chain.plan(&x, &goal, s.tf - tk);
+                let chain = sc.plant.as_chain().unwrap().chain();
+                let (u, _) = chain.plan(&x, &goal, s.tf - tk);
                 let expect = draw.2[0] * u.eval(0.0);
                 assert!(
                     (s.u - expect).abs() < 1e-9 * (1.0 + expect.abs()),
@@ -226,17 +227,13 @@ fn input_after_a_round_is_the_plan_to_the_fused_tf() {
 /// itself, taken before that instant's control step.
 #[test]
 fn logged_etas_match_the_history_fit_of_the_traced_velocities() {
-    use rendezvous::estimate::{AxisView, Estimator, EstimatorKind};
-    use rendezvous::poly::Poly;
+    use rendezvous::estimate::Estimate;
+    use rendezvous::estimate::history_fit::HistoryFit;
+    use rendezvous::estimate::root_rule::RootRule;
     let p = points("experiments/thesis-3.1.1.json", &[]);
     let sc = &p[0].scenario;
-    let mut est = Estimator::new(
-        EstimatorKind::HistoryFit,
-        sc.n,
-        sc.clock.du,
-        sc.clock.t0,
-        sc.t_max,
-    );
+    let est = HistoryFit::new(&sc.estimator_setup());
+    let mut rule = RootRule::new(sc.clock.t0, sc.t_max);
     let mut compared = 0;
     for run_index in 0..5 {
         let (_, rec, _) = traced(&p[0], run_index);
@@ -254,16 +251,8 @@ fn logged_etas_match_the_history_fit_of_the_traced_velocities() {
             let (Some(window), Some(now)) = (window, at(r.t)) else {
                 continue;
             };
-            let x = [now.p, now.v, now.a, 0.0];
-            let zero = Poly::zero();
-            let view = AxisView {
-                x: &x,
-                applied: &zero,
-                velocities: &window,
-                target_p: sc.target_at(0, r.t),
-                target_v: 0.0,
-            };
-            if let Some(eta) = est.axis_eta(&sc.chain, r.t, &view) {
+            let model = est.position_model(&window, now.p);
+            if let Some(eta) = rule.axis_eta(r.t, &model, now.p, sc.target_at(0, r.t), 0.0) {
                 let logged = r.eta.unwrap();
                 assert!(
                     (eta - logged).abs() < 1e-9 * logged,

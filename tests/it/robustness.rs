@@ -4,7 +4,7 @@
 use crate::common::*;
 use proptest::prelude::*;
 use rendezvous::experiment::Document;
-use rendezvous::sim::Runner;
+use rendezvous::protocol::{RunId, Runner};
 use serde_json::{Value, json};
 
 /// Composed shipped documents to mutate (models inlined).
@@ -126,8 +126,8 @@ proptest! {
         // Run what stays small; validation bounds the rest.
         let instants = (sc.t_max - sc.clock.t0) / sc.clock.du;
         if instants <= 2000.0 && sc.agents() <= 20 {
-            let m = Runner::new(sc).run(sc, 0, None);
-            for v in m.values.iter().flatten() {
+            let m = Runner::new(sc).run(RunId { seed: points[0].seed, run: 0 }, &mut ());
+            for v in m.values().iter().flatten() {
                 prop_assert!(v.is_finite());
             }
         }
@@ -157,9 +157,9 @@ fn tf_updates_arbitrarily_close_to_tf_stay_finite() {
             ],
         );
         let (m, rec, runner) = traced(&p[0], 0);
-        assert!(runner.agents().iter().all(|a| a.arrived), "ε = {eps}");
-        for v in m.values.iter().flatten() {
-            assert!(v.is_finite(), "ε = {eps}: {:?}", m.values);
+        assert!(runner.agents().iter().all(|a| a.arrived()), "ε = {eps}");
+        for v in m.values().iter().flatten() {
+            assert!(v.is_finite(), "ε = {eps}: {m:?}");
         }
         for s in &rec.samples {
             assert!(

@@ -1,0 +1,272 @@
+//! The root rule shared by the polynomial ETA estimators (SPEC §6): trim,
+//! complex roots, single-linkage clusters, the largest kept real part.
+//! The roots themselves come from [`crate::poly::roots`].
+
+use crate::poly::Poly;
+use crate::poly::roots::complex_roots;
+use nalgebra::Complex;
+
+/// Tolerances of the root rule, all from SPEC §6.
+pub mod rule {
+    /// Leading coefficients with |c_k|·H^k ≤ TRIM·max_j |c_j|·H^j are rounding noise.
+    pub const TRIM: f64 = 1e-9;
+    /// An axis whose every |c_k|·H^k ≤ ZERO·max(1, |p|, |p_T|) is identically zero.
+    pub const ZERO: f64 = 1e-12;
+    /// Roots closer than CLUSTER·H belong to one cluster (single linkage).
+    pub const CLUSTER: f64 = 2e-4;
+    /// A cluster mean with |Im| ≤ IMAG is real.
+    pub const IMAG: f64 = 1e-3;
+}
+
+/// Scratch space for [`largest_real_cluster`], reused across calls.
+#[derive(Default, Debug, Clone)]
+pub struct RootScratch {
+    scaled: Vec<f64>,
+    roots: Vec<Complex<f64>>,
+    parent: Vec<usize>,
+    sums: Vec<(Complex<f64>, usize)>,
+}
+
+/// What the root rule concluded for one axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum AxisRoot {
+    /// The axis is identically zero (already on the target's track).
+    Zero,
+    /// No kept cluster.
+    None,
+    /// Largest kept cluster mean (local time τ > 0).
+    At(f64),
+}
+
+/// The root rule of SPEC §6 for `r(τ) = Σ c_k τ^k`: trim rounding-level
+/// leading coefficients, find complex roots, merge clusters closer than
+/// 2·10⁻⁴·H by single linkage into their complex mean, keep means with
+/// |Im| ≤ 10⁻³ and Re > 0, return the largest kept real part.
+/// `zero_scale` is max(1, |p(t_k)|, |p_T(t_k)|).
+pub fn largest_real_cluster(c: &[f64], h: f64, zero_scale: f64, s: &mut RootScratch) -> AxisRoot {
+    if c.iter().any(|v| !v.is_finite()) || !(h > 0.0) {
+        return AxisRoot::None;
+    }
+    // Work in s = τ/H: coefficient k becomes c_k H^k (the trimming measure).
+    s.scaled.clear();
+    let mut pw = 1.0;
+    for &ck in c {
+        s.scaled.push(ck * pw);
+        pw *= h;
+    }
+    let max = s.scaled.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if !max.is_finite() {
+        return AxisRoot::None;
+    }
+    if max <= rule::ZERO * zero_scale.max(1.0) {
+        return AxisRoot::Zero;
+    }
+    while let Some(&last) = s.scaled.last() {
+        if last.abs() <= rule::TRIM * max {
+            s.scaled.pop();
+        } else {
+            break;
+        }
+    }
+    complex_roots(&s.scaled, &mut s.roots);
+    let n = s.roots.len();
+    if n == 0 {
+        return AxisRoot::None;
+    }
+    // Single linkage: union-find over pairs closer than δ (in s units, δ/H).
+    s.parent.clear();
+    s.parent.extend(0..n);
+    fn find(p: &mut [usize], mut i: usize) -> usize {
+        while p[i] != i {
+            p[i] = p[p[i]];
+            i = p[i];
+        }
+        i
+    }
+    for i in 0..n {
+        for j in i + 1..n {
+            if (s.roots[i] - s.roots[j]).norm() < rule::CLUSTER {
+                let (a, b) = (find(&mut s.parent, i), find(&mut s.parent, j));
+                if a != b {
+                    s.parent[a.max(b)] = a.min(b);
+                }
+            }
+        }
+    }
+    s.sums.clear();
+    s.sums.resize(n, (Complex::new(0.0, 0.0), 0));
+    for i in 0..n {
+        let r = find(&mut s.parent, i);
+        s.sums[r].0 += s.roots[i];
+        s.sums[r].1 += 1;
+    }
+    let mut best: Option<f64> = None;
+    for &(sum, count) in &s.sums {
+        if count == 0 {
+            continue;
+        }
+        let mean = sum / count as f64 * h;
+        if mean.im.abs() <= rule::IMAG && mean.re > 0.0 {
+            best = Some(best.map_or(mean.re, |b: f64| b.max(mean.re)));
+        }
+    }
+    best.map_or(AxisRoot::None, AxisRoot::At)
+}
+
+/// The root rule with its horizon and scratch space: what a polynomial
+/// estimator calls once per axis.
+#[derive(Clone, Debug)]
+pub struct RootRule {
+    /// H = t_max − t0.
+    horizon: f64,
+    t_max: f64,
+    scratch: RootScratch,
+}
+
+impl RootRule {
+    /// The rule for a run from `t0` to `t_max`.
+    pub fn new(t0: f64, t_max: f64) -> RootRule {
+        RootRule {
+            horizon: t_max - t0,
+            t_max,
+            scratch: RootScratch::default(),
+        }
+    }
+
+    /// The axis ETA (absolute time) from the position model `p` of one axis
+    /// at `tk`, against a target at `target_p` moving at `target_v`; `None`
+    /// when the axis gives no estimate (identically zero, no kept root, or
+    /// beyond t_max). `p0` is the agent's position at t_k.
+    pub fn axis_eta(
+        &mut self,
+        tk: f64,
+        p: &Poly,
+        p0: f64,
+        target_p: f64,
+        target_v: f64,
+    ) -> Option<f64> {
+        let r = p.sub(&Poly::new(&[target_p, target_v]));
+        let zero_scale = 1f64.max(p0.abs()).max(target_p.abs());
+        match largest_real_cluster(r.coeffs(), self.horizon, zero_scale, &mut self.scratch) {
+            AxisRoot::At(tau) => {
+                let eta = tk + tau;
+                (eta <= self.t_max).then_some(eta)
+            }
+            AxisRoot::Zero | AxisRoot::None => None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Coefficients (lowest first) of Π (x − r_i) for real roots.
+    fn from_roots(roots: &[f64]) -> Vec<f64> {
+        let mut c = vec![1.0];
+        for &r in roots {
+            let mut next = vec![0.0; c.len() + 1];
+            for (k, &ck) in c.iter().enumerate() {
+                next[k + 1] += ck;
+                next[k] -= r * ck;
+            }
+            c = next;
+        }
+        c
+    }
+
+    fn sorted_real(c: &[f64]) -> Vec<f64> {
+        let mut out = Vec::new();
+        complex_roots(c, &mut out);
+        let mut re: Vec<f64> = out.iter().map(|z| z.re).collect();
+        re.sort_by(f64::total_cmp);
+        re
+    }
+
+    #[test]
+    fn simple_real_roots() {
+        let r = sorted_real(&from_roots(&[1.0, 2.5, -3.0, 7.0]));
+        for (a, b) in r.iter().zip([-3.0, 1.0, 2.5, 7.0]) {
+            assert!((a - b).abs() < 1e-10);
+        }
+    }
+
+    #[test]
+    fn complex_pair_and_real_root() {
+        // (x² + 2x + 5)(x − 3): roots −1 ± 2i and 3.
+        let c = [-15.0, -1.0, -1.0, 1.0];
+        let mut out = Vec::new();
+        complex_roots(&c, &mut out);
+        assert_eq!(out.len(), 3);
+        let pair: Vec<_> = out.iter().filter(|z| z.im.abs() > 1.0).collect();
+        assert_eq!(pair.len(), 2);
+        for z in pair {
+            assert!((z.re + 1.0).abs() < 1e-10 && (z.im.abs() - 2.0).abs() < 1e-10);
+        }
+        let mut s = RootScratch::default();
+        assert_root(largest_real_cluster(&c, 10.0, 1.0, &mut s), 3.0);
+    }
+
+    fn assert_root(r: AxisRoot, x: f64) {
+        match r {
+            AxisRoot::At(t) => assert!((t - x).abs() < 1e-9, "{t} vs {x}"),
+            other => panic!("expected a root at {x}, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn double_and_triple_roots_come_back_as_their_centre() {
+        let mut s = RootScratch::default();
+        // Double root at 4, simple root at 1.
+        let c = from_roots(&[4.0, 4.0, 1.0]);
+        assert_root(largest_real_cluster(&c, 60.0, 1.0, &mut s), 4.0);
+        // Triple root at 16.0275 times a quadratic with complex roots.
+        let mut c = from_roots(&[16.0275, 16.0275, 16.0275]);
+        let q = [5.0, 2.0, 1.0];
+        let mut prod = vec![0.0; c.len() + 2];
+        for (i, a) in c.iter().enumerate() {
+            for (j, b) in q.iter().enumerate() {
+                prod[i + j] += a * b;
+            }
+        }
+        c = prod;
+        assert_root(largest_real_cluster(&c, 60.0, 1.0, &mut s), 16.0275);
+    }
+
+    #[test]
+    fn numerically_split_triple_root_is_its_centre() {
+        // Roots 20 − 1e-3, 20 + 5e-4 ± 8.7e-4 i: a triple root split the way
+        // rounding splits it (one real, a complex pair), ~2e-3 apart.
+        let e = 1e-3;
+        let (a, b, w) = (20.0 - e, 20.0 + e / 2.0, e * 0.866);
+        // (x − a)((x − b)² + w²)
+        let q = [b * b + w * w, -2.0 * b, 1.0];
+        let c = [-a * q[0], q[0] - a * q[1], q[1] - a * q[2], 1.0];
+        let mut s = RootScratch::default();
+        assert_root(largest_real_cluster(&c, 60.0, 1.0, &mut s), 20.0);
+        // The thesis's plain "largest real root" would have returned a − or
+        // dropped the pair: the rule must differ from that here.
+        assert!((a - 20.0).abs() > 1e-4);
+    }
+
+    #[test]
+    fn separated_roots_stay_separate_and_negative_or_complex_are_dropped() {
+        let mut s = RootScratch::default();
+        // Roots −2, 3, 3.5 (separated by far more than 2e-4·H = 0.002).
+        let c = from_roots(&[-2.0, 3.0, 3.5]);
+        assert_root(largest_real_cluster(&c, 10.0, 1.0, &mut s), 3.5);
+        // Only negative and complex roots: no estimate.
+        let c = [5.0 * 2.0, 2.0 * 2.0 + 5.0, 2.0 + 2.0, 1.0]; // (x+2)(x²+2x+5)
+        assert_eq!(largest_real_cluster(&c, 10.0, 1.0, &mut s), AxisRoot::None);
+        // Identically zero.
+        assert_eq!(
+            largest_real_cluster(&[1e-14, 0.0, 1e-16], 10.0, 1.0, &mut s),
+            AxisRoot::Zero
+        );
+        // Rounding-level leading coefficient is trimmed: 1e-20 x³ + (x − 2).
+        assert_root(
+            largest_real_cluster(&[-2.0, 1.0, 0.0, 1e-20], 10.0, 1.0, &mut s),
+            2.0,
+        );
+    }
+}

@@ -1,0 +1,40 @@
+//! Every default of the input contract, in one place. Serde attributes and
+//! validation both read them from here, and `validate --print` shows the
+//! values they produce.
+
+/// Runs per point.
+pub fn runs() -> u64 {
+    1
+}
+/// Success: largest arrival spread (s), SPEC §9.
+pub fn max_spread() -> f64 {
+    0.05
+}
+/// Success: largest miss distance (length units), SPEC §9.
+pub fn max_miss() -> f64 {
+    0.1
+}
+/// Sporadic disturbance: occurrence probability per control instant (thesis).
+pub fn disturbance_probability() -> f64 {
+    0.1
+}
+/// Gilbert–Elliott: loss probability in the bad state.
+pub fn loss_bad() -> f64 {
+    1.0
+}
+/// T_min (s) = Δu/2.
+pub fn t_min(control_period: f64) -> f64 {
+    control_period / 2.0
+}
+/// T_freeze (s) = T_min.
+pub fn t_freeze(t_min: f64) -> f64 {
+    t_min
+}
+/// t_max (s) = t0 + 3(tf0 − t0).
+pub fn t_max(t0: f64, tf0: f64) -> f64 {
+    t0 + 3.0 * (tf0 - t0)
+}
+/// Trace sampling step (s) = Δu/4.
+pub fn trace_dt(control_period: f64) -> f64 {
+    control_period / 4.0
+}

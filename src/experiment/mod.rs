@@ -1,0 +1,366 @@
+//! Experiment files: loading, model composition, patching, sweeps and
+//! validation. This is the only place that turns user input into a
+//! [`Scenario`]; everything downstream trusts it.
+//!
+//! An experiment file may name its `dynamics`, `target`, `network` and
+//! `disturbance` by a path (relative to the experiment file) to a reusable
+//! model file under `models/`, or give them inline. Loading composes one
+//! JSON document; `--set PATH=VALUE` and each `sweep` point patch that
+//! document at a dotted path (array elements by index) before it is
+//! deserialised (`deny_unknown_fields`) and validated, so a misspelt path is
+//! an error that names it.
+//!
+//! * [`model`] — the typed document ([`ExperimentDoc`]).
+//! * [`defaults`] — every default, in one place.
+//! * [`check`] — the validation context models validate themselves with.
+//! * [`validate`] — the protocol-level rules; models' own rules are theirs.
+//! * [`scenario`] — what validation produces ([`Batch`], [`Scenario`]).
+//! * [`builder`] — a [`Scenario`] from Rust, without JSON.
+
+pub mod builder;
+pub mod check;
+pub mod defaults;
+mod error;
+pub mod model;
+pub mod scenario;
+pub mod validate;
+
+pub use builder::ScenarioBuilder;
+pub use error::InputError;
+pub use model::ExperimentDoc;
+pub use scenario::{Batch, Scenario};
+
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Keys whose value may be a path to a model file.
+pub const MODEL_KEYS: [&str; 4] = ["dynamics", "target", "network", "disturbance"];
+
+/// Largest number of runs over all points in one invocation (per-run
+/// metrics are kept for quantiles).
+pub const MAX_TOTAL_RUNS: u64 = 10_000_000;
+
+/// A composed experiment document with its provenance.
+#[derive(Clone, Debug)]
+pub struct Document {
+    /// The composed JSON.
+    pub root: Value,
+    /// The experiment file as the user named it.
+    pub file: String,
+    /// Its folder (model paths are relative to it).
+    pub base: PathBuf,
+    /// Model key → the model file it was read from.
+    pub sources: BTreeMap<String, String>,
+    /// Patched paths and who patched them (`--set`, a sweep), latest last.
+    pub patched: Vec<(String, String)>,
+}
+
+/// One point of a sweep.
+#[derive(Clone, Debug)]
+pub struct Point {
+    /// Swept path → value at this point (empty without a sweep).
+    pub params: Vec<(String, Value)>,
+    /// The seed its runs' streams derive from (SPEC §8: the experiment
+    /// seed, so every point sees the same draws per run index).
+    pub seed: u64,
+    /// The scenario.
+    pub scenario: Scenario,
+}
+
+fn read_json(path: &Path, shown: &str) -> Result<Value, InputError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| InputError::new(shown, "", format!("cannot read file: {e}")))?;
+    serde_json::from_str(&text).map_err(|e| {
+        InputError::new(
+            shown,
+            "",
+            format!(
+                "not valid JSON (line {}, column {}): {e}",
+                e.line(),
+                e.column()
+            ),
+        )
+    })
+}
+
+impl Document {
+    /// Reads an experiment file and composes its model files.
+    pub fn load(path: &Path) -> Result<Document, InputError> {
+        let shown = path.display().to_string();
+        let root = read_json(path, &shown)?;
+        if !root.is_object() {
+            return Err(InputError::new(&shown, "", "expected a JSON object"));
+        }
+        let mut doc = Document {
+            root,
+            file: shown,
+            base: path.parent().map(Path::to_path_buf).unwrap_or_default(),
+            sources: BTreeMap::new(),
+            patched: Vec::new(),
+        };
+        doc.compose()?;
+        Ok(doc)
+    }
+
+    /// A document from an in-memory value (tests, fuzzing). Model paths are
+    /// relative to `base`.
+    pub fn from_value(root: Value, file: &str, base: &Path) -> Result<Document, InputError> {
+        if !root.is_object() {
+            return Err(InputError::new(file, "", "expected a JSON object"));
+        }
+        let mut doc = Document {
+            root,
+            file: file.into(),
+            base: base.to_path_buf(),
+            sources: BTreeMap::new(),
+            patched: Vec::new(),
+        };
+        doc.compose()?;
+        Ok(doc)
+    }
+
+    /// Replaces every model path by the model file's content, and reads
+    /// trace delay files.
+    fn compose(&mut self) -> Result<(), InputError> {
+        for key in MODEL_KEYS {
+            let Some(Value::String(rel)) = self.root.get(key) else {
+                continue;
+            };
+            let rel = rel.clone();
+            let path = self.base.join(&rel);
+            let shown = path.display().to_string();
+            let model = read_json(&path, &shown).map_err(|mut e| {
+                e.msg = format!("{} (model file named at `{key}` in {})", e.msg, self.file);
+                e
+            })?;
+            if !model.is_object() {
+                return Err(InputError::new(
+                    &shown,
+                    "",
+                    "a model file holds a JSON object",
+                ));
+            }
+            self.root[key] = model;
+            self.sources.insert(key.to_string(), shown);
+        }
+        // Trace delays given by file: read them into `rounds`.
+        for delay_key in ["delay", "downlink_delay"] {
+            let Some(delay) = self
+                .root
+                .get_mut("network")
+                .and_then(|n| n.get_mut(delay_key))
+            else {
+                continue;
+            };
+            let Some(Value::String(rel)) = delay.get("file") else {
+                continue;
+            };
+            let network_file = self.sources.get("network");
+            let dir = network_file
+                .and_then(|f| Path::new(f).parent().map(Path::to_path_buf))
+                .unwrap_or_else(|| self.base.clone());
+            let path = dir.join(rel);
+            let shown = path.display().to_string();
+            let data = read_json(&path, &shown)?;
+            let rounds = data.get("rounds").cloned().ok_or_else(|| {
+                InputError::new(
+                    &shown,
+                    "rounds",
+                    "a delay trace file holds {\"rounds\": [...]}",
+                )
+            })?;
+            delay["rounds"] = rounds;
+            if let Some(obj) = delay.as_object_mut() {
+                obj.remove("file");
+            }
+        }
+        Ok(())
+    }
+
+    /// The file a JSON path's value came from, for error messages.
+    pub fn file_of(&self, path: &str) -> String {
+        // A value set by a patch is the patch's fault, not the file's.
+        let under = |p: &str| path == p || path.starts_with(&format!("{p}."));
+        if let Some((_, origin)) = self.patched.iter().rev().find(|(p, _)| under(p)) {
+            return origin.clone();
+        }
+        let top = path.split('.').next().unwrap_or("");
+        self.sources
+            .get(top)
+            .map(|f| format!("{f} (included by {})", self.file))
+            .unwrap_or_else(|| self.file.clone())
+    }
+
+    /// Sets the value at a dotted path. The parent must exist; a new key
+    /// is allowed only in an object (unknown keys are then rejected by
+    /// deserialisation, naming the path).
+    pub fn patch(&mut self, path: &str, value: Value, origin: &str) -> Result<(), InputError> {
+        let segs: Vec<&str> = path.split('.').collect();
+        if path.is_empty() || segs.iter().any(|s| s.is_empty()) {
+            return Err(InputError::new(
+                origin,
+                path,
+                "a path is dotted field names, e.g. protocol.tf0",
+            ));
+        }
+        if segs[0] == "sweep" {
+            return Err(InputError::new(
+                origin,
+                path,
+                "the sweep itself cannot be patched",
+            ));
+        }
+        let mut cur = &mut self.root;
+        for (i, seg) in segs.iter().enumerate() {
+            let last = i + 1 == segs.len();
+            let here = segs[..=i].join(".");
+            cur = match cur {
+                Value::Object(map) => {
+                    if last {
+                        map.insert(seg.to_string(), value);
+                        break;
+                    }
+                    map.get_mut(*seg).ok_or_else(|| {
+                        InputError::new(origin, &here, "no such field in the experiment document")
+                    })?
+                }
+                Value::Array(items) => {
+                    let idx: usize = seg.parse().map_err(|_| {
+                        InputError::new(origin, &here, "this is an array: use an index")
+                    })?;
+                    let len = items.len();
+                    let item = items.get_mut(idx).ok_or_else(|| {
+                        InputError::new(
+                            origin,
+                            &here,
+                            format!("index out of range (array has {len} items)"),
+                        )
+                    })?;
+                    if last {
+                        *item = value;
+                        break;
+                    }
+                    item
+                }
+                _ => {
+                    return Err(InputError::new(
+                        origin,
+                        &here,
+                        "the parent is not an object or array",
+                    ));
+                }
+            };
+        }
+        self.patched.push((path.to_string(), origin.to_string()));
+        // A patch may name a model file (e.g. --set network=...).
+        self.compose()
+    }
+
+    /// Deserialises the composed document.
+    pub fn typed(&self) -> Result<ExperimentDoc, InputError> {
+        let de = self.root.clone();
+        serde_path_to_error::deserialize::<_, ExperimentDoc>(de).map_err(|e| {
+            let path = dotted(e.path());
+            let msg = e.inner().to_string();
+            InputError::new(self.file_of(&path), path, msg)
+        })
+    }
+
+    /// The batch settings (name, seed, runs), validated.
+    pub fn batch(&self) -> Result<Batch, InputError> {
+        validate::batch(&self.typed()?, self)
+    }
+
+    /// Expands the sweep and validates every point. Nothing runs if any
+    /// point is invalid.
+    pub fn points(&self) -> Result<Vec<Point>, InputError> {
+        let exp = self.typed()?;
+        let axes: Vec<(String, Vec<Value>)> = exp.sweep.clone().into_iter().collect();
+        for (path, values) in &axes {
+            let top = path.split('.').next().unwrap_or("");
+            if ["runs", "seed", "name"].contains(&top) {
+                return Err(InputError::new(
+                    &self.file,
+                    format!("sweep.{path}"),
+                    format!(
+                        "`{top}` is a batch setting and cannot be swept (use --{top} or separate runs)"
+                    ),
+                ));
+            }
+            if values.is_empty() {
+                return Err(InputError::new(
+                    &self.file,
+                    format!("sweep.{path}"),
+                    "a sweep needs at least one value",
+                ));
+            }
+        }
+        let total: usize = axes.iter().map(|(_, v)| v.len()).product();
+        if total as u64 > 100_000 {
+            return Err(InputError::new(
+                &self.file,
+                "sweep",
+                "more than 100000 sweep points",
+            ));
+        }
+        let mut out = Vec::with_capacity(total);
+        for p in 0..total {
+            let mut rem = p;
+            let mut params = vec![(String::new(), Value::Null); axes.len()];
+            for (a, (path, values)) in axes.iter().enumerate().rev() {
+                params[a] = (path.clone(), values[rem % values.len()].clone());
+                rem /= values.len();
+            }
+            let mut doc = self.clone();
+            if let Some(obj) = doc.root.as_object_mut() {
+                obj.remove("sweep");
+            }
+            for (path, value) in &params {
+                doc.patch(path, value.clone(), &format!("{} (sweep)", self.file))
+                    .map_err(|mut e| {
+                        e.path = format!("sweep.{}", e.path);
+                        e
+                    })?;
+            }
+            let typed = doc.typed()?;
+            let scenario = validate::validate(&typed, &doc)?;
+            out.push(Point {
+                params,
+                seed: exp.seed,
+                scenario,
+            });
+        }
+        let runs_total = (out.len() as u64).saturating_mul(exp.runs);
+        if runs_total > MAX_TOTAL_RUNS {
+            return Err(InputError::new(
+                &self.file,
+                "runs",
+                format!(
+                    "{runs_total} runs in all (points × runs) exceed the limit of {MAX_TOTAL_RUNS}"
+                ),
+            ));
+        }
+        Ok(out)
+    }
+}
+
+/// A deserialisation path in the dotted form `--set` uses (`agents.0.position`).
+pub fn dotted(path: &serde_path_to_error::Path) -> String {
+    use serde_path_to_error::Segment;
+    let parts: Vec<String> = path
+        .iter()
+        .map(|s| match s {
+            Segment::Seq { index } => index.to_string(),
+            Segment::Map { key } => key.clone(),
+            Segment::Enum { variant } => variant.clone(),
+            Segment::Unknown => "?".into(),
+        })
+        .collect();
+    parts.join(".")
+}
+
+/// Parses a `--set` value: JSON if it parses, else a string.
+pub fn parse_value(text: &str) -> Value {
+    serde_json::from_str(text).unwrap_or_else(|_| Value::String(text.to_string()))
+}

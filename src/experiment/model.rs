@@ -1,0 +1,198 @@
+//! The typed experiment document: what a composed experiment file
+//! deserialises into (`deny_unknown_fields` throughout). Models own their
+//! own types (network, delay, loss, disturbance); this file holds the rest.
+
+use super::defaults;
+use crate::actuation::Disturbance;
+use crate::estimate::EstimatorKind;
+use crate::network::NetworkModel;
+use crate::network::fusion::{Fallback, Rule};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use std::collections::BTreeMap;
+
+/// Which plant model (SPEC §13); the registry is [`crate::plant::AnyPlant`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlantKind {
+    /// D independent chains of n integrators.
+    #[default]
+    Chain,
+}
+
+/// The dynamics model.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DynamicsModel {
+    /// Free text.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub description: String,
+    /// Plant model, default `chain` (the only one today).
+    #[serde(default)]
+    pub model: PlantKind,
+    /// Chain length n (1 = single integrator … 4), per axis.
+    pub order: usize,
+    /// Number of independent axes D (1…3).
+    pub axes: usize,
+}
+
+/// The target: p_T(t) = position + velocity·(t − t0).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct TargetModel {
+    /// Free text.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub description: String,
+    /// Position at t0 (D values; empty: origin).
+    #[serde(default)]
+    pub position: Vec<f64>,
+    /// Constant velocity (D values; empty: fixed target).
+    #[serde(default)]
+    pub velocity: Vec<f64>,
+}
+
+/// Fusion settings.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct FusionCfg {
+    /// Rule F, default `min`.
+    #[serde(default)]
+    pub rule: Rule,
+    /// Fallback, default `last-received`.
+    #[serde(default)]
+    pub fallback: Fallback,
+}
+
+/// Protocol parameters (SPEC §3).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProtocolCfg {
+    /// Start time t0 (s), default 0.
+    #[serde(default)]
+    pub t0: f64,
+    /// Initial agreed final time tf0 (s), > t0.
+    pub tf0: f64,
+    /// Control period Δu (s), > 0.
+    pub control_period: f64,
+    /// Communication period Δc (s), an integer multiple of Δu; omit with
+    /// topology `none`.
+    #[serde(default)]
+    pub comm_period: Option<f64>,
+    /// Minimum replanning horizon T_min (s), default Δu/2.
+    #[serde(default)]
+    pub t_min: Option<f64>,
+    /// Freeze horizon T_freeze (s), default T_min.
+    #[serde(default)]
+    pub t_freeze: Option<f64>,
+    /// Horizon limit t_max (s), default t0 + 3(tf0 − t0).
+    #[serde(default)]
+    pub t_max: Option<f64>,
+    /// ETA estimator, default `history-fit`.
+    #[serde(default)]
+    pub estimator: EstimatorKind,
+    /// Fusion rule and fallback.
+    #[serde(default)]
+    pub fusion: FusionCfg,
+}
+
+/// One agent's initial state (unset derivatives are 0: at rest).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AgentInit {
+    /// Position (D values).
+    pub position: Vec<f64>,
+    /// Velocity (D values; needs n ≥ 2).
+    #[serde(default)]
+    pub velocity: Option<Vec<f64>>,
+    /// Acceleration (D values; needs n ≥ 3).
+    #[serde(default)]
+    pub acceleration: Option<Vec<f64>>,
+}
+
+/// A generated fleet: `count` agents at rest, evenly spaced from `from` to `to`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FleetCfg {
+    /// Number of agents N ≥ 1.
+    pub count: usize,
+    /// First agent's position (D values).
+    pub from: Vec<f64>,
+    /// Last agent's position (D values).
+    pub to: Vec<f64>,
+}
+
+/// Success tolerances (SPEC §9).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SuccessCfg {
+    /// Largest arrival spread (s), default 0.05.
+    #[serde(default = "defaults::max_spread")]
+    pub max_spread: f64,
+    /// Largest miss distance (length units), default 0.1.
+    #[serde(default = "defaults::max_miss")]
+    pub max_miss: f64,
+}
+
+impl Default for SuccessCfg {
+    fn default() -> Self {
+        SuccessCfg {
+            max_spread: defaults::max_spread(),
+            max_miss: defaults::max_miss(),
+        }
+    }
+}
+
+/// Trace settings.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct TraceCfg {
+    /// Uniform sampling step (s), default Δu/4.
+    #[serde(default)]
+    pub dt: Option<f64>,
+}
+
+/// An experiment document after composition (the typed form).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentDoc {
+    /// Name (default output folder `results/<name>`).
+    pub name: String,
+    /// What the experiment shows.
+    #[serde(default)]
+    pub description: String,
+    /// Experiment seed, default 0.
+    #[serde(default)]
+    pub seed: u64,
+    /// Runs per point, default 1.
+    #[serde(default = "defaults::runs")]
+    pub runs: u64,
+    /// Dynamics model.
+    pub dynamics: DynamicsModel,
+    /// Target model (default: fixed at the origin).
+    #[serde(default)]
+    pub target: TargetModel,
+    /// Network model (default: the perfect network).
+    #[serde(default)]
+    pub network: NetworkModel,
+    /// Disturbance model (default none).
+    #[serde(default)]
+    pub disturbance: Disturbance,
+    /// Protocol parameters.
+    pub protocol: ProtocolCfg,
+    /// Explicit agents (give this or `fleet`).
+    #[serde(default)]
+    pub agents: Option<Vec<AgentInit>>,
+    /// Generated agents (give this or `agents`).
+    #[serde(default)]
+    pub fleet: Option<FleetCfg>,
+    /// Success tolerances.
+    #[serde(default)]
+    pub success: SuccessCfg,
+    /// Trace settings.
+    #[serde(default)]
+    pub trace: TraceCfg,
+    /// Sweep: dotted path → values (Cartesian product, paths in sorted order,
+    /// the last varying fastest). `runs`, `seed` and `name` cannot be swept.
+    #[serde(default)]
+    pub sweep: BTreeMap<String, Vec<Value>>,
+}

@@ -1,0 +1,92 @@
+//! What validation produces: a [`Batch`] (what a Monte Carlo batch needs)
+//! and one [`Scenario`] per sweep point (everything one run needs).
+
+use crate::actuation::Disturbance;
+use crate::estimate::{EstimatorKind, Setup};
+use crate::network::NetworkModel;
+use crate::network::fusion::{Fallback, Rule};
+use crate::plant::{AnyPlant, AnyState, MAX_AXES, Plant};
+use crate::time::Clock;
+
+/// The batch settings of an experiment.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Batch {
+    /// Experiment name (default output folder `results/<name>`).
+    pub name: String,
+    /// Experiment seed.
+    pub seed: u64,
+    /// Runs per point.
+    pub runs: u64,
+}
+
+/// A validated, resolved scenario: everything one run needs.
+#[derive(Clone, Debug)]
+pub struct Scenario {
+    /// The agents' plant.
+    pub plant: AnyPlant,
+    /// Chain length n (chain plants).
+    pub order: Option<usize>,
+    /// Initial state per agent.
+    pub initial: Vec<AnyState>,
+    /// Target position at t0.
+    pub target_p0: [f64; MAX_AXES],
+    /// Target velocity.
+    pub target_v: [f64; MAX_AXES],
+    /// Time grid.
+    pub clock: Clock,
+    /// tf0 (s).
+    pub tf0: f64,
+    /// T_min (s).
+    pub t_min: f64,
+    /// T_freeze (s).
+    pub t_freeze: f64,
+    /// t_max (s).
+    pub t_max: f64,
+    /// Estimator.
+    pub estimator: EstimatorKind,
+    /// Fusion rule.
+    pub rule: Rule,
+    /// Fallback.
+    pub fallback: Fallback,
+    /// Network.
+    pub network: NetworkModel,
+    /// Timeout h_max (s).
+    pub h_max: f64,
+    /// Disturbance.
+    pub disturbance: Disturbance,
+    /// Success: largest spread (s).
+    pub max_spread: f64,
+    /// Success: largest miss (length units).
+    pub max_miss: f64,
+    /// Trace step (s).
+    pub trace_dt: f64,
+}
+
+impl Scenario {
+    /// Number of agents.
+    pub fn agents(&self) -> usize {
+        self.initial.len()
+    }
+
+    /// Number of axes D.
+    pub fn axes(&self) -> usize {
+        self.plant.axes()
+    }
+
+    /// Target position on `axis` at time `t`.
+    #[inline]
+    pub fn target_at(&self, axis: usize, t: f64) -> f64 {
+        self.target_p0[axis] + self.target_v[axis] * (t - self.clock.t0)
+    }
+
+    /// What the estimator is built from.
+    pub fn estimator_setup(&self) -> Setup {
+        Setup {
+            order: self.order,
+            du: self.clock.du,
+            m: self.clock.m,
+            t0: self.clock.t0,
+            t_max: self.t_max,
+        }
+    }
+}

@@ -1,0 +1,274 @@
+//! Validation: a typed document becomes a [`Scenario`]. The protocol-level
+//! rules live here; every model checks its own parameters in its own file
+//! (`validate` of the delay, loss, disturbance, topology and estimator
+//! traits), called from here with the model's JSON path.
+
+use super::check::Check;
+use super::model::{ExperimentDoc, PlantKind};
+use super::scenario::{Batch, Scenario};
+use super::{Document, InputError, defaults};
+use crate::estimate::Setup;
+use crate::network::delay::LinkShape;
+use crate::plant::chain::{ChainPlant, MAX_ORDER};
+use crate::plant::{AnyPlant, AnyState, MAX_AXES};
+use crate::time::Clock;
+
+/// Largest fleet.
+pub const MAX_AGENTS: usize = 1_000_000;
+/// Largest number of control instants in one run.
+pub const MAX_CONTROL_INSTANTS: f64 = 1e7;
+
+/// The batch settings of a typed document.
+pub fn batch(e: &ExperimentDoc, doc: &Document) -> Result<Batch, InputError> {
+    let c = Check::new(doc);
+    if e.name.trim().is_empty() || e.name.contains(['/', '\\']) || e.name == "." || e.name == ".." {
+        return Err(c.err(
+            "name",
+            "expected a non-empty name without path separators (it names the output folder)",
+        ));
+    }
+    if e.runs == 0 {
+        return Err(c.err("runs", "expected at least 1 run"));
+    }
+    Ok(Batch {
+        name: e.name.clone(),
+        seed: e.seed,
+        runs: e.runs,
+    })
+}
+
+/// Validates a typed document into a [`Scenario`].
+pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputError> {
+    let c = Check::new(doc);
+    batch(e, doc)?;
+    let PlantKind::Chain = e.dynamics.model;
+    let n = e.dynamics.order;
+    if !(1..=MAX_ORDER).contains(&n) {
+        return Err(c.err(
+            "dynamics.order",
+            format!("expected a chain length from 1 to {MAX_ORDER}, got {n}"),
+        ));
+    }
+    let d = e.dynamics.axes;
+    if !(1..=MAX_AXES).contains(&d) {
+        return Err(c.err(
+            "dynamics.axes",
+            format!("expected 1 to {MAX_AXES} axes, got {d}"),
+        ));
+    }
+
+    // Protocol timing.
+    let p = &e.protocol;
+    let t0 = c.finite("protocol.t0", p.t0)?;
+    let tf0 = c.finite("protocol.tf0", p.tf0)?;
+    if !(tf0 > t0) {
+        return Err(c.err(
+            "protocol.tf0",
+            format!("expected tf0 > t0 = {t0}, got {tf0}"),
+        ));
+    }
+    let du = c.positive("protocol.control_period", p.control_period)?;
+    let span = tf0 - t0;
+    let t_max = match p.t_max {
+        Some(v) => c.finite("protocol.t_max", v)?,
+        None => defaults::t_max(t0, tf0),
+    };
+    if !t_max.is_finite() || !(t_max > tf0) {
+        return Err(c.err(
+            "protocol.t_max",
+            format!("expected a finite t_max > tf0 = {tf0}, got {t_max}"),
+        ));
+    }
+    if (t_max - t0) / du > MAX_CONTROL_INSTANTS {
+        return Err(c.err(
+            "protocol.control_period",
+            format!("(t_max − t0)/Δu = {:.3e} control instants per run exceed the limit of {MAX_CONTROL_INSTANTS:e}", (t_max - t0) / du),
+        ));
+    }
+    let t_min = match p.t_min {
+        Some(v) => c.positive("protocol.t_min", v)?,
+        None => defaults::t_min(du),
+    };
+    if t_min < 1e-9 * span || t_min > span {
+        return Err(c.err(
+            "protocol.t_min",
+            format!("expected T_min in [1e-9·(tf0 − t0), tf0 − t0], got {t_min}"),
+        ));
+    }
+    let t_freeze = match p.t_freeze {
+        Some(v) => c.nonneg("protocol.t_freeze", v)?,
+        None => defaults::t_freeze(t_min),
+    };
+    if t_freeze > span {
+        return Err(c.err("protocol.t_freeze", "expected T_freeze ≤ tf0 − t0"));
+    }
+
+    // Network and communication period.
+    let net = &e.network;
+    let m = if !net.topology.has_rounds() {
+        None
+    } else {
+        let dc = match p.comm_period {
+            Some(v) => c.positive("protocol.comm_period", v)?,
+            None => {
+                return Err(c.err(
+                    "protocol.comm_period",
+                    "missing: a network topology needs a communication period Δc (or use topology \"none\")",
+                ));
+            }
+        };
+        let ratio = dc / du;
+        let m = ratio.round();
+        if m < 1.0 || (m - ratio).abs() > 1e-9 * ratio.max(1.0) {
+            return Err(c.err(
+                "protocol.comm_period",
+                format!("expected an integer multiple m ≥ 1 of the control period {du}, got Δc/Δu = {ratio}"),
+            ));
+        }
+        Some(m as u64)
+    };
+    let setup = Setup {
+        order: Some(n),
+        du,
+        m,
+        t0,
+        t_max,
+    };
+    p.estimator.validate(&setup, &c)?;
+    let dc = m.map(|m| m as f64 * du).unwrap_or(span);
+    let h_max = match net.h_max {
+        Some(h) => {
+            let h = c.positive("network.h_max", h)?;
+            if h > dc * (1.0 + 1e-12) {
+                return Err(c.err(
+                    "network.h_max",
+                    format!("expected 0 < h_max ≤ Δc = {dc}, got {h}"),
+                ));
+            }
+            h
+        }
+        None => dc,
+    };
+
+    // Agents.
+    let initial = agents(e, &c, n, d)?;
+    let count = initial.len();
+    net.topology.validate(net, &c, count)?;
+
+    // Target.
+    let mut target_p0 = [0.0; MAX_AXES];
+    let mut target_v = [0.0; MAX_AXES];
+    if !e.target.position.is_empty() {
+        c.vector("target.position", &e.target.position, d)?;
+        target_p0[..d].copy_from_slice(&e.target.position);
+    }
+    if !e.target.velocity.is_empty() {
+        c.vector("target.velocity", &e.target.velocity, d)?;
+        target_v[..d].copy_from_slice(&e.target.velocity);
+    }
+
+    let shape = LinkShape {
+        agents: count,
+        matrix: net.topology.per_link_delays(),
+    };
+    net.delay.get().validate(&c, "network.delay", shape)?;
+    net.loss.get().validate(&c, "network.loss")?;
+    e.disturbance.get().validate(&c, "disturbance")?;
+    let max_spread = c.nonneg("success.max_spread", e.success.max_spread)?;
+    let max_miss = c.nonneg("success.max_miss", e.success.max_miss)?;
+    let trace_dt = match e.trace.dt {
+        Some(v) => c.positive("trace.dt", v)?,
+        None => defaults::trace_dt(du),
+    };
+    if (t_max - t0) / trace_dt > 1e6 {
+        return Err(c.err("trace.dt", "more than 10⁶ trace samples per run"));
+    }
+    for path in e.sweep.keys() {
+        if path.is_empty() {
+            return Err(c.err("sweep", "empty sweep path"));
+        }
+    }
+
+    Ok(Scenario {
+        plant: AnyPlant::Chain(ChainPlant::new(n, d)),
+        order: Some(n),
+        initial,
+        target_p0,
+        target_v,
+        clock: Clock { t0, du, m },
+        tf0,
+        t_min,
+        t_freeze,
+        t_max,
+        estimator: p.estimator,
+        rule: p.fusion.rule,
+        fallback: p.fusion.fallback,
+        network: net.clone(),
+        h_max,
+        disturbance: e.disturbance.clone(),
+        max_spread,
+        max_miss,
+        trace_dt,
+    })
+}
+
+/// The initial states: an explicit `agents` list or a generated `fleet`.
+fn agents(e: &ExperimentDoc, c: &Check, n: usize, d: usize) -> Result<Vec<AnyState>, InputError> {
+    let chain = |s: [[f64; MAX_ORDER]; MAX_AXES]| AnyState::Chain(s);
+    match (&e.agents, &e.fleet) {
+        (Some(_), Some(_)) => Err(c.err("fleet", "give either `agents` or `fleet`, not both")),
+        (None, None) => Err(c.err("agents", "missing: give `agents` (a list) or `fleet`")),
+        (Some(list), None) => {
+            if list.is_empty() {
+                return Err(c.err("agents", "expected at least one agent"));
+            }
+            if list.len() > MAX_AGENTS {
+                return Err(c.err("agents", format!("more than {MAX_AGENTS} agents")));
+            }
+            let mut out = Vec::with_capacity(list.len());
+            for (i, a) in list.iter().enumerate() {
+                let mut s = [[0.0; MAX_ORDER]; MAX_AXES];
+                c.vector(&format!("agents.{i}.position"), &a.position, d)?;
+                for (k, comp) in [(1, &a.velocity), (2, &a.acceleration)] {
+                    if let Some(v) = comp {
+                        let name = if k == 1 { "velocity" } else { "acceleration" };
+                        let path = format!("agents.{i}.{name}");
+                        if n <= k {
+                            return Err(c.err(&path, format!("a chain of order {n} has no {name}")));
+                        }
+                        c.vector(&path, v, d)?;
+                        for (axis, value) in s.iter_mut().zip(v) {
+                            axis[k] = *value;
+                        }
+                    }
+                }
+                for (axis, value) in s.iter_mut().zip(&a.position) {
+                    axis[0] = *value;
+                }
+                out.push(chain(s));
+            }
+            Ok(out)
+        }
+        (None, Some(f)) => {
+            if f.count == 0 || f.count > MAX_AGENTS {
+                return Err(c.err("fleet.count", format!("expected 1 to {MAX_AGENTS} agents")));
+            }
+            c.vector("fleet.from", &f.from, d)?;
+            c.vector("fleet.to", &f.to, d)?;
+            Ok((0..f.count)
+                .map(|i| {
+                    let a = if f.count == 1 {
+                        0.0
+                    } else {
+                        i as f64 / (f.count - 1) as f64
+                    };
+                    let mut s = [[0.0; MAX_ORDER]; MAX_AXES];
+                    for (axis, (from, to)) in s.iter_mut().zip(f.from.iter().zip(&f.to)) {
+                        axis[0] = from + a * (to - from);
+                    }
+                    chain(s)
+                })
+                .collect())
+        }
+    }
+}

@@ -1,0 +1,31 @@
+//! `bernoulli`: each message is lost independently with probability `p`.
+
+use super::Loss;
+use crate::experiment::InputError;
+use crate::experiment::check::Check;
+use crate::rng::Stream;
+use rand::RngExt;
+use serde::{Deserialize, Serialize};
+
+/// Independent losses.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Bernoulli {
+    /// Loss probability ∈ [0, 1], default 0.
+    #[serde(default)]
+    pub p: f64,
+}
+
+impl Loss for Bernoulli {
+    fn reset(&mut self, _links: usize) {}
+    #[inline]
+    fn lost(&mut self, rng: &mut Stream, _link: usize) -> bool {
+        rng.random::<f64>() < self.p
+    }
+    fn mean_loss(&self) -> f64 {
+        self.p
+    }
+    fn validate(&self, c: &Check, path: &str) -> Result<(), InputError> {
+        c.prob(&format!("{path}.p"), self.p).map(|_| ())
+    }
+}

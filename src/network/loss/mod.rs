@@ -1,0 +1,73 @@
+//! Loss models (SPEC §7). One file per model, each implementing [`Loss`] and
+//! owning its run state; [`LossModel`] is the registry.
+//!
+//! | model | file | loss |
+//! |---|---|---|
+//! | `bernoulli` | [`bernoulli`] | each message lost independently with probability `p` |
+//! | `gilbert-elliott` | [`gilbert_elliott`] | per-link two-state Markov chain (good/bad), each state with its own loss probability |
+
+pub mod bernoulli;
+pub mod gilbert_elliott;
+
+use crate::experiment::InputError;
+use crate::experiment::check::Check;
+use crate::registry::tagged_models;
+use crate::rng::Stream;
+
+/// A loss model with its per-run state.
+pub trait Loss {
+    /// Prepares a run over `links` links (a stateful model resets its state).
+    fn reset(&mut self, links: usize);
+    /// Whether the next message on `link` is lost (consumes the model's draws).
+    fn lost(&mut self, rng: &mut Stream, link: usize) -> bool;
+    /// The long-run loss probability.
+    fn mean_loss(&self) -> f64;
+    /// Checks the parameters; `path` is the model's JSON path.
+    fn validate(&self, c: &Check, path: &str) -> Result<(), InputError>;
+}
+
+tagged_models! {
+    /// A loss model (the `loss` of a network model).
+    pub enum LossModel: Loss {
+        /// Independent losses.
+        Bernoulli(bernoulli::Bernoulli) = "bernoulli",
+        /// Bursty per-link losses.
+        GilbertElliott(gilbert_elliott::GilbertElliott) = "gilbert-elliott",
+    }
+}
+
+impl Default for LossModel {
+    fn default() -> Self {
+        LossModel::Bernoulli(bernoulli::Bernoulli { p: 0.0 })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::{Purpose, stream};
+
+    #[test]
+    fn loss_rates_match_their_long_run_values() {
+        let models = [
+            LossModel::Bernoulli(bernoulli::Bernoulli { p: 0.2 }),
+            LossModel::GilbertElliott(gilbert_elliott::GilbertElliott {
+                p_good_bad: 0.05,
+                p_bad_good: 0.3,
+                loss_good: 0.01,
+                loss_bad: 0.9,
+                bad: Vec::new(),
+            }),
+        ];
+        for (k, m) in models.iter().enumerate() {
+            let mut m = m.clone();
+            m.get_mut().reset(1);
+            let mut rng = stream(3, k as u64, Purpose::Network, 0);
+            let n = 200_000;
+            let lost = (0..n).filter(|_| m.get_mut().lost(&mut rng, 0)).count();
+            let rate = lost as f64 / n as f64;
+            let expect = m.get().mean_loss();
+            assert!((rate - expect).abs() < 0.01, "{m:?}: {rate} vs {expect}");
+        }
+    }
+}

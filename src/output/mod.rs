@@ -1,0 +1,278 @@
+//! Output files (SPEC §10), all written atomically (temp file + rename).
+//!
+//! | exporter | file | writes |
+//! |---|---|---|
+//! | experiment record | [`record`] | `experiment.json` (the composed document, for provenance and `merge`) |
+//! | runs | [`runs_csv`] | `runs.csv` and `metrics.csv`, streamed (and read back for `merge`) |
+//! | summary | [`summary_json`] | `summary.json` (typed; round-trips) |
+//! | summary table | [`summary_csv`] | `summary.csv` |
+//! | traces | [`traces`] | `traces/` and `plots/` of traced runs and sweeps ([`plot`]) |
+//!
+//! An exporter implements [`Exporter`] and is one line in [`exporters`]; the
+//! files an output folder may be cleared of (`--force`) are derived from
+//! that list ([`owned`]). [`table`] is the readable summary on stdout.
+
+pub mod plot;
+pub mod record;
+pub mod runs_csv;
+pub mod summary_csv;
+pub mod summary_json;
+pub mod table;
+pub mod traces;
+
+use crate::batch::{BatchResult, PointAgg, Shard};
+use crate::experiment::{Batch, Point};
+use crate::metrics::RunMetrics;
+use crate::stats::{Summary, summarize};
+use serde_json::Value;
+use std::fs::{self, File};
+use std::io::{self, Write};
+use std::path::{Path, PathBuf};
+
+/// What every exporter knows about the invocation.
+pub struct Context<'a> {
+    /// The output folder.
+    pub dir: &'a Path,
+    /// Batch settings.
+    pub batch: &'a Batch,
+    /// The sweep points.
+    pub points: &'a [Point],
+    /// This invocation's shard.
+    pub shard: Shard,
+    /// Traced runs per point (`--trace K`).
+    pub trace: u64,
+    /// Exactly traced runs (point, run) (`--trace-run P:R`).
+    pub trace_runs: &'a [(usize, u64)],
+    /// The experiment record (experiment.json's content).
+    pub record: &'a Value,
+}
+
+/// What a finished batch produced.
+pub struct Finished<'a> {
+    /// One report per point.
+    pub reports: &'a [PointReport],
+    /// Totals and timing.
+    pub result: &'a BatchResult,
+}
+
+/// One output format.
+pub trait Exporter {
+    /// The files and folders it writes into an output folder.
+    fn owns(&self) -> &'static [&'static str];
+    /// Before the first run.
+    fn begin(&mut self, _ctx: &Context) -> io::Result<()> {
+        Ok(())
+    }
+    /// After each run, in (point, run) order.
+    fn run(&mut self, _point: usize, _run: u64, _m: &RunMetrics) -> io::Result<()> {
+        Ok(())
+    }
+    /// After the batch.
+    fn finish(&mut self, ctx: &Context, done: &Finished) -> io::Result<()>;
+}
+
+/// The registered exporters, in writing order.
+pub fn exporters() -> Vec<Box<dyn Exporter>> {
+    vec![
+        Box::new(record::Record),
+        Box::new(runs_csv::RunsCsv::default()),
+        Box::new(summary_json::SummaryJson),
+        Box::new(summary_csv::SummaryCsv),
+        Box::new(traces::Traces),
+    ]
+}
+
+/// Every file and folder this tool writes into an output folder.
+pub fn owned() -> Vec<&'static str> {
+    exporters().iter().flat_map(|e| e.owns().to_vec()).collect()
+}
+
+/// Number formatting: the shortest digits that round-trip, positional for
+/// 1e-5 ≤ |x| < 1e15 (integers without a fraction), scientific outside;
+/// undefined or non-finite → empty.
+pub fn num(v: Option<f64>) -> String {
+    match v {
+        Some(x) if x.is_finite() => {
+            if x == x.trunc() && x.abs() < 1e15 {
+                format!("{}", x as i64)
+            } else if x.abs() >= 1e-5 && x.abs() < 1e15 {
+                format!("{x}")
+            } else {
+                format!("{x:e}")
+            }
+        }
+        _ => String::new(),
+    }
+}
+
+/// Writes `bytes` to `path` through a temp file and a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
+    let tmp = tmp_path(path);
+    {
+        let mut f = File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    fs::rename(&tmp, path)
+}
+
+/// The temp file next to `path` that an atomic write goes through.
+pub(crate) fn tmp_path(path: &Path) -> PathBuf {
+    let mut name = path
+        .file_name()
+        .map(|n| n.to_os_string())
+        .unwrap_or_default();
+    name.push(format!(".tmp-{}", std::process::id()));
+    path.with_file_name(name)
+}
+
+/// Writes a small CSV file atomically from a header and rows.
+pub fn write_csv(
+    path: &Path,
+    header: &[&str],
+    rows: impl Iterator<Item = Vec<String>>,
+) -> io::Result<()> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(header)?;
+    for row in rows {
+        w.write_record(&row)?;
+    }
+    let bytes = w
+        .into_inner()
+        .map_err(|e| io::Error::other(e.to_string()))?;
+    write_atomic(path, &bytes)
+}
+
+/// Prepares an output folder: creates it, or refuses an existing non-empty
+/// one unless `force`, in which case this tool's own outputs are removed
+/// first (nothing else in the folder is touched).
+pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), String> {
+    if dir.exists() {
+        if !dir.is_dir() {
+            return Err(format!("{}: exists and is not a folder", dir.display()));
+        }
+        let non_empty = fs::read_dir(dir)
+            .map_err(|e| format!("{}: {e}", dir.display()))?
+            .next()
+            .is_some();
+        if non_empty && !force {
+            return Err(format!(
+                "{}: output folder exists and is not empty; pass --force to replace its results or choose another --out",
+                dir.display()
+            ));
+        }
+        for name in owned().into_iter().chain(["summary.txt"]) {
+            let p = dir.join(name);
+            if p.is_dir() {
+                fs::remove_dir_all(&p).map_err(|e| format!("{}: {e}", p.display()))?;
+            } else if p.exists() {
+                fs::remove_file(&p).map_err(|e| format!("{}: {e}", p.display()))?;
+            }
+        }
+    }
+    fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))
+}
+
+/// Aggregates of one point, computed once for every output.
+pub struct PointReport {
+    /// Swept parameters.
+    pub params: Vec<(String, Value)>,
+    /// Runs.
+    pub runs: u64,
+    /// Successes.
+    pub successes: u64,
+    /// Per metric, in [`RunMetrics::NAMES`] order.
+    pub metrics: Vec<Summary>,
+}
+
+impl PointReport {
+    /// From a point's accumulation.
+    pub fn new(point: &Point, agg: &PointAgg) -> PointReport {
+        PointReport {
+            params: point.params.clone(),
+            runs: agg.runs,
+            successes: agg.successes,
+            metrics: agg
+                .values
+                .iter()
+                .map(|v| summarize(&mut v.clone()))
+                .collect(),
+        }
+    }
+
+    /// Success rate (0 when no runs).
+    pub fn success_rate(&self) -> f64 {
+        if self.runs == 0 {
+            0.0
+        } else {
+            self.successes as f64 / self.runs as f64
+        }
+    }
+
+    /// A metric's summary by name.
+    pub fn metric(&self, name: &str) -> Summary {
+        RunMetrics::NAMES
+            .iter()
+            .position(|m| *m == name)
+            .map(|i| self.metrics[i])
+            .unwrap_or_default()
+    }
+}
+
+/// `leaf=value` for tables and figure labels, numbers to 4 decimals at most.
+pub fn param_label(path: &str, v: &Value) -> String {
+    let leaf = path.rsplit('.').next().unwrap_or(path);
+    match v.as_f64() {
+        Some(x) if !v.is_u64() && !v.is_i64() => {
+            let s = format!("{x:.4}");
+            format!("{leaf}={}", s.trim_end_matches('0').trim_end_matches('.'))
+        }
+        _ => format!("{leaf}={v}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_round_trip_in_their_shortest_form() {
+        for x in [
+            0.1,
+            1.2,
+            5.0,
+            -3.0,
+            6.071532165918825e-18,
+            1e300,
+            123456.789,
+            2.5e-5,
+            -0.0,
+            1e15,
+            7e-310,
+        ] {
+            let s = num(Some(x));
+            assert_eq!(s.parse::<f64>().unwrap(), x, "{s}");
+        }
+        assert_eq!(num(Some(1.2)), "1.2");
+        assert_eq!(num(Some(5.0)), "5");
+        assert_eq!(num(Some(6.071532165918825e-18)), "6.071532165918825e-18");
+        assert_eq!(num(Some(f64::NAN)), "");
+        assert_eq!(num(None), "");
+    }
+
+    #[test]
+    fn owned_files_are_the_registered_exporters_files() {
+        let owned = owned();
+        for f in [
+            "experiment.json",
+            "runs.csv",
+            "metrics.csv",
+            "summary.json",
+            "summary.csv",
+            "traces",
+            "plots",
+        ] {
+            assert!(owned.contains(&f), "{f}");
+        }
+    }
+}

@@ -1,0 +1,118 @@
+//! `runs.csv` and `metrics.csv`: one row per run, streamed through temp
+//! files that appear only when the batch finishes; and the reader `merge`
+//! uses to load shards' metrics.csv back.
+
+use super::{Context, Exporter, Finished, num, tmp_path};
+use crate::metrics::{RUNS_CSV_METRICS, RunMetrics};
+use std::fs::{self, File};
+use std::io::{self, BufWriter};
+use std::path::{Path, PathBuf};
+
+/// The fixed columns before the metrics.
+pub const KEY_COLUMNS: [&str; 4] = ["point", "run", "seed", "success"];
+
+struct Open {
+    runs: csv::Writer<BufWriter<File>>,
+    metrics: csv::Writer<BufWriter<File>>,
+    paths: [(PathBuf, PathBuf); 2],
+    seed: u64,
+}
+
+/// The runs/metrics exporter.
+#[derive(Default)]
+pub struct RunsCsv {
+    open: Option<Open>,
+}
+
+impl Exporter for RunsCsv {
+    fn owns(&self) -> &'static [&'static str] {
+        &["runs.csv", "metrics.csv"]
+    }
+
+    fn begin(&mut self, ctx: &Context) -> io::Result<()> {
+        let runs_path = ctx.dir.join("runs.csv");
+        let metrics_path = ctx.dir.join("metrics.csv");
+        let open = |p: &Path| -> io::Result<csv::Writer<BufWriter<File>>> {
+            Ok(csv::Writer::from_writer(BufWriter::new(File::create(
+                tmp_path(p),
+            )?)))
+        };
+        let mut runs = open(&runs_path)?;
+        let mut metrics = open(&metrics_path)?;
+        let mut head: Vec<&str> = KEY_COLUMNS.to_vec();
+        head.extend(&RunMetrics::NAMES[..RUNS_CSV_METRICS]);
+        runs.write_record(&head)?;
+        let mut head: Vec<&str> = KEY_COLUMNS.to_vec();
+        head.extend(RunMetrics::NAMES);
+        metrics.write_record(&head)?;
+        self.open = Some(Open {
+            runs,
+            metrics,
+            paths: [
+                (tmp_path(&runs_path), runs_path),
+                (tmp_path(&metrics_path), metrics_path),
+            ],
+            seed: ctx.batch.seed,
+        });
+        Ok(())
+    }
+
+    fn run(&mut self, point: usize, run: u64, m: &RunMetrics) -> io::Result<()> {
+        let Some(o) = &mut self.open else {
+            return Ok(());
+        };
+        let mut row = vec![
+            point.to_string(),
+            run.to_string(),
+            o.seed.to_string(),
+            m.success.to_string(),
+        ];
+        row.extend(m.values().iter().map(|v| num(*v)));
+        o.metrics.write_record(&row)?;
+        row.truncate(KEY_COLUMNS.len() + RUNS_CSV_METRICS);
+        o.runs.write_record(&row)?;
+        Ok(())
+    }
+
+    fn finish(&mut self, _ctx: &Context, _done: &Finished) -> io::Result<()> {
+        let Some(mut o) = self.open.take() else {
+            return Ok(());
+        };
+        o.runs.flush()?;
+        o.metrics.flush()?;
+        drop(o.runs);
+        drop(o.metrics);
+        for (tmp, fin) in &o.paths {
+            File::open(tmp)?.sync_all()?;
+            fs::rename(tmp, fin)?;
+        }
+        Ok(())
+    }
+}
+
+/// One row of metrics.csv read back.
+pub type Row = (usize, u64, RunMetrics);
+
+/// Reads a metrics.csv; errors name the file and the row.
+pub fn read_metrics(path: &Path, rows: &mut Vec<Row>) -> Result<(), String> {
+    let shown = path.display().to_string();
+    let mut r = csv::Reader::from_path(path).map_err(|e| format!("{shown}: at `.`: {e}"))?;
+    for (line, rec) in r.records().enumerate() {
+        let rec = rec.map_err(|e| format!("{shown}: at `row {}`: {e}", line + 1))?;
+        let bad = |what: &str| format!("{shown}: at `row {}`: bad {what}", line + 1);
+        if rec.len() != KEY_COLUMNS.len() + RunMetrics::NAMES.len() {
+            return Err(bad("column count"));
+        }
+        let point: usize = rec[0].parse().map_err(|_| bad("point"))?;
+        let run: u64 = rec[1].parse().map_err(|_| bad("run"))?;
+        let success = match &rec[3] {
+            "true" => true,
+            "false" => false,
+            _ => return Err(bad("success")),
+        };
+        let m = RunMetrics::from_cells(success, rec.iter().skip(KEY_COLUMNS.len()))
+            .map_err(bad)?;
+        rows.push((point, run, m));
+    }
+    Ok(())
+}

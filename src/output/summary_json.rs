@@ -1,0 +1,120 @@
+//! `summary.json` (SPEC §10), as typed structs that serialise to the
+//! documented shape and deserialise back (`merge` reads shards' summaries).
+
+use super::{Context, Exporter, Finished, PointReport, write_atomic};
+use crate::batch::BatchResult;
+use crate::experiment::Batch;
+use crate::metrics::RunMetrics;
+use crate::stats::{Summary, wilson};
+use indexmap::IndexMap;
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use std::io;
+use std::path::Path;
+
+/// One sweep point's aggregates.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PointSummary {
+    /// Swept path → value.
+    pub params: IndexMap<String, Value>,
+    /// Runs.
+    pub runs: u64,
+    /// Successes / runs.
+    pub success_rate: f64,
+    /// Wilson 95 % interval of the success rate.
+    pub success_ci95: [f64; 2],
+    /// Per metric, in output order.
+    pub metrics: IndexMap<String, Summary>,
+}
+
+/// Throughput of the invocation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Perf {
+    /// Queue pops over all runs.
+    pub events: u64,
+    /// Wall time (s).
+    pub wall_s: f64,
+    /// events / wall_s.
+    pub events_per_s: f64,
+    /// runs / wall_s.
+    pub runs_per_s: f64,
+    /// Worker threads.
+    pub threads: usize,
+}
+
+/// The whole summary.json document.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SummaryDoc {
+    /// Experiment name.
+    pub experiment: String,
+    /// Experiment seed.
+    pub seed: u64,
+    /// Runs per point.
+    pub runs: u64,
+    /// False when interrupted.
+    pub complete: bool,
+    /// The RNG stream derivation (SPEC §8).
+    pub rng: String,
+    /// One entry per sweep point.
+    pub points: Vec<PointSummary>,
+    /// Throughput.
+    pub perf: Perf,
+}
+
+impl SummaryDoc {
+    /// The summary of a finished batch.
+    pub fn new(batch: &Batch, reports: &[PointReport], result: &BatchResult) -> SummaryDoc {
+        let points = reports
+            .iter()
+            .map(|r| PointSummary {
+                params: r.params.iter().cloned().collect(),
+                runs: r.runs,
+                success_rate: r.success_rate(),
+                success_ci95: wilson(r.successes, r.runs),
+                metrics: RunMetrics::NAMES
+                    .iter()
+                    .zip(&r.metrics)
+                    .map(|(n, s)| (n.to_string(), *s))
+                    .collect(),
+            })
+            .collect();
+        let total_runs: u64 = reports.iter().map(|r| r.runs).sum();
+        let wall = result.wall_s.max(1e-9);
+        SummaryDoc {
+            experiment: batch.name.clone(),
+            seed: batch.seed,
+            runs: batch.runs,
+            complete: result.complete,
+            rng: crate::rng::DERIVATION.into(),
+            points,
+            perf: Perf {
+                events: result.events,
+                wall_s: result.wall_s,
+                events_per_s: result.events as f64 / wall,
+                runs_per_s: total_runs as f64 / wall,
+                threads: result.threads,
+            },
+        }
+    }
+
+    /// Reads a summary.json.
+    pub fn read(path: &Path) -> Result<SummaryDoc, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("{}: at `.`: cannot read: {e}", path.display()))?;
+        serde_json::from_str(&text).map_err(|e| format!("{}: at `.`: {e}", path.display()))
+    }
+}
+
+/// The summary.json exporter.
+pub struct SummaryJson;
+
+impl Exporter for SummaryJson {
+    fn owns(&self) -> &'static [&'static str] {
+        &["summary.json"]
+    }
+    fn finish(&mut self, ctx: &Context, done: &Finished) -> io::Result<()> {
+        let doc = SummaryDoc::new(ctx.batch, done.reports, done.result);
+        let text = serde_json::to_string_pretty(&doc).map_err(io::Error::other)?;
+        write_atomic(&ctx.dir.join("summary.json"), text.as_bytes())
+    }
+}

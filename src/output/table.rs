@@ -1,0 +1,71 @@
+//! The readable summary table `run` and `merge` print.
+
+use super::{PointReport, param_label};
+use crate::batch::BatchResult;
+use crate::stats::wilson;
+
+fn short(v: Option<f64>) -> String {
+    match v {
+        None => "-".into(),
+        Some(x) if x != 0.0 && (x.abs() >= 1e5 || x.abs() < 1e-3) => format!("{x:.2e}"),
+        Some(x) => format!("{x:.4}"),
+    }
+}
+
+/// The human-readable summary table.
+pub fn table(name: &str, reports: &[PointReport], batch: &BatchResult) -> String {
+    let total: u64 = reports.iter().map(|r| r.runs).sum();
+    let wall = batch.wall_s.max(1e-9);
+    let mut s = format!(
+        "{name}: {total} runs over {} point(s) on {} thread(s) in {:.3} s ({:.0} runs/s, {:.3e} events/s){}\n",
+        reports.len(),
+        batch.threads,
+        batch.wall_s,
+        total as f64 / wall,
+        batch.events as f64 / wall,
+        if batch.complete {
+            ""
+        } else {
+            " — INTERRUPTED, partial results"
+        }
+    );
+    s += &format!(
+        "{:<5} {:<28} {:>6} {:>9} {:>17} {:>10} {:>10} {:>10} {:>10} {:>8}\n",
+        "point",
+        "params",
+        "runs",
+        "success",
+        "95% CI",
+        "t_rv p50",
+        "spread p95",
+        "miss p95",
+        "energy p50",
+        "tf upd"
+    );
+    for (i, r) in reports.iter().enumerate() {
+        let params = if r.params.is_empty() {
+            "-".to_string()
+        } else {
+            r.params
+                .iter()
+                .map(|(p, v)| param_label(p, v))
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        let [lo, hi] = wilson(r.successes, r.runs);
+        s += &format!(
+            "{:<5} {:<28} {:>6} {:>9.4} {:>17} {:>10} {:>10} {:>10} {:>10} {:>8}\n",
+            i,
+            params,
+            r.runs,
+            r.success_rate(),
+            format!("[{lo:.3}, {hi:.3}]"),
+            short(r.metric("rendezvous_time").p50),
+            short(r.metric("arrival_spread").p95),
+            short(r.metric("max_miss").p95),
+            short(r.metric("energy_total").p50),
+            short(r.metric("tf_updates").mean),
+        );
+    }
+    s
+}

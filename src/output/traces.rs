@@ -1,0 +1,205 @@
+//! Traced runs: `traces/` (state samples, the per-round ETA log, t_f
+//! changes, per-agent results) and `plots/` (per-run figures, and for a
+//! sweep the success, spread and overlay figures).
+//!
+//! Traced are the first K runs of each point that fall in this shard
+//! (`--trace K`) and every `--trace-run P:R` in this shard; with a sweep,
+//! run 0 of every point is also run traced for the overlay figure.
+
+use super::plot::{self, SweepPoint};
+use super::{Context, Exporter, Finished, PointReport, num, param_label, write_csv};
+use crate::experiment::Point;
+use crate::observe::trace::Recorder;
+use crate::protocol::{RunId, Runner};
+use std::io;
+use std::path::Path;
+
+/// Largest fleet that `--trace` (and the sweep overlay figure) records.
+pub const MAX_TRACED_AGENTS: usize = 100;
+
+/// The traces and plots exporter.
+pub struct Traces;
+
+impl Exporter for Traces {
+    fn owns(&self) -> &'static [&'static str] {
+        &["traces", "plots"]
+    }
+
+    fn finish(&mut self, ctx: &Context, done: &Finished) -> io::Result<()> {
+        let dir = ctx.dir;
+        let points = ctx.points;
+        let (lo, hi) = ctx.shard.range(ctx.batch.runs);
+        let sweep = points.len() > 1 || !points[0].params.is_empty();
+        let mut overlay: Vec<Option<Recorder>> = Vec::new();
+        for (pi, p) in points.iter().enumerate() {
+            let sc = &p.scenario;
+            let seed = p.seed;
+            let mut runner = Runner::new(sc);
+            let mut keep = None;
+            let mut runs: Vec<u64> = (lo..hi.min(ctx.trace)).collect();
+            runs.extend(
+                ctx.trace_runs
+                    .iter()
+                    .filter(|(tp, tr)| *tp == pi && (lo..hi).contains(tr))
+                    .map(|(_, r)| *r),
+            );
+            runs.sort_unstable();
+            runs.dedup();
+            for run in runs {
+                let mut rec = Recorder::default();
+                runner.run(RunId { seed, run }, &mut rec);
+                let traces = dir.join("traces");
+                let plots = dir.join("plots");
+                std::fs::create_dir_all(&traces)?;
+                std::fs::create_dir_all(&plots)?;
+                let prefix = format!("point{pi}-run{run}");
+                write_traces(&traces, &prefix, &rec)?;
+                write_agents(&traces, &prefix, &runner)?;
+                let title = format!("{} (point {pi}, run {run})", ctx.batch.name);
+                plot::run_figures(&plots, &prefix, sc, &rec, &title)?;
+                if run == 0 {
+                    keep = Some(rec);
+                }
+            }
+            if sweep && keep.is_none() && lo == 0 && hi > 0 && sc.agents() <= MAX_TRACED_AGENTS {
+                let mut rec = Recorder::default();
+                runner.run(RunId { seed, run: 0 }, &mut rec);
+                keep = Some(rec);
+            }
+            overlay.push(keep);
+        }
+        if sweep && ctx.shard.index == 1 {
+            let plots = dir.join("plots");
+            std::fs::create_dir_all(&plots)?;
+            sweep_plots(&plots, &ctx.batch.name, points, done.reports, &overlay)?;
+        }
+        Ok(())
+    }
+}
+
+fn sweep_plots(
+    dir: &Path,
+    name: &str,
+    points: &[Point],
+    reports: &[PointReport],
+    overlay: &[Option<Recorder>],
+) -> io::Result<()> {
+    let xdesc = points[0]
+        .params
+        .first()
+        .map(|(p, _)| p.clone())
+        .unwrap_or_else(|| "point".into());
+    let pts: Vec<SweepPoint> = points
+        .iter()
+        .zip(reports)
+        .zip(overlay)
+        .enumerate()
+        .map(|(i, ((p, r), rec))| {
+            let x = p
+                .params
+                .first()
+                .and_then(|(_, v)| v.as_f64())
+                .unwrap_or(i as f64);
+            let label = p
+                .params
+                .iter()
+                .map(|(k, v)| param_label(k, v))
+                .collect::<Vec<_>>()
+                .join(", ");
+            let s = r.metric("arrival_spread");
+            SweepPoint {
+                x,
+                label,
+                rate: r.success_rate(),
+                ci: crate::stats::wilson(r.successes, r.runs),
+                spread: [s.p05, s.p50, s.p95],
+                trace: rec.as_ref().map(|rec| (&p.scenario, rec)),
+            }
+        })
+        .collect();
+    plot::sweep_figures(dir, name, &xdesc, &pts)?;
+    Ok(())
+}
+
+/// The trace CSVs of one run: samples, rounds, t_f changes.
+fn write_traces(dir: &Path, prefix: &str, rec: &Recorder) -> io::Result<()> {
+    let f = |v: f64| num(Some(v));
+    write_csv(
+        &dir.join(format!("{prefix}.csv")),
+        &["t", "agent", "axis", "p", "v", "a", "u", "tf"],
+        rec.samples.iter().map(|s| {
+            vec![
+                f(s.t),
+                s.agent.to_string(),
+                s.axis.to_string(),
+                f(s.p),
+                f(s.v),
+                f(s.a),
+                f(s.u),
+                f(s.tf),
+            ]
+        }),
+    )?;
+    write_csv(
+        &dir.join(format!("{prefix}-rounds.csv")),
+        &["round", "t", "agent", "eta", "tf"],
+        rec.rounds.iter().map(|r| {
+            vec![
+                r.round.to_string(),
+                f(r.t),
+                r.agent.to_string(),
+                num(r.eta),
+                f(r.tf),
+            ]
+        }),
+    )?;
+    write_csv(
+        &dir.join(format!("{prefix}-tf.csv")),
+        &["t", "agent", "old_tf", "new_tf", "clamped"],
+        rec.changes.iter().map(|c| {
+            vec![
+                f(c.t),
+                c.agent.to_string(),
+                f(c.old),
+                f(c.new),
+                c.clamped.to_string(),
+            ]
+        }),
+    )
+}
+
+/// Per-agent results of a traced run (SPEC §9's per-agent metrics).
+fn write_agents(dir: &Path, prefix: &str, runner: &Runner) -> io::Result<()> {
+    let f = |v: f64| num(Some(v));
+    let miss = runner.miss();
+    write_csv(
+        &dir.join(format!("{prefix}-agents.csv")),
+        &[
+            "agent",
+            "arrived",
+            "arrival_time",
+            "miss",
+            "terminal_error",
+            "terminal_speed_error",
+            "energy",
+            "peak_input",
+            "tf_updates",
+            "clamped_updates",
+        ],
+        runner.agents().iter().enumerate().map(|(i, a)| {
+            let at_arrival = |v: f64| if a.arrived { f(v) } else { String::new() };
+            vec![
+                i.to_string(),
+                a.arrived.to_string(),
+                at_arrival(a.arrival_time),
+                f(miss.get(i).copied().unwrap_or(0.0)),
+                at_arrival(a.terminal_error),
+                at_arrival(a.terminal_speed_error),
+                f(a.spend.energy),
+                f(a.spend.peak),
+                a.tf_updates.to_string(),
+                a.clamped.to_string(),
+            ]
+        }),
+    )
+}

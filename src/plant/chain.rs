@@ -1,0 +1,389 @@
+//! Chain-of-integrators dynamics and closed-form minimum-energy control (SPEC §2).
+//!
+//! Per axis the state is `x = [p, v, a, …]` (n components, 1 ≤ n ≤ 4) with
+//! `x' = A x + B u`, A the shift matrix and B = e_n. This module owns the
+//! exact flow under a polynomial input, the reachability Gramian and the
+//! minimum-energy plan; it knows nothing of events, agents or networks.
+//!
+//! The Gramian is never inverted at run time: W(T) = S(T) W(1) S(T) with
+//! S = diag(T^(n−i−1/2)), and W(1)⁻¹ is computed once per [`Chain`].
+
+use super::{Factors, Goal, MAX_AXES, Plant, Spend};
+use crate::poly::Poly;
+use nalgebra::DMatrix;
+
+/// Largest supported chain length.
+pub const MAX_ORDER: usize = 4;
+
+/// State of one axis; components beyond `n` are zero.
+pub type AxisState = [f64; MAX_ORDER];
+
+fn factorial(k: usize) -> f64 {
+    (1..=k).map(|i| i as f64).product()
+}
+
+/// A chain of `n` integrators with its precomputed unit-horizon Gramian inverse.
+#[derive(Clone, Debug)]
+pub struct Chain {
+    n: usize,
+    w1_inv: [[f64; MAX_ORDER]; MAX_ORDER],
+}
+
+impl Chain {
+    /// A chain of `n` integrators, 1 ≤ n ≤ [`MAX_ORDER`] (validated upstream;
+    /// out-of-range values are clamped so no input can make this panic).
+    pub fn new(n: usize) -> Chain {
+        let n = n.clamp(1, MAX_ORDER);
+        let w1 = DMatrix::from_fn(n, n, |i, j| gramian_entry(n, i, j, 1.0));
+        // W(1) is symmetric positive definite (the chain is controllable).
+        let inv = w1
+            .cholesky()
+            .map(|c| c.inverse())
+            .unwrap_or_else(|| DMatrix::identity(n, n));
+        let mut w1_inv = [[0.0; MAX_ORDER]; MAX_ORDER];
+        for (i, row) in w1_inv.iter_mut().enumerate().take(n) {
+            for (j, v) in row.iter_mut().enumerate().take(n) {
+                *v = inv[(i, j)];
+            }
+        }
+        Chain { n, w1_inv }
+    }
+
+    /// Chain length n.
+    pub fn order(&self) -> usize {
+        self.n
+    }
+
+    /// The reachability Gramian W(T) by the direct formula (reference for
+    /// tests and documentation; the planner uses the scaled form).
+    pub fn gramian(&self, t: f64) -> DMatrix<f64> {
+        DMatrix::from_fn(self.n, self.n, |i, j| gramian_entry(self.n, i, j, t))
+    }
+
+    /// Φ(τ) x: the free flow.
+    pub fn free_flow(&self, x: &AxisState, tau: f64) -> AxisState {
+        let mut out = [0.0; MAX_ORDER];
+        for (i, o) in out.iter_mut().enumerate().take(self.n) {
+            let mut s = 0.0;
+            let mut pw = 1.0; // τ^(j−i)/(j−i)!
+            for (k, xj) in x.iter().enumerate().take(self.n).skip(i) {
+                s += xj * pw;
+                pw *= tau / (k - i + 1) as f64;
+            }
+            *o = s;
+        }
+        out
+    }
+
+    /// Exact state after `tau` under input `u` (polynomial in local time).
+    pub fn flow(&self, x: &AxisState, u: &Poly, tau: f64) -> AxisState {
+        let mut out = self.free_flow(x, tau);
+        for (i, o) in out.iter_mut().enumerate().take(self.n) {
+            *o += self.forced_component(u, i).eval(tau);
+        }
+        out
+    }
+
+    /// The contribution of `u` to state component `i`: the (n−i)-fold
+    /// integral of u from 0, a polynomial in τ.
+    fn forced_component(&self, u: &Poly, i: usize) -> Poly {
+        let mut p = *u;
+        for _ in 0..(self.n - i) {
+            p = p.integral(0.0);
+        }
+        p
+    }
+
+    /// Position (component 0) as a polynomial in τ from state `x` under `u`.
+    pub fn position_poly(&self, x: &AxisState, u: &Poly) -> Poly {
+        let mut free = [0.0; MAX_ORDER];
+        for (k, f) in free.iter_mut().enumerate().take(self.n) {
+            *f = x[k] / factorial(k);
+        }
+        let forced = self.forced_component(u, 0);
+        let free = Poly::new(&free[..self.n]);
+        forced.add(&free)
+    }
+
+    /// Minimum-energy input from `x` to `goal` over horizon `t` > 0, as a
+    /// polynomial of degree n−1 in local time, and its energy J* = ½ dᵀW⁻¹d.
+    ///
+    /// With μ = W(1)⁻¹ S⁻¹ d, the input's τ^k coefficient is
+    /// (−1)^k T^(−1/2−k)/k! · Σ_{i ≤ n−1−k} μ_i/(n−1−i−k)!, which stays well
+    /// conditioned as T → 0 (no T-dependent matrix is ever formed).
+    pub fn plan(&self, x: &AxisState, goal: &AxisState, t: f64) -> (Poly, f64) {
+        let n = self.n;
+        let phi = self.free_flow(x, t);
+        // T^(n−i−1/2) and T^(−1/2−k) from one square root and integer powers
+        // (powf dominated the profile).
+        let root = t.sqrt();
+        let mut sd = [0.0; MAX_ORDER]; // S⁻¹ d
+        for i in 0..n {
+            sd[i] = (goal[i] - phi[i]) / (t.powi((n - i - 1) as i32) * root);
+        }
+        let mut mu = [0.0; MAX_ORDER];
+        let mut energy = 0.0;
+        for i in 0..n {
+            mu[i] = (0..n).map(|j| self.w1_inv[i][j] * sd[j]).sum();
+            energy += 0.5 * sd[i] * mu[i];
+        }
+        let mut c = [0.0; MAX_ORDER];
+        let mut scale = 1.0 / root; // (−1)^k T^(−1/2−k) / k!
+        for (k, ck) in c.iter_mut().enumerate().take(n) {
+            let s: f64 = (0..n - k).map(|i| mu[i] / factorial(n - 1 - i - k)).sum();
+            *ck = scale * s;
+            scale *= -1.0 / (t * (k + 1) as f64);
+        }
+        (Poly::new(&c[..n]), energy)
+    }
+}
+
+/// D independent chains of n integrators: the [`Plant`] of SPEC §2.
+#[derive(Clone, Debug)]
+pub struct ChainPlant {
+    chain: Chain,
+    d: usize,
+}
+
+impl ChainPlant {
+    /// `axes` chains of `order` integrators (validated upstream; clamped so
+    /// no input can make this panic).
+    pub fn new(order: usize, axes: usize) -> ChainPlant {
+        ChainPlant {
+            chain: Chain::new(order),
+            d: axes.clamp(1, MAX_AXES),
+        }
+    }
+
+    /// The per-axis chain.
+    pub fn chain(&self) -> &Chain {
+        &self.chain
+    }
+}
+
+/// A chain agent's state: one [`AxisState`] per axis.
+pub type ChainState = [AxisState; MAX_AXES];
+/// A chain agent's input: one polynomial per axis.
+pub type ChainSignal = [Poly; MAX_AXES];
+
+impl Plant for ChainPlant {
+    type State = ChainState;
+    type Signal = ChainSignal;
+
+    fn axes(&self) -> usize {
+        self.d
+    }
+    fn has_velocity(&self) -> bool {
+        self.chain.n >= 2
+    }
+    fn zero_signal(&self) -> ChainSignal {
+        [Poly::zero(); MAX_AXES]
+    }
+    fn plan(&self, x: &ChainState, goal: &Goal, horizon: f64) -> ChainSignal {
+        let mut u = [Poly::zero(); MAX_AXES];
+        for ax in 0..self.d {
+            let mut g = [0.0; MAX_ORDER];
+            g[0] = goal.position[ax];
+            if self.chain.n >= 2 {
+                g[1] = goal.velocity[ax];
+            }
+            u[ax] = self.chain.plan(&x[ax], &g, horizon).0;
+        }
+        u
+    }
+    #[inline]
+    fn applied(&self, u: &ChainSignal, f: &Factors) -> ChainSignal {
+        let mut out = *u;
+        for ax in 0..self.d {
+            out[ax] = u[ax].scale(f[ax]);
+        }
+        out
+    }
+    #[inline]
+    fn flow(&self, x: &ChainState, u: &ChainSignal, tau: f64) -> ChainState {
+        let mut out = *x;
+        for ax in 0..self.d {
+            out[ax] = self.chain.flow(&x[ax], &u[ax], tau);
+        }
+        out
+    }
+    #[inline]
+    fn spend(&self, u: &ChainSignal, tau: f64, s: &mut Spend) {
+        for p in u.iter().take(self.d) {
+            s.energy += 0.5 * p.integral_of_square(tau);
+            s.peak = s.peak.max(p.max_abs_on(tau));
+        }
+    }
+    #[inline]
+    fn shift(&self, u: &ChainSignal, tau: f64) -> ChainSignal {
+        let mut out = *u;
+        for ax in 0..self.d {
+            out[ax] = u[ax].shift(tau);
+        }
+        out
+    }
+    fn position(&self, x: &ChainState, axis: usize) -> f64 {
+        x[axis][0]
+    }
+    fn velocity(&self, x: &ChainState, axis: usize) -> Option<f64> {
+        (self.chain.n >= 2).then(|| x[axis][1])
+    }
+    fn acceleration(&self, x: &ChainState, axis: usize) -> Option<f64> {
+        (self.chain.n >= 3).then(|| x[axis][2])
+    }
+    fn input(&self, u: &ChainSignal, axis: usize, tau: f64) -> f64 {
+        u[axis].eval(tau)
+    }
+    fn position_poly(&self, x: &ChainState, u: &ChainSignal, axis: usize) -> Option<Poly> {
+        Some(self.chain.position_poly(&x[axis], &u[axis]))
+    }
+}
+
+/// W(T)_{ij} = T^(q+1) / ((q+1)(n−1−i)!(n−1−j)!), q = (n−1−i)+(n−1−j).
+fn gramian_entry(n: usize, i: usize, j: usize, t: f64) -> f64 {
+    let a = n - 1 - i;
+    let b = n - 1 - j;
+    let q = a + b;
+    t.powi(q as i32 + 1) / ((q + 1) as f64 * factorial(a) * factorial(b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::DVector;
+
+    fn state(v: &[f64]) -> AxisState {
+        let mut s = [0.0; MAX_ORDER];
+        s[..v.len()].copy_from_slice(v);
+        s
+    }
+
+    /// Golden case, thesis eq. 2.30–2.31 (SPEC §2): n = 2, x0 = [5, 0], g = 0,
+    /// T = 5: u(t) = 12t/25 − 6/5, p = 5 − 3t²/5 + 2t³/25,
+    /// v = −6t/5 + 6t²/25, J* = 1.2, W(5) = [[125/3, 25/2], [25/2, 5]].
+    #[test]
+    fn thesis_golden_double_integrator() {
+        let ch = Chain::new(2);
+        let w = ch.gramian(5.0);
+        assert!((w[(0, 0)] - 125.0 / 3.0).abs() < 1e-12);
+        assert!((w[(0, 1)] - 12.5).abs() < 1e-12);
+        assert!((w[(1, 1)] - 5.0).abs() < 1e-12);
+        let x0 = state(&[5.0, 0.0]);
+        let (u, j) = ch.plan(&x0, &state(&[0.0, 0.0]), 5.0);
+        assert!((u.coeffs()[0] + 1.2).abs() < 1e-12);
+        assert!((u.coeffs()[1] - 12.0 / 25.0).abs() < 1e-12);
+        assert!((j - 1.2).abs() < 1e-12);
+        assert!((0.5 * u.integral_of_square(5.0) - 1.2).abs() < 1e-12);
+        for k in 0..=50 {
+            let t = k as f64 * 0.1;
+            let x = ch.flow(&x0, &u, t);
+            let p = 5.0 - 3.0 * t * t / 5.0 + 2.0 * t.powi(3) / 25.0;
+            let v = -6.0 * t / 5.0 + 6.0 * t * t / 25.0;
+            assert!((x[0] - p).abs() < 1e-12, "p at {t}");
+            assert!((x[1] - v).abs() < 1e-12, "v at {t}");
+            assert!((ch.position_poly(&x0, &u).eval(t) - p).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn scaled_gramian_equals_direct_formula() {
+        for n in 1..=4 {
+            let ch = Chain::new(n);
+            for &t in &[1e-3, 0.37, 1.0, 5.0, 60.0] {
+                let w = ch.gramian(t);
+                let s = DMatrix::from_fn(n, n, |i, j| {
+                    if i == j {
+                        t.powf(n as f64 - i as f64 - 0.5)
+                    } else {
+                        0.0
+                    }
+                });
+                let scaled = &s * ch.gramian(1.0) * &s;
+                let rel = (&scaled - &w).norm() / w.norm();
+                assert!(rel < 1e-13, "n={n} T={t} rel={rel}");
+                // And the precomputed inverse really inverts W(1).
+                let w1inv = DMatrix::from_fn(n, n, |i, j| ch.w1_inv[i][j]);
+                let id = &w1inv * ch.gramian(1.0);
+                assert!((id - DMatrix::identity(n, n)).norm() < 1e-9);
+            }
+        }
+    }
+
+    /// Reference flow: e^{[A B; 0 0]}-style augmented system integrated by a
+    /// truncated Taylor series of the matrix exponential on small substeps.
+    fn reference_flow(n: usize, x: &AxisState, u: &Poly, tau: f64) -> Vec<f64> {
+        // Augment the state with the input's derivatives: z = [x, u, u', u'', …].
+        let m = u.len();
+        let dim = n + m;
+        let mut a = DMatrix::<f64>::zeros(dim, dim);
+        for i in 0..dim - 1 {
+            a[(i, i + 1)] = 1.0;
+        }
+        let mut z = DVector::<f64>::zeros(dim);
+        for i in 0..n {
+            z[i] = x[i];
+        }
+        for k in 0..m {
+            z[n + k] = factorial(k) * u.coeffs()[k];
+        }
+        let steps = 64;
+        let h = tau / steps as f64;
+        let ah = &a * h;
+        let mut e = DMatrix::<f64>::identity(dim, dim);
+        let mut term = DMatrix::<f64>::identity(dim, dim);
+        for k in 1..30 {
+            term = &term * &ah / k as f64;
+            e += &term;
+        }
+        for _ in 0..steps {
+            z = &e * z;
+        }
+        (0..n).map(|i| z[i]).collect()
+    }
+
+    #[test]
+    fn polynomial_flow_matches_matrix_exponential() {
+        for n in 1..=4 {
+            let ch = Chain::new(n);
+            let x = state(&[1.5, -0.3, 0.2, 0.05][..n]);
+            let u = Poly::new(&[0.4, -0.7, 0.25, -0.02][..n]);
+            for &tau in &[0.0, 0.3, 1.7, 4.0] {
+                let exact = ch.flow(&x, &u, tau);
+                let reference = reference_flow(n, &x, &u, tau);
+                for i in 0..n {
+                    assert!(
+                        (exact[i] - reference[i]).abs() < 1e-10 * (1.0 + reference[i].abs()),
+                        "n={n} tau={tau} i={i}: {} vs {}",
+                        exact[i],
+                        reference[i]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn plan_reaches_goal_exactly_for_every_order() {
+        for n in 1..=4 {
+            let ch = Chain::new(n);
+            let x = state(&[10.0, 0.5, -0.1, 0.01][..n]);
+            let goal = state(&[2.0, 0.25, 0.0, 0.0][..n]);
+            for &t in &[1e-3, 0.2, 7.0, 40.0] {
+                let (u, j) = ch.plan(&x, &goal, t);
+                let end = ch.flow(&x, &u, t);
+                for i in 0..n {
+                    // Component i of the state is of size |Δp|/T^i mid-manoeuvre.
+                    let scale = (1.0 + goal[0].abs() + x[0].abs()) * t.powi(-(i as i32)).max(1.0);
+                    assert!(
+                        (end[i] - goal[i]).abs() < 1e-9 * scale,
+                        "n={n} T={t} i={i} end={} goal={}",
+                        end[i],
+                        goal[i]
+                    );
+                }
+                let measured = 0.5 * u.integral_of_square(t);
+                assert!((measured - j).abs() < 1e-9 * (1.0 + j), "n={n} T={t}");
+            }
+        }
+    }
+}

@@ -1,0 +1,238 @@
+//! Small dense polynomials in local time, stored inline (no allocation).
+//!
+//! Everything the simulator moves along is polynomial between events: the
+//! minimum-energy input (degree n−1), the state under it (degree ≤ 2n−1) and
+//! the ETA estimators' position models. [`CAP`] coefficients cover n ≤ 4.
+
+pub mod roots;
+
+/// Maximum number of coefficients (degree + 1).
+pub const CAP: usize = 8;
+
+/// `c[0] + c[1] τ + … + c[len-1] τ^(len-1)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Poly {
+    c: [f64; CAP],
+    len: usize,
+}
+
+impl Default for Poly {
+    fn default() -> Self {
+        Self::zero()
+    }
+}
+
+impl Poly {
+    /// The zero polynomial.
+    pub const fn zero() -> Self {
+        Poly {
+            c: [0.0; CAP],
+            len: 0,
+        }
+    }
+
+    /// From coefficients, lowest degree first. Panics if more than [`CAP`]
+    /// (a programming error: every caller's degree is bounded by n ≤ 4).
+    pub fn new(coeffs: &[f64]) -> Self {
+        assert!(coeffs.len() <= CAP, "polynomial degree beyond capacity");
+        let mut c = [0.0; CAP];
+        c[..coeffs.len()].copy_from_slice(coeffs);
+        Poly {
+            c,
+            len: coeffs.len(),
+        }
+    }
+
+    /// Coefficients, lowest degree first.
+    pub fn coeffs(&self) -> &[f64] {
+        &self.c[..self.len]
+    }
+
+    /// Mutable coefficients.
+    pub fn coeffs_mut(&mut self) -> &mut [f64] {
+        &mut self.c[..self.len]
+    }
+
+    /// Number of stored coefficients.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// True for the empty (zero) polynomial.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Value at `t` (Horner).
+    #[inline]
+    pub fn eval(&self, t: f64) -> f64 {
+        self.coeffs().iter().rev().fold(0.0, |acc, &c| acc * t + c)
+    }
+
+    /// Derivative.
+    pub fn deriv(&self) -> Poly {
+        let mut out = Poly::zero();
+        if self.len > 1 {
+            out.len = self.len - 1;
+            for k in 1..self.len {
+                out.c[k - 1] = self.c[k] * k as f64;
+            }
+        }
+        out
+    }
+
+    /// Antiderivative with constant term `c0`.
+    pub fn integral(&self, c0: f64) -> Poly {
+        assert!(self.len < CAP, "polynomial degree beyond capacity");
+        let mut out = Poly::zero();
+        out.len = self.len + 1;
+        out.c[0] = c0;
+        for k in 0..self.len {
+            out.c[k + 1] = self.c[k] / (k + 1) as f64;
+        }
+        out
+    }
+
+    /// `self(τ + s)` as a polynomial in τ (Taylor shift).
+    pub fn shift(&self, s: f64) -> Poly {
+        let mut out = *self;
+        if s == 0.0 {
+            return out;
+        }
+        // Repeated synthetic division (Horner's shift), O(len²).
+        let n = self.len;
+        for i in 0..n {
+            for k in (i..n - 1).rev() {
+                out.c[k] += s * out.c[k + 1];
+            }
+        }
+        out
+    }
+
+    /// `k · self`.
+    pub fn scale(&self, k: f64) -> Poly {
+        let mut out = *self;
+        for c in out.coeffs_mut() {
+            *c *= k;
+        }
+        out
+    }
+
+    /// `self + other`.
+    pub fn add(&self, other: &Poly) -> Poly {
+        self.sub(&other.scale(-1.0))
+    }
+
+    /// `self − other`.
+    pub fn sub(&self, other: &Poly) -> Poly {
+        let mut out = Poly::zero();
+        out.len = self.len.max(other.len);
+        for k in 0..out.len {
+            out.c[k] = self.c[k] - other.c[k];
+        }
+        out
+    }
+
+    /// `self · other`.
+    pub fn mul(&self, other: &Poly) -> Poly {
+        if self.len == 0 || other.len == 0 {
+            return Poly::zero();
+        }
+        let len = self.len + other.len - 1;
+        assert!(len <= CAP, "polynomial degree beyond capacity");
+        let mut out = Poly::zero();
+        out.len = len;
+        for i in 0..self.len {
+            for j in 0..other.len {
+                out.c[i + j] += self.c[i] * other.c[j];
+            }
+        }
+        out
+    }
+
+    /// ∫₀^len self(τ)² dτ, exactly.
+    pub fn integral_of_square(&self, len: f64) -> f64 {
+        self.mul(self).integral(0.0).eval(len)
+    }
+
+    /// max |self(τ)| over τ ∈ [0, len], exactly for degree ≤ 3 (endpoints and
+    /// the real critical points inside); higher degrees also check the
+    /// critical points found numerically.
+    pub fn max_abs_on(&self, len: f64) -> f64 {
+        let mut best = self.eval(0.0).abs().max(self.eval(len).abs());
+        let d = self.deriv();
+        let mut consider = |t: f64| {
+            if t > 0.0 && t < len {
+                best = best.max(self.eval(t).abs());
+            }
+        };
+        match d.coeffs() {
+            [] | [_] => {}
+            [b, a] => {
+                if *a != 0.0 {
+                    consider(-b / a);
+                }
+            }
+            [c, b, a] => {
+                if *a == 0.0 {
+                    if *b != 0.0 {
+                        consider(-c / b);
+                    }
+                } else {
+                    let disc = b * b - 4.0 * a * c;
+                    if disc >= 0.0 {
+                        // Numerically stable quadratic roots.
+                        let q = -0.5 * (b + b.signum() * disc.sqrt());
+                        if q != 0.0 {
+                            consider(q / a);
+                            consider(c / q);
+                        } else {
+                            consider(0.0);
+                        }
+                    }
+                }
+            }
+            _ => {
+                let mut roots = Vec::new();
+                roots::complex_roots(d.coeffs(), &mut roots);
+                for r in roots {
+                    if r.im.abs() < 1e-9 * (1.0 + r.re.abs()) {
+                        consider(r.re);
+                    }
+                }
+            }
+        }
+        best
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shift_matches_evaluation() {
+        let p = Poly::new(&[1.0, -2.0, 0.5, 3.0]);
+        let q = p.shift(0.7);
+        for &t in &[0.0, 0.3, -1.2, 2.0] {
+            assert!((q.eval(t) - p.eval(t + 0.7)).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn integral_of_square_is_exact() {
+        // ∫₀² (1 + τ)² dτ = (27 − 1)/3.
+        let p = Poly::new(&[1.0, 1.0]);
+        assert!((p.integral_of_square(2.0) - 26.0 / 3.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn max_abs_finds_interior_extremum() {
+        // (τ − 1)² − 2 has |min| = 2 at τ = 1; endpoints give 1 and 1.
+        let p = Poly::new(&[-1.0, -2.0, 1.0]);
+        assert!((p.max_abs_on(2.0) - 2.0).abs() < 1e-15);
+        // Cubic τ³ − 3τ on [0, 1.5]: min −2 at τ = 1.
+        let c = Poly::new(&[0.0, -3.0, 0.0, 1.0]);
+        assert!((c.max_abs_on(1.5) - 2.0).abs() < 1e-14);
+    }
+}

@@ -1,0 +1,114 @@
+//! One agent's state between events: its exact state at the start of the
+//! current segment, its nominal plan and disturbance factors, its final
+//! time, and what it has spent. Advancing is exact (the plant's flow).
+
+use crate::plant::{AnyPlant, AnySignal, AnyState, Factors, Goal, MAX_AXES, Plant, Spend};
+
+/// An agent.
+#[derive(Clone, Debug, Default)]
+pub struct Agent {
+    /// Current final time t_f^i.
+    pub(crate) tf: f64,
+    /// Arrived (plan ended; coasting with u = 0).
+    pub(crate) arrived: bool,
+    /// Arrival time, once arrived.
+    pub(crate) arrival_time: f64,
+    /// Start of the current segment.
+    pub(crate) seg_start: f64,
+    /// State at `seg_start`.
+    pub(crate) x: AnyState,
+    /// Nominal input, in local time from `seg_start`.
+    pub(crate) plan: AnySignal,
+    /// Disturbance factors 1 + w for the current control interval.
+    pub(crate) factor: Factors,
+    /// Energy and peak input so far.
+    pub(crate) spend: Spend,
+    /// Number of t_f changes.
+    pub(crate) tf_updates: u64,
+    /// Number of clamped proposals.
+    pub(crate) clamped: u64,
+    /// ‖p − p_T‖ at arrival.
+    pub(crate) terminal_error: f64,
+    /// ‖v − v_T‖ at arrival (plants with a velocity).
+    pub(crate) terminal_speed_error: f64,
+}
+
+impl Agent {
+    /// A fresh agent at `x` with final time `tf0` at `t0`.
+    pub(crate) fn start(plant: &AnyPlant, x: AnyState, tf0: f64, t0: f64) -> Agent {
+        Agent {
+            tf: tf0,
+            seg_start: t0,
+            x,
+            plan: plant.zero_signal(),
+            factor: [1.0; MAX_AXES],
+            ..Agent::default()
+        }
+    }
+
+    /// Current final time t_f (s).
+    pub fn tf(&self) -> f64 {
+        self.tf
+    }
+    /// Whether the agent has arrived.
+    pub fn arrived(&self) -> bool {
+        self.arrived
+    }
+    /// Arrival time (s), once arrived.
+    pub fn arrival_time(&self) -> f64 {
+        self.arrival_time
+    }
+    /// ½∫‖u_applied‖² so far.
+    pub fn energy(&self) -> f64 {
+        self.spend.energy
+    }
+    /// The state at the start of the current segment (after a run: at
+    /// arrival, or at t_max for an agent that never arrived).
+    pub fn state(&self) -> &AnyState {
+        &self.x
+    }
+
+    /// En route and not frozen at `t`: computes, sends and accepts values
+    /// (frozen: fewer than `t_freeze` seconds left to t_f, SPEC §3).
+    #[inline]
+    pub fn listening(&self, t: f64, t_freeze: f64) -> bool {
+        !self.arrived && !(self.tf - t < t_freeze)
+    }
+
+    /// The applied input in local time from `seg_start`.
+    #[inline]
+    pub(crate) fn applied(&self, plant: &AnyPlant) -> AnySignal {
+        if self.arrived {
+            plant.zero_signal()
+        } else {
+            plant.applied(&self.plan, &self.factor)
+        }
+    }
+
+    /// Moves the segment start to `t` (≥ seg_start), accumulating energy
+    /// and peak input exactly and keeping the plan continuous.
+    pub(crate) fn advance(&mut self, plant: &AnyPlant, t: f64) {
+        let tau = t - self.seg_start;
+        if !(tau > 0.0) {
+            return;
+        }
+        let u = self.applied(plant);
+        if !self.arrived {
+            plant.spend(&u, tau, &mut self.spend);
+            self.plan = plant.shift(&self.plan, tau);
+        }
+        self.x = plant.flow(&self.x, &u, tau);
+        self.seg_start = t;
+    }
+
+    /// The exact state at `t` ≥ seg_start, without advancing.
+    pub(crate) fn state_at(&self, plant: &AnyPlant, t: f64) -> AnyState {
+        plant.flow(&self.x, &self.applied(plant), (t - self.seg_start).max(0.0))
+    }
+
+    /// Replans from the current state (at `seg_start`) to `goal` at the
+    /// current t_f.
+    pub(crate) fn replan(&mut self, plant: &AnyPlant, goal: &Goal) {
+        self.plan = plant.plan(&self.x, goal, self.tf - self.seg_start);
+    }
+}

@@ -1,0 +1,227 @@
+//! `rendezvous fuse`: replays the fusion of SPEC §4 from recorded ETAs and
+//! delays, through the same topology code the simulator runs.
+//!
+//! Input: `{"topology", "rule", "fallback", "decision"?, "h_max",
+//! "initial_tf", "rounds": [{"eta": [N], "delay": [N] | [[N×N]]}]}`; a
+//! `null` delay is a lost message; each round's messages resolve before the
+//! next round. Output: `{"rounds": [{"tf": [N]}]}`, the final time each
+//! agent uses after each round. Agents never freeze or clamp here.
+
+use super::{NetEvent, NetState, network_event};
+use crate::experiment::InputError;
+use crate::kernel::{Queue, Slot};
+use crate::network::NetworkModel;
+use crate::network::delay::trace::Trace;
+use crate::network::delay::{DelayModel, TraceRound};
+use crate::network::fusion::{Fallback, Rule};
+use crate::rng::{Purpose, stream};
+use crate::time::Time;
+use crate::topology::central_unit::Decision;
+use crate::topology::{AnyTopology, Fleet, TopologyKind};
+use serde::{Deserialize, Serialize};
+
+/// One recorded round.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RoundIn {
+    /// ETAs sent, one per agent.
+    pub eta: Vec<f64>,
+    /// Delays: per uplink, or `[sender][receiver]`.
+    pub delay: TraceRound,
+}
+
+/// The `fuse` input file.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FuseInput {
+    /// `central-unit` or `all-to-all`.
+    pub topology: TopologyKind,
+    /// Fusion rule, default min.
+    #[serde(default)]
+    pub rule: Rule,
+    /// Fallback, default last-received.
+    #[serde(default)]
+    pub fallback: Fallback,
+    /// Central-unit decision mode, default on-arrival.
+    #[serde(default)]
+    pub decision: Decision,
+    /// Timeout (s), > 0.
+    pub h_max: f64,
+    /// Initial t_f of every table entry and agent.
+    pub initial_tf: f64,
+    /// Recorded rounds.
+    pub rounds: Vec<RoundIn>,
+}
+
+/// The final times after one round.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct RoundOut {
+    /// t_f of each agent.
+    pub tf: Vec<f64>,
+}
+
+/// The `fuse` output.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct FuseOutput {
+    /// One entry per input round.
+    pub rounds: Vec<RoundOut>,
+}
+
+struct Replay {
+    tf: Vec<f64>,
+    eta: Vec<f64>,
+}
+
+impl Fleet for Replay {
+    fn len(&self) -> usize {
+        self.tf.len()
+    }
+    fn en_route(&self, _i: usize) -> bool {
+        true
+    }
+    fn listening(&self, _i: usize, _t: Time) -> bool {
+        true
+    }
+    fn tf(&self, i: usize) -> f64 {
+        self.tf[i]
+    }
+    fn eta(&mut self, i: usize, _k: u32, _t: Time) -> f64 {
+        self.eta[i]
+    }
+    fn propose(&mut self, i: usize, value: f64, _t: Time) {
+        self.tf[i] = value;
+    }
+}
+
+/// Parses and checks a `fuse` input document.
+pub fn parse(text: &str, file: &str) -> Result<FuseInput, InputError> {
+    let de = &mut serde_json::Deserializer::from_str(text);
+    let input: FuseInput = serde_path_to_error::deserialize(de).map_err(|e| {
+        InputError::new(
+            file,
+            crate::experiment::dotted(e.path()),
+            e.inner().to_string(),
+        )
+    })?;
+    let err = |p: String, m: String| InputError::new(file, p, m);
+    if input.topology == TopologyKind::None {
+        return Err(err(
+            "topology".into(),
+            "expected central-unit or all-to-all".into(),
+        ));
+    }
+    if !(input.h_max.is_finite() && input.h_max > 0.0) {
+        return Err(err("h_max".into(), "expected a finite number > 0".into()));
+    }
+    if !input.initial_tf.is_finite() {
+        return Err(err("initial_tf".into(), "expected a finite number".into()));
+    }
+    let n = input.rounds.first().map_or(0, |r| r.eta.len());
+    if n == 0 {
+        return Err(err(
+            "rounds".into(),
+            "expected at least one round with at least one ETA".into(),
+        ));
+    }
+    let all = input.topology == TopologyKind::AllToAll;
+    for (k, r) in input.rounds.iter().enumerate() {
+        if r.eta.len() != n {
+            return Err(err(
+                format!("rounds.{k}.eta"),
+                format!("expected {n} values like round 0, got {}", r.eta.len()),
+            ));
+        }
+        if let Some(i) = r.eta.iter().position(|v| !v.is_finite()) {
+            return Err(err(
+                format!("rounds.{k}.eta.{i}"),
+                "expected a finite number".into(),
+            ));
+        }
+        let bad = |h: &Option<f64>| h.is_some_and(|h| !(h.is_finite() && h >= 0.0));
+        match (&r.delay, all) {
+            (TraceRound::Vector(v), false) if v.len() == n => {
+                if let Some(i) = v.iter().position(bad) {
+                    return Err(err(
+                        format!("rounds.{k}.delay.{i}"),
+                        "expected a delay ≥ 0 or null".into(),
+                    ));
+                }
+            }
+            (TraceRound::Matrix(m), true) if m.len() == n && m.iter().all(|row| row.len() == n) => {
+                for (i, row) in m.iter().enumerate() {
+                    if let Some(j) = row.iter().position(bad) {
+                        return Err(err(
+                            format!("rounds.{k}.delay.{i}.{j}"),
+                            "expected a delay ≥ 0 or null".into(),
+                        ));
+                    }
+                }
+            }
+            _ => {
+                let want = if all {
+                    format!("an {n}×{n} matrix")
+                } else {
+                    format!("{n} values")
+                };
+                return Err(err(format!("rounds.{k}.delay"), format!("expected {want}")));
+            }
+        }
+    }
+    Ok(input)
+}
+
+/// Replays the rounds.
+pub fn replay(input: &FuseInput) -> FuseOutput {
+    let n = input.rounds.first().map_or(0, |r| r.eta.len());
+    let model = NetworkModel {
+        topology: input.topology,
+        delay: DelayModel::Trace(Trace {
+            rounds: input.rounds.iter().map(|r| r.delay.clone()).collect(),
+            file: None,
+        }),
+        h_max: Some(input.h_max),
+        decision: (input.topology == TopologyKind::CentralUnit).then_some(input.decision),
+        ..NetworkModel::default()
+    };
+    let mut topo = AnyTopology::new(&model, input.rule, input.fallback);
+    topo.reset(n, input.initial_tf);
+    let mut fleet = Replay {
+        tf: vec![input.initial_tf; n],
+        eta: vec![0.0; n],
+    };
+    let mut queue = Queue::new();
+    let mut state = NetState::new(&model.loss);
+    state.reset(stream(0, 0, Purpose::Network, 0), topo.links(n));
+    // Rounds are spaced by more than h_max, so each resolves before the next.
+    let period = 2.0 * input.h_max + 1.0;
+    let mut out = Vec::with_capacity(input.rounds.len());
+    for (k, r) in input.rounds.iter().enumerate() {
+        fleet.eta.clone_from(&r.eta);
+        let t = Time((k + 1) as f64 * period);
+        let mut pending = Some((Slot::Round, t));
+        loop {
+            let (slot, at) = match pending.take() {
+                Some(p) => p,
+                None => match queue.pop() {
+                    Some((s, key)) => (s, key.time),
+                    None => break,
+                },
+            };
+            let mut net = state.net(&model.delay, input.h_max);
+            let event = match slot {
+                Slot::Round => Some(NetEvent::Round((k + 1) as u32, at)),
+                Slot::Timer(id) => Some(NetEvent::Timer(id, at)),
+                Slot::Stream(id) => net.streams.take(id, &mut queue).map(NetEvent::Message),
+                _ => None,
+            };
+            if let Some(event) = event {
+                network_event(event, &mut topo, &mut fleet, &mut net);
+            }
+            state.settle(&mut queue);
+        }
+        out.push(RoundOut {
+            tf: fleet.tf.clone(),
+        });
+    }
+    FuseOutput { rounds: out }
+}

@@ -1,0 +1,102 @@
+//! The reference protocol (SPEC §3): agents, the change rule, the event
+//! handlers and the run loop.
+//!
+//! * [`agent`] — one agent's exact state, plan and spending.
+//! * [`runner`] — [`Runner`]: one run over the kernel's queue.
+//! * [`fuse`] — `rendezvous fuse`: the network part replayed from recorded
+//!   data, through the same `network_event` dispatch the runner uses.
+
+pub mod agent;
+pub mod fuse;
+pub mod runner;
+
+pub use runner::{RunId, Runner};
+
+use crate::kernel::Queue;
+use crate::kernel::streams::Streams;
+use crate::network::delay::DelayModel;
+use crate::network::loss::LossModel;
+use crate::network::{Counters, Msg, Net, TimerRequest};
+use crate::rng::{Purpose, Stream, stream};
+use crate::time::Time;
+use crate::topology::{AnyTopology, Fleet};
+
+/// A network event for the topology.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum NetEvent {
+    /// Communication round k at t.
+    Round(u32, Time),
+    /// A delivered message arrives.
+    Message(Msg),
+    /// Topology timer `id` fires at t.
+    Timer(u32, Time),
+}
+
+/// The network's run state: loss-model state, stream, counters, messages
+/// in flight and pending timer requests.
+pub(crate) struct NetState {
+    pub(crate) loss: LossModel,
+    pub(crate) rng: Stream,
+    pub(crate) counters: Counters,
+    pub(crate) streams: Streams<Msg>,
+    pub(crate) timers: Vec<TimerRequest>,
+}
+
+impl NetState {
+    pub(crate) fn new(loss: &LossModel) -> NetState {
+        NetState {
+            loss: loss.clone(),
+            rng: stream(0, 0, Purpose::Network, 0),
+            counters: Counters::default(),
+            streams: Streams::default(),
+            timers: Vec::new(),
+        }
+    }
+
+    /// Resets for a run with the given stream over `links` links.
+    pub(crate) fn reset(&mut self, rng: Stream, links: usize) {
+        self.rng = rng;
+        self.loss.get_mut().reset(links);
+        self.counters = Counters::default();
+        self.streams.clear();
+        self.timers.clear();
+    }
+
+    /// The handler-facing view.
+    pub(crate) fn net<'a>(&'a mut self, delay: &'a DelayModel, h_max: f64) -> Net<'a> {
+        Net {
+            delay,
+            loss: &mut self.loss,
+            h_max,
+            rng: &mut self.rng,
+            counters: &mut self.counters,
+            streams: &mut self.streams,
+            timers: &mut self.timers,
+        }
+    }
+
+    /// After a handler: its messages become one stream, its timer requests
+    /// are applied.
+    pub(crate) fn settle(&mut self, q: &mut Queue) {
+        self.streams.flush(q);
+        for req in self.timers.drain(..) {
+            q.request_timer(req);
+        }
+    }
+}
+
+/// Hands one network event to the topology: the one dispatch both the
+/// simulator and the `fuse` replay go through.
+#[inline]
+pub(crate) fn network_event<F: Fleet>(
+    event: NetEvent,
+    topology: &mut AnyTopology,
+    fleet: &mut F,
+    net: &mut Net,
+) {
+    match event {
+        NetEvent::Round(k, t) => topology.round(k, t, fleet, net),
+        NetEvent::Message(m) => topology.deliver(&m, fleet, net),
+        NetEvent::Timer(id, t) => topology.timer(id, t, fleet, net),
+    }
+}

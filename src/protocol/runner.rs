@@ -1,0 +1,357 @@
+//! One run of the reference protocol (SPEC §3): the event loop over the
+//! kernel's queue, the agents' change rule, and the run's metrics.
+//!
+//! A [`Runner`] borrows its scenario and owns every buffer a run needs; it
+//! is reused across runs of one worker, so the hot loop allocates nothing
+//! after the first run.
+
+use super::agent::Agent;
+use super::{NetEvent, NetState, network_event};
+use crate::estimate::{AgentView, AnyEstimator};
+use crate::experiment::Scenario;
+use crate::kernel::{Queue, Slot};
+use crate::metrics::RunMetrics;
+use crate::observe::Observer;
+use crate::plant::{Goal, MAX_AXES, Plant};
+use crate::rng::{Purpose, Stream, stream};
+use crate::time::Time;
+use crate::topology::{AnyTopology, Fleet};
+
+/// Which run: the experiment seed and the run index (SPEC §8).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RunId {
+    /// Experiment seed.
+    pub seed: u64,
+    /// Run index within the point.
+    pub run: u64,
+}
+
+/// Reusable per-worker state for running one scenario many times.
+pub struct Runner<'a> {
+    sc: &'a Scenario,
+    agents: Vec<Agent>,
+    queue: Queue,
+    net: NetState,
+    topology: AnyTopology,
+    estimator: AnyEstimator,
+    dist_rngs: Vec<Stream>,
+    factors: [f64; MAX_AXES],
+    first_arrival: Option<f64>,
+    miss: Vec<f64>,
+}
+
+/// The agents as the topology sees them during one handler.
+struct FleetView<'a, O> {
+    sc: &'a Scenario,
+    agents: &'a mut [Agent],
+    queue: &'a mut Queue,
+    est: &'a mut AnyEstimator,
+    obs: &'a mut O,
+}
+
+/// The goal at t_f: the target's position then and its velocity.
+#[inline]
+fn goal(sc: &Scenario, tf: f64) -> Goal {
+    let mut g = Goal {
+        position: [0.0; MAX_AXES],
+        velocity: sc.target_v,
+    };
+    for (ax, p) in g.position.iter_mut().enumerate() {
+        *p = sc.target_at(ax, tf);
+    }
+    g
+}
+
+impl<O: Observer> Fleet for FleetView<'_, O> {
+    fn len(&self) -> usize {
+        self.agents.len()
+    }
+    fn en_route(&self, i: usize) -> bool {
+        !self.agents[i].arrived
+    }
+    fn listening(&self, i: usize, t: Time) -> bool {
+        self.agents[i].listening(t.0, self.sc.t_freeze)
+    }
+    fn tf(&self, i: usize) -> f64 {
+        self.agents[i].tf
+    }
+    fn eta(&mut self, i: usize, _round: u32, t: Time) -> f64 {
+        let sc = self.sc;
+        let a = &mut self.agents[i];
+        a.advance(&sc.plant, t.0);
+        let applied = a.applied(&sc.plant);
+        let mut target_p = [0.0; MAX_AXES];
+        for (ax, p) in target_p.iter_mut().enumerate().take(sc.axes()) {
+            *p = sc.target_at(ax, t.0);
+        }
+        let view = AgentView {
+            plant: &sc.plant,
+            x: &a.x,
+            applied: Some(&applied),
+            t: t.0,
+            tf: a.tf,
+            target_p,
+            target_v: sc.target_v,
+        };
+        let eta = self.est.eta(i, &view);
+        self.obs.eta(i, eta);
+        eta
+    }
+    fn propose(&mut self, i: usize, value: f64, t: Time) {
+        propose(
+            self.sc,
+            &mut self.agents[i],
+            i,
+            value,
+            t.0,
+            self.queue,
+            self.obs,
+        );
+    }
+}
+
+/// The change rule of SPEC §3 for agent `i` at `t`.
+fn propose<O: Observer>(
+    sc: &Scenario,
+    a: &mut Agent,
+    i: usize,
+    value: f64,
+    t: f64,
+    queue: &mut Queue,
+    obs: &mut O,
+) {
+    if !a.listening(t, sc.t_freeze) || value == a.tf || !value.is_finite() {
+        return;
+    }
+    let mut v = value;
+    let mut clamped = false;
+    if v < t + sc.t_min {
+        v = t + sc.t_min;
+        a.clamped += 1;
+        clamped = true;
+    }
+    if v == a.tf {
+        return;
+    }
+    let old = a.tf;
+    a.tf = v;
+    a.tf_updates += 1;
+    a.advance(&sc.plant, t);
+    a.replan(&sc.plant, &goal(sc, v));
+    queue.schedule(Slot::Arrival(i as u32), Time(v), i as u32);
+    obs.tf_change(t, i, old, v, clamped);
+}
+
+impl<'a> Runner<'a> {
+    /// A runner for `sc` (buffers sized on first use).
+    pub fn new(sc: &'a Scenario) -> Runner<'a> {
+        Runner {
+            sc,
+            agents: Vec::new(),
+            queue: Queue::new(),
+            net: NetState::new(&sc.network.loss),
+            topology: AnyTopology::new(&sc.network, sc.rule, sc.fallback),
+            estimator: AnyEstimator::new(sc.estimator, &sc.estimator_setup()),
+            dist_rngs: Vec::new(),
+            factors: [1.0; MAX_AXES],
+            first_arrival: None,
+            miss: Vec::new(),
+        }
+    }
+
+    /// The agents after the last run (for tests and traces).
+    pub fn agents(&self) -> &[Agent] {
+        &self.agents
+    }
+
+    /// The topology after the last run.
+    pub fn topology(&self) -> &AnyTopology {
+        &self.topology
+    }
+
+    /// miss\[i\] = ‖p_i(t*) − p_T(t*)‖ of the last run (0 when nobody arrived).
+    pub fn miss(&self) -> &[f64] {
+        &self.miss
+    }
+
+    /// Runs run `id` of the scenario, reporting to `obs` (`&mut ()` for none).
+    pub fn run<O: Observer>(&mut self, id: RunId, obs: &mut O) -> RunMetrics {
+        let sc = self.sc;
+        let plant = &sc.plant;
+        let n_agents = sc.agents();
+        let d = sc.axes();
+        self.queue.clear();
+        self.topology.reset(n_agents, sc.tf0);
+        self.estimator.reset(n_agents);
+        self.agents.clear();
+        self.dist_rngs.clear();
+        let draws = sc.disturbance.get().draws();
+        for (i, x) in sc.initial.iter().enumerate() {
+            self.agents
+                .push(Agent::start(plant, *x, sc.tf0, sc.clock.t0));
+            if draws {
+                self.dist_rngs
+                    .push(stream(id.seed, id.run, Purpose::Disturbance, i as u64));
+            }
+        }
+        let links = self.topology.links(n_agents);
+        self.net
+            .reset(stream(id.seed, id.run, Purpose::Network, 0), links);
+        self.first_arrival = None;
+        self.miss.clear();
+        self.miss.resize(n_agents, 0.0);
+        obs.clear();
+
+        let t_max = Time(sc.t_max);
+        let clock = sc.clock;
+        let mut control_j: u64 = 0;
+        let mut round_k: u64 = 1;
+        let mut trace_i: u64 = 0;
+        self.queue.schedule(Slot::Control, clock.control(0), 0);
+        if let Some(t) = clock.round(1) {
+            self.queue.schedule(Slot::Round, t, 0);
+        }
+        for i in 0..n_agents {
+            self.queue
+                .schedule(Slot::Arrival(i as u32), Time(sc.tf0), i as u32);
+        }
+        if O::ACTIVE {
+            self.queue.schedule(Slot::Trace, Time(clock.t0), 0);
+        }
+        let mut events: u64 = 0;
+        let mut arrived = 0usize;
+
+        while let Some((_, key)) = self.queue.peek() {
+            if key.time > t_max {
+                break;
+            }
+            let Some((slot, key)) = self.queue.pop() else {
+                break;
+            };
+            let t = key.time;
+            if O::ACTIVE && slot != Slot::Trace && t.0 > clock.t0 && obs.is_new_time(t.0) {
+                obs.sample(sc, &self.agents, t.0);
+            }
+            if slot != Slot::Trace {
+                events += 1;
+            }
+            let mut net = self.net.net(&sc.network.delay, sc.h_max);
+            let mut fleet = FleetView {
+                sc,
+                agents: &mut self.agents,
+                queue: &mut self.queue,
+                est: &mut self.estimator,
+                obs,
+            };
+            match slot {
+                Slot::Stream(id) => {
+                    if let Some(msg) = net.streams.take(id, fleet.queue) {
+                        let event = NetEvent::Message(msg);
+                        network_event(event, &mut self.topology, &mut fleet, &mut net);
+                    }
+                }
+                Slot::Timer(id) => {
+                    let event = NetEvent::Timer(id, t);
+                    network_event(event, &mut self.topology, &mut fleet, &mut net);
+                }
+                Slot::Round => {
+                    let event = NetEvent::Round(round_k as u32, t);
+                    network_event(event, &mut self.topology, &mut fleet, &mut net);
+                    fleet.obs.round_done(round_k as u32, t.0, fleet.agents);
+                    round_k += 1;
+                    if let Some(next) = clock.round(round_k).filter(|n| *n <= t_max) {
+                        fleet.queue.schedule(Slot::Round, next, 0);
+                    }
+                }
+                Slot::Control => {
+                    for (i, a) in fleet.agents.iter_mut().enumerate() {
+                        if a.arrived || !(t.0 < a.tf) {
+                            continue;
+                        }
+                        a.advance(plant, t.0);
+                        let view = AgentView {
+                            plant,
+                            x: &a.x,
+                            applied: None,
+                            t: t.0,
+                            tf: a.tf,
+                            target_p: [0.0; MAX_AXES],
+                            target_v: sc.target_v,
+                        };
+                        fleet.est.on_control(i, &view);
+                        if a.tf - t.0 >= sc.t_min {
+                            a.replan(plant, &goal(sc, a.tf));
+                        }
+                        if let Some(rng) = self.dist_rngs.get_mut(i) {
+                            sc.disturbance.get().draw(rng, &mut self.factors[..d]);
+                            a.factor[..d].copy_from_slice(&self.factors[..d]);
+                            fleet.obs.draw(i, control_j, a.factor);
+                        }
+                    }
+                    control_j += 1;
+                    let next = clock.control(control_j);
+                    if next <= t_max {
+                        fleet.queue.schedule(Slot::Control, next, 0);
+                    }
+                }
+                Slot::Arrival(i) => {
+                    let i = i as usize;
+                    let a = &mut fleet.agents[i];
+                    a.advance(plant, t.0);
+                    let (mut e2, mut s2) = (0.0, 0.0);
+                    for ax in 0..d {
+                        e2 += (plant.position(&a.x, ax) - sc.target_at(ax, t.0)).powi(2);
+                        if let Some(v) = plant.velocity(&a.x, ax) {
+                            s2 += (v - sc.target_v[ax]).powi(2);
+                        }
+                    }
+                    a.terminal_error = e2.sqrt();
+                    a.terminal_speed_error = s2.sqrt();
+                    a.arrived = true;
+                    a.arrival_time = t.0;
+                    arrived += 1;
+                    if self.first_arrival.is_none() {
+                        self.first_arrival = Some(t.0);
+                        for (j, b) in fleet.agents.iter().enumerate() {
+                            let x = b.state_at(plant, t.0);
+                            let mut m2 = 0.0;
+                            for ax in 0..d {
+                                m2 += (plant.position(&x, ax) - sc.target_at(ax, t.0)).powi(2);
+                            }
+                            self.miss[j] = m2.sqrt();
+                        }
+                    }
+                }
+                Slot::Trace => {
+                    trace_i += 1;
+                    let next = Time(clock.t0 + trace_i as f64 * sc.trace_dt);
+                    if next <= t_max {
+                        fleet.queue.schedule(Slot::Trace, next, 0);
+                    }
+                }
+            }
+            self.net.settle(&mut self.queue);
+            if O::ACTIVE {
+                obs.sample(sc, &self.agents, t.0);
+            }
+            if arrived == n_agents {
+                break;
+            }
+        }
+        // Agents that never arrived spend input up to t_max.
+        for a in self.agents.iter_mut().filter(|a| !a.arrived) {
+            a.advance(plant, sc.t_max);
+        }
+        if O::ACTIVE && arrived < n_agents {
+            obs.sample(sc, &self.agents, sc.t_max);
+        }
+        RunMetrics::collect(
+            sc,
+            &self.agents,
+            &self.miss,
+            self.first_arrival,
+            &self.net.counters,
+            events,
+        )
+    }
+}

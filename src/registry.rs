@@ -1,0 +1,41 @@
+//! The registry macro behind every pluggable model family whose file form
+//! is `{"model": "<name>", …}`: delay models, loss models, disturbances.
+//!
+//! `tagged_models!` generates the serde enum (one newtype variant per model,
+//! tagged by `model`) and `get`/`get_mut` returning the model as a trait
+//! object, so a new model is one file (its struct and trait impl) plus one
+//! line in its family's list.
+
+/// See the module docs.
+macro_rules! tagged_models {
+    (
+        $(#[$meta:meta])*
+        $vis:vis enum $enum:ident: $tr:ident {
+            $($(#[$vmeta:meta])* $variant:ident($ty:ty) = $tag:literal),* $(,)?
+        }
+    ) => {
+        $(#[$meta])*
+        #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+        #[serde(tag = "model")]
+        $vis enum $enum {
+            $($(#[$vmeta])* #[serde(rename = $tag)] $variant($ty),)*
+        }
+
+        impl $enum {
+            /// The model behind its trait.
+            #[inline]
+            pub fn get(&self) -> &dyn $tr {
+                match self { $(Self::$variant(m) => m,)* }
+            }
+            /// The model behind its trait, mutably (models with run state).
+            #[inline]
+            pub fn get_mut(&mut self) -> &mut dyn $tr {
+                match self { $(Self::$variant(m) => m,)* }
+            }
+            /// The `model` names, in registry order.
+            pub const NAMES: &'static [&'static str] = &[$($tag),*];
+        }
+    };
+}
+
+pub(crate) use tagged_models;

@@ -1,0 +1,195 @@
+//! Central unit (thesis §3.1.2, first part): agents send their ETAs to a
+//! unit that keeps one table (no own entry) and broadcasts its fused t_f.
+//!
+//! Decision `on-arrival` re-fuses after each accepted arrival; `deadline`
+//! decides once per round at t_k + h_max, or as soon as every message sent
+//! to it this round has arrived. Downlinks are uncounted, go only to agents
+//! en route, and are instantaneous unless a downlink delay model is given.
+
+use super::{Fleet, Topology};
+use crate::experiment::InputError;
+use crate::experiment::check::Check;
+use crate::network::delay::{DelayModel, Link, LinkShape};
+use crate::network::fusion::{Fallback, Rule, Table};
+use crate::network::{Msg, Net, NetworkModel, NodeId};
+use crate::time::Time;
+use serde::{Deserialize, Serialize};
+
+/// The unit's node id.
+pub const UNIT: NodeId = NodeId::Infra(0);
+/// Its deadline timer.
+const DEADLINE: u32 = 0;
+
+/// When the central unit decides.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Decision {
+    /// After each accepted arrival (matches the thesis figures).
+    #[default]
+    OnArrival,
+    /// Once per round, at t_k + h_max or when all messages have arrived.
+    Deadline,
+}
+
+/// Central-unit state.
+#[derive(Clone, Debug)]
+pub struct CentralUnit {
+    rule: Rule,
+    fallback: Fallback,
+    deadline_mode: bool,
+    downlink: Option<DelayModel>,
+    table: Table,
+    tf: f64,
+    round: u32,
+    sent: usize,
+    arrived: usize,
+    decided: bool,
+    /// (time, fused t_f) of every decision that changed t_f (for tests and traces).
+    pub decisions: Vec<(f64, f64)>,
+}
+
+impl CentralUnit {
+    /// The unit's current t_f.
+    pub fn tf(&self) -> f64 {
+        self.tf
+    }
+
+    fn decide<F: Fleet>(&mut self, t: Time, fleet: &mut F, net: &mut Net) {
+        self.decided = true;
+        let fused = self.table.fused();
+        if fused == self.tf {
+            return;
+        }
+        self.tf = fused;
+        self.decisions.push((t.0, fused));
+        for i in 0..fleet.len() {
+            if fleet.en_route(i) && !self.downlink(t, i, fused, net) {
+                fleet.propose(i, fused, t);
+            }
+        }
+    }
+
+    /// Sends an uncounted downlink to agent `to`; `false` when downlinks
+    /// are instantaneous (the caller applies the value at once).
+    fn downlink(&self, t: Time, to: usize, value: f64, net: &mut Net) -> bool {
+        let Some(model) = &self.downlink else {
+            return false;
+        };
+        let link = Link {
+            round: self.round,
+            from: to,
+            to: None,
+        };
+        let h = net.sample(model, link).unwrap_or(0.0);
+        net.post(
+            Time(t.0 + h),
+            t,
+            self.round,
+            UNIT,
+            NodeId::Agent(to as u32),
+            value,
+        );
+        true
+    }
+}
+
+impl Topology for CentralUnit {
+    const PER_LINK_DELAYS: bool = false;
+
+    fn validate(model: &NetworkModel, c: &Check, agents: usize) -> Result<(), InputError> {
+        if let Some(dl) = &model.downlink_delay {
+            let shape = LinkShape {
+                agents,
+                matrix: false,
+            };
+            dl.get().validate(c, "network.downlink_delay", shape)?;
+            if matches!(dl, DelayModel::Trace(_)) {
+                return Err(c.err(
+                    "network.downlink_delay",
+                    "a trace downlink is not supported; use a random model",
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn new(model: &NetworkModel, rule: Rule, fallback: Fallback) -> Self {
+        CentralUnit {
+            rule,
+            fallback,
+            deadline_mode: model.decision == Some(Decision::Deadline),
+            downlink: model.downlink_delay.clone(),
+            table: Table::default(),
+            tf: 0.0,
+            round: 0,
+            sent: 0,
+            arrived: 0,
+            decided: true,
+            decisions: Vec::new(),
+        }
+    }
+
+    fn links(&self, n: usize) -> usize {
+        n
+    }
+
+    fn reset(&mut self, n: usize, tf0: f64) {
+        self.table.reset(n, tf0, self.rule);
+        self.tf = tf0;
+        self.round = 0;
+        self.sent = 0;
+        self.arrived = 0;
+        self.decided = true;
+        self.decisions.clear();
+    }
+
+    fn round<F: Fleet>(&mut self, k: u32, t: Time, fleet: &mut F, net: &mut Net) {
+        if self.fallback == Fallback::PreviousFinalTime {
+            self.table.reset_except(None, self.tf);
+        }
+        self.round = k;
+        self.sent = 0;
+        self.arrived = 0;
+        for i in 0..fleet.len() {
+            if fleet.listening(i, t) {
+                let eta = fleet.eta(i, k, t);
+                net.send(t, k, i, UNIT, i, eta);
+                self.sent += 1;
+            }
+        }
+        self.decided = false;
+        if self.deadline_mode {
+            if self.sent == 0 {
+                self.decided = true;
+            } else {
+                // Cancelled early if every message sent this round arrives.
+                net.set_timer(DEADLINE, 0, Time(t.0 + net.h_max()));
+            }
+        }
+    }
+
+    fn deliver<F: Fleet>(&mut self, msg: &Msg, fleet: &mut F, net: &mut Net) {
+        match (msg.to, msg.origin.agent()) {
+            (NodeId::Agent(i), _) => fleet.propose(i as usize, msg.value, msg.time),
+            (NodeId::Infra(_), None) => {}
+            (NodeId::Infra(_), Some(from)) => {
+                self.table.set(from, msg.value);
+                if !self.deadline_mode {
+                    self.decide(msg.time, fleet, net);
+                } else if msg.round == self.round && !self.decided {
+                    self.arrived += 1;
+                    if self.arrived == self.sent {
+                        net.cancel_timer(DEADLINE);
+                        self.decide(msg.time, fleet, net);
+                    }
+                }
+            }
+        }
+    }
+
+    fn timer<F: Fleet>(&mut self, _id: u32, t: Time, fleet: &mut F, net: &mut Net) {
+        if !self.decided {
+            self.decide(t, fleet, net);
+        }
+    }
+}

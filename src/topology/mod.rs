@@ -1,0 +1,159 @@
+//! Topologies: who sends to whom, who fuses, and when t_f changes.
+//!
+//! | topology | file |
+//! |---|---|
+//! | `none` — no communication at all (no rounds) | [`none`] |
+//! | `all-to-all` — every agent fuses what reached it | [`all_to_all`] |
+//! | `central-unit` — one unit fuses and broadcasts | [`central_unit`] |
+//!
+//! A topology implements [`Topology`]; it sees agents only through
+//! [`Fleet`] and the network only through [`Net`] (sending, its own
+//! timers), so the kernel never special-cases one. It builds itself from
+//! the network model, validates its own settings there, and holds them.
+//! A new topology (ring, k-nearest, random graph) is one new file plus one
+//! line in the `topologies!` list below.
+
+pub mod all_to_all;
+pub mod central_unit;
+pub mod none;
+
+use crate::experiment::InputError;
+use crate::experiment::check::Check;
+use crate::network::fusion::{Fallback, Rule};
+use crate::network::{Msg, Net, NetworkModel};
+use crate::time::Time;
+use serde::{Deserialize, Serialize};
+
+/// What a topology may ask of the agents.
+pub trait Fleet {
+    /// Number of agents.
+    fn len(&self) -> usize;
+    /// True when there are no agents.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// En route (not arrived).
+    fn en_route(&self, i: usize) -> bool;
+    /// En route and not frozen at `t`: computes, sends and accepts values.
+    fn listening(&self, i: usize, t: Time) -> bool;
+    /// Agent i's current t_f.
+    fn tf(&self, i: usize) -> f64;
+    /// Agent i's ETA at communication instant `t` (round `k`).
+    fn eta(&mut self, i: usize, k: u32, t: Time) -> f64;
+    /// Proposes a new t_f to agent i (the change rule of SPEC §3 applies).
+    fn propose(&mut self, i: usize, value: f64, t: Time);
+}
+
+/// The topology interface.
+pub trait Topology: Sized {
+    /// Whether a trace delay model gives one delay per link (an N×N matrix
+    /// per round) rather than one per sender.
+    const PER_LINK_DELAYS: bool;
+    /// Whether the topology has communication rounds (and so needs Δc).
+    const HAS_ROUNDS: bool = true;
+    /// Checks the topology's own settings in `model` (and rejects settings
+    /// of other topologies) for a fleet of `agents`.
+    fn validate(model: &NetworkModel, c: &Check, agents: usize) -> Result<(), InputError>;
+    /// Builds the topology from a validated network model.
+    fn new(model: &NetworkModel, rule: Rule, fallback: Fallback) -> Self;
+    /// Number of links the topology uses (for per-link loss state).
+    fn links(&self, n: usize) -> usize;
+    /// Prepares for a run of `n` agents starting from `tf0`.
+    fn reset(&mut self, n: usize, tf0: f64);
+    /// Communication round `k` at `t`.
+    fn round<F: Fleet>(&mut self, k: u32, t: Time, fleet: &mut F, net: &mut Net);
+    /// A delivered message reaches its receiver.
+    fn deliver<F: Fleet>(&mut self, msg: &Msg, fleet: &mut F, net: &mut Net);
+    /// Timer `id` (one the topology set through [`Net::set_timer`]) fired.
+    fn timer<F: Fleet>(&mut self, _id: u32, _t: Time, _fleet: &mut F, _net: &mut Net) {}
+}
+
+/// Generates [`TopologyKind`] (the `topology` field of a network model)
+/// and [`AnyTopology`] with its dispatch: one line per topology.
+macro_rules! topologies {
+    ($($(#[$m:meta])* $name:ident($ty:ty) = $tag:literal),* $(,)?) => {
+        /// Which topology (the `topology` field of a network model).
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+        pub enum TopologyKind {
+            $($(#[$m])* #[serde(rename = $tag)] $name,)*
+        }
+
+        /// Every topology, by value (enum dispatch keeps the hot path monomorphic).
+        #[derive(Clone, Debug)]
+        pub enum AnyTopology {
+            $(#[doc = stringify!($ty)] $name($ty),)*
+        }
+
+        impl TopologyKind {
+            /// See [`Topology::PER_LINK_DELAYS`].
+            pub fn per_link_delays(self) -> bool {
+                match self { $(Self::$name => <$ty>::PER_LINK_DELAYS,)* }
+            }
+            /// See [`Topology::HAS_ROUNDS`].
+            pub fn has_rounds(self) -> bool {
+                match self { $(Self::$name => <$ty>::HAS_ROUNDS,)* }
+            }
+            /// Validates this topology's settings in `model`.
+            pub fn validate(self, model: &NetworkModel, c: &Check, agents: usize) -> Result<(), InputError> {
+                match self { $(Self::$name => <$ty>::validate(model, c, agents),)* }
+            }
+        }
+
+        impl AnyTopology {
+            /// Builds the topology a network model names.
+            pub fn new(model: &NetworkModel, rule: Rule, fallback: Fallback) -> AnyTopology {
+                match model.topology { $(TopologyKind::$name => AnyTopology::$name(<$ty>::new(model, rule, fallback)),)* }
+            }
+            /// Number of links the topology uses (for per-link loss state).
+            pub fn links(&self, n: usize) -> usize {
+                match self { $(Self::$name(t) => t.links(n),)* }
+            }
+            /// See [`Topology::reset`].
+            pub fn reset(&mut self, n: usize, tf0: f64) {
+                match self { $(Self::$name(t) => t.reset(n, tf0),)* }
+            }
+            /// See [`Topology::round`].
+            #[inline]
+            pub fn round<F: Fleet>(&mut self, k: u32, t: Time, fleet: &mut F, net: &mut Net) {
+                match self { $(Self::$name(x) => x.round(k, t, fleet, net),)* }
+            }
+            /// See [`Topology::deliver`].
+            #[inline]
+            pub fn deliver<F: Fleet>(&mut self, msg: &Msg, fleet: &mut F, net: &mut Net) {
+                match self { $(Self::$name(x) => x.deliver(msg, fleet, net),)* }
+            }
+            /// See [`Topology::timer`].
+            #[inline]
+            pub fn timer<F: Fleet>(&mut self, id: u32, t: Time, fleet: &mut F, net: &mut Net) {
+                match self { $(Self::$name(x) => x.timer(id, t, fleet, net),)* }
+            }
+        }
+    };
+}
+
+topologies! {
+    /// No communication at all (no rounds).
+    None(none::NoNetwork) = "none",
+    /// Every agent sends to every other (thesis §3.1.2, second part).
+    #[default]
+    AllToAll(all_to_all::AllToAll) = "all-to-all",
+    /// Agents send to a central unit, which broadcasts its fused t_f.
+    CentralUnit(central_unit::CentralUnit) = "central-unit",
+}
+
+/// Rejects a central-unit setting on a topology that has none.
+pub(crate) fn reject_unit_settings(model: &NetworkModel, c: &Check) -> Result<(), InputError> {
+    if model.downlink_delay.is_some() {
+        return Err(c.err(
+            "network.downlink_delay",
+            "only the central-unit topology has downlinks",
+        ));
+    }
+    if model.decision.is_some() {
+        return Err(c.err(
+            "network.decision",
+            "only the central-unit topology has a decision mode",
+        ));
+    }
+    Ok(())
+}

@@ -1,0 +1,30 @@
+//! `none`: no communication at all. Agents fly their initial plan to tf0
+//! (the thesis's §2.2 case); there are no rounds and no messages.
+
+use super::{Fleet, Topology, reject_unit_settings};
+use crate::experiment::InputError;
+use crate::experiment::check::Check;
+use crate::network::fusion::{Fallback, Rule};
+use crate::network::{Msg, Net, NetworkModel};
+use crate::time::Time;
+
+/// No network.
+#[derive(Clone, Debug, Default)]
+pub struct NoNetwork;
+
+impl Topology for NoNetwork {
+    const PER_LINK_DELAYS: bool = false;
+    const HAS_ROUNDS: bool = false;
+    fn validate(model: &NetworkModel, c: &Check, _agents: usize) -> Result<(), InputError> {
+        reject_unit_settings(model, c)
+    }
+    fn new(_model: &NetworkModel, _rule: Rule, _fallback: Fallback) -> Self {
+        NoNetwork
+    }
+    fn links(&self, _n: usize) -> usize {
+        0
+    }
+    fn reset(&mut self, _n: usize, _tf0: f64) {}
+    fn round<F: Fleet>(&mut self, _k: u32, _t: Time, _fleet: &mut F, _net: &mut Net) {}
+    fn deliver<F: Fleet>(&mut self, _msg: &Msg, _fleet: &mut F, _net: &mut Net) {}
+}
