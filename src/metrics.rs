@@ -11,6 +11,7 @@ use crate::experiment::Scenario;
 use crate::network::Counters;
 use crate::plant::Plant;
 use crate::protocol::agent::Agent;
+use crate::topology::TopologyKind;
 use serde::{Deserialize, Serialize};
 
 /// The runs.csv columns after point, run, seed, success.
@@ -30,6 +31,19 @@ impl MetricValue for u64 {
     }
     fn parse(cell: &str) -> Option<u64> {
         cell.parse().ok()
+    }
+}
+
+impl MetricValue for Option<u64> {
+    fn value(self) -> Option<f64> {
+        self.map(|v| v as f64)
+    }
+    fn parse(cell: &str) -> Option<Option<u64>> {
+        if cell.is_empty() {
+            Some(None)
+        } else {
+            cell.parse().ok().map(Some)
+        }
     }
 }
 
@@ -112,6 +126,10 @@ run_metrics! {
     max_terminal_error: Option<f64>,
     /// max_i ‖v_i − v_T‖ at arrival (plants with a velocity).
     max_terminal_speed_error: Option<f64>,
+    /// Downlinks ignored as older than an applied decision (central unit).
+    downlinks_stale: Option<u64>,
+    /// Downlinks lost (central unit with `downlink_loss`).
+    downlinks_lost: Option<u64>,
 }
 
 /// A value that must be finite: a NaN or infinity fails loudly in debug
@@ -188,6 +206,13 @@ impl RunMetrics {
             clamped_updates: agents.iter().map(|a| a.clamped).sum(),
             max_terminal_error: checked("max_terminal_error", terminal, &mut finite),
             max_terminal_speed_error: checked("max_terminal_speed_error", speed, &mut finite),
+            downlinks_stale: (sc.network.topology == TopologyKind::CentralUnit)
+                .then_some(c.downlinks_stale),
+            downlinks_lost: sc
+                .network
+                .downlink_loss
+                .is_some()
+                .then_some(c.downlinks_lost),
         };
         m.success = finite
             && all_arrived
@@ -219,6 +244,8 @@ mod tests {
             clamped_updates: 0,
             max_terminal_error: Some(1e-16),
             max_terminal_speed_error: None,
+            downlinks_stale: Some(2),
+            downlinks_lost: None,
         };
         let cells: Vec<String> = m
             .values()

@@ -1,24 +1,27 @@
 //! The registry macro behind every pluggable model family whose file form
 //! is `{"model": "<name>", …}`: delay models, loss models, disturbances.
 //!
-//! `tagged_models!` generates the serde enum (one newtype variant per model,
-//! tagged by `model`) and `get`/`get_mut` returning the model as a trait
-//! object, so a new model is one file (its struct and trait impl) plus one
-//! line in its family's list.
+//! `tagged_models!` declares each model's module (`pub mod <file>;`),
+//! generates the serde enum (one newtype variant per model, tagged by
+//! `model`) and `get`/`get_mut` returning the model as a trait object, so a
+//! new model is one file (its struct and trait impl) plus one line in its
+//! family's list.
 
 /// See the module docs.
 macro_rules! tagged_models {
     (
         $(#[$meta:meta])*
         $vis:vis enum $enum:ident: $tr:ident {
-            $($(#[$vmeta:meta])* $variant:ident($ty:ty) = $tag:literal),* $(,)?
+            $($(#[$vmeta:meta])* $variant:ident($module:ident :: $ty:ident) = $tag:literal),* $(,)?
         }
     ) => {
+        $(pub mod $module;)*
+
         $(#[$meta])*
         #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
         #[serde(tag = "model")]
         $vis enum $enum {
-            $($(#[$vmeta])* #[serde(rename = $tag)] $variant($ty),)*
+            $($(#[$vmeta])* #[serde(rename = $tag)] $variant($module::$ty),)*
         }
 
         impl $enum {

@@ -11,6 +11,9 @@
 //! | disturbance | 1 | agent | one Bernoulli (+ D normals) per control instant of that agent |
 //! | network | 2 | 0 | per message: loss draw(s), then one delay draw; downlink delays |
 //!
+//! With `"seeds": "independent"` the seed of sweep point p is
+//! [`point_seed`]`(seed, p)` (SplitMix64 of the seed and p + 1).
+//!
 //! One disturbance stream per agent keeps each agent's k-th draw tied to its
 //! k-th control instant, whatever the others do, so changing only the network
 //! leaves every disturbance draw unchanged (common random numbers).
@@ -22,7 +25,17 @@ use rand_chacha::ChaCha8Rng;
 pub type Stream = ChaCha8Rng;
 
 /// The version of the stream derivation written into outputs.
-pub const DERIVATION: &str = "rendezvous-rng-v1 (ChaCha8, key = seed|run|purpose|index LE u64)";
+pub const DERIVATION: &str = "rendezvous-rng-v1 (ChaCha8, key = seed|run|purpose|index LE u64; seeds=independent: seed = point_seed(seed, point))";
+
+/// The seed of sweep point `point` under `"seeds": "independent"`: the
+/// experiment seed mixed with the point index by SplitMix64, so points draw
+/// independent streams (with `"common"`, every point uses the seed itself).
+pub fn point_seed(seed: u64, point: u64) -> u64 {
+    let mut z = seed ^ (point.wrapping_add(1)).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
 
 /// What a stream is for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

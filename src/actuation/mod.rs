@@ -10,9 +10,6 @@
 //!
 //! A model implements [`Disturb`] and is one line in [`Disturbance`].
 
-pub mod none;
-pub mod sporadic;
-
 use crate::experiment::InputError;
 use crate::experiment::check::Check;
 use crate::registry::tagged_models;

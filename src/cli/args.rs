@@ -22,6 +22,9 @@ pub(crate) enum Command {
         /// Patches, as for `run`.
         #[arg(long = "set", value_name = "PATH=VALUE")]
         set: Vec<String>,
+        /// Print the composed document with every default filled in.
+        #[arg(long)]
+        print: bool,
     },
     /// Replay the fusion of recorded ETAs and delays; JSON on stdout.
     Fuse {

@@ -50,6 +50,31 @@ fn first_difference(a: &Value, b: &Value, path: &str) -> Option<String> {
     }
 }
 
+/// Copies a shard's per-run traces and figures (`traces/*`, `plots/point*`)
+/// into the merged folder; sweep figures are drawn anew from the merge.
+fn carry_traces(shard: &Path, out: &Path) -> Result<()> {
+    for sub in ["traces", "plots"] {
+        let Ok(entries) = std::fs::read_dir(shard.join(sub)) else {
+            continue;
+        };
+        let mut names: Vec<_> = entries
+            .filter_map(|e| e.ok())
+            .map(|e| e.file_name())
+            .filter(|n| n.to_string_lossy().starts_with("point"))
+            .collect();
+        names.sort();
+        if names.is_empty() {
+            continue;
+        }
+        std::fs::create_dir_all(out.join(sub))?;
+        for name in names {
+            let bytes = std::fs::read(shard.join(sub).join(&name))?;
+            output::write_atomic(&out.join(sub).join(&name), &bytes)?;
+        }
+    }
+    Ok(())
+}
+
 pub(crate) fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<ExitCode> {
     let mut document: Option<Value> = None;
     let mut shards_seen = Vec::new();
@@ -135,6 +160,9 @@ pub(crate) fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<ExitCod
         complete: true,
     };
     write_merged(out, document, &batch, &points, &rows, result)?;
+    for d in dirs {
+        carry_traces(d, out)?;
+    }
     println!(
         "merged {} shard folder(s) into {}",
         dirs.len(),

@@ -62,12 +62,12 @@ pub(crate) fn load(
                 "expected PATH=VALUE, e.g. --set protocol.tf0=20",
             ));
         };
-        doc.patch(
-            path.trim(),
-            parse_value(value.trim()),
-            &format!("{CLI} (--set {s})"),
-        )?;
+        let origin = format!("{CLI} (--set {s})");
+        doc.check_not_swept(path.trim(), &origin)?;
+        doc.patch(path.trim(), parse_value(value.trim()), &origin)?;
     }
+    // The file's own batch settings must be valid even when flags replace them.
+    doc.batch()?;
     if let Some(r) = runs {
         if r == 0 {
             return Err(flag("--runs", "expected at least 1"));
@@ -82,10 +82,18 @@ pub(crate) fn load(
 
 fn dispatch(cli: Cli) -> Result<ExitCode> {
     match cli.command {
-        Command::Validate { experiment, set } => {
+        Command::Validate {
+            experiment,
+            set,
+            print,
+        } => {
             let doc = load(&experiment, &set, None, None)?;
             let batch = doc.batch()?;
             let points = doc.points()?;
+            if print {
+                println!("{}", serde_json::to_string_pretty(&doc.resolved(&points)?)?);
+                return Ok(ExitCode::SUCCESS);
+            }
             let sc = &points[0].scenario;
             println!(
                 "{}: valid — {} point(s) × {} run(s), {} agent(s), n = {}, D = {}",

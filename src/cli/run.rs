@@ -5,7 +5,7 @@ use super::args::RunArgs;
 use super::{Usage, flag, load};
 use anyhow::Result;
 use rendezvous::batch::{self, Options, Shard};
-use rendezvous::experiment::{Batch, Point};
+use rendezvous::experiment::{Batch, InputError, MAX_TOTAL_RUNS, Point};
 use rendezvous::output::traces::MAX_TRACED_AGENTS;
 use rendezvous::output::{self, Context, Finished, PointReport};
 use serde_json::{Value, json};
@@ -84,16 +84,29 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
             ),
         ));
     }
+    let (lo, hi) = shard.range(batch.runs);
+    let invocation = (hi - lo).saturating_mul(points.len() as u64);
+    if invocation > MAX_TOTAL_RUNS {
+        return Err(InputError::new(
+            doc.file_of("runs"),
+            "runs",
+            format!("{invocation} runs in this invocation (points × runs of the shard) exceed the limit of {MAX_TOTAL_RUNS}; split it with --shard I/M"),
+        )
+        .into());
+    }
+    let record = json!({
+        "source": doc.file,
+        "shard": [shard.index, shard.count],
+        "document": doc.resolved(&points)?,
+    });
+    // Every input check comes before the output folder exists (SPEC §10:
+    // nothing written on invalid input).
     let dir = a
         .out
         .clone()
         .unwrap_or_else(|| Path::new("results").join(&batch.name));
     output::prepare_dir(&dir, a.force).map_err(Usage)?;
-    let record = json!({
-        "source": doc.file,
-        "shard": [shard.index, shard.count],
-        "document": doc.root,
-    });
+    let command: Vec<String> = std::env::args().collect();
     let ctx = Context {
         dir: &dir,
         batch: &batch,
@@ -102,6 +115,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         trace: a.trace,
         trace_runs: &trace_runs,
         record: &record,
+        command: &command,
     };
     run_batch(&ctx, threads)
 }
@@ -187,6 +201,7 @@ pub(crate) fn write_merged(
     result: batch::BatchResult,
 ) -> Result<()> {
     let record = json!({"source": "merge", "shard": [1, 1], "document": document});
+    let command: Vec<String> = std::env::args().collect();
     let ctx = Context {
         dir: out,
         batch,
@@ -195,6 +210,7 @@ pub(crate) fn write_merged(
         trace: 0,
         trace_runs: &[],
         record: &record,
+        command: &command,
     };
     let mut exporters = output::exporters();
     for e in &mut exporters {

@@ -11,9 +11,6 @@
 //! through an [`AgentView`]. The root rule lives in [`root_rule`]. A new
 //! estimator is one file plus one line in the `estimators!` list.
 
-pub mod held_input;
-pub mod history_fit;
-pub mod plan;
 pub mod root_rule;
 
 use crate::experiment::InputError;
@@ -72,7 +69,11 @@ pub trait Estimate: Sized {
 /// Generates [`EstimatorKind`] (the `protocol.estimator` field) and
 /// [`AnyEstimator`] with its dispatch: one line per estimator.
 macro_rules! estimators {
-    ($($(#[$m:meta])* $name:ident($ty:ty) = $tag:literal),* $(,)?) => {
+    ($($(#[$m:meta])* $name:ident($module:ident :: $tyname:ident) = $tag:literal),* $(,)?) => {
+        $(pub mod $module;)*
+        estimators!(@gen $($(#[$m])* $name($module::$tyname) = $tag),*);
+    };
+    (@gen $($(#[$m:meta])* $name:ident($ty:ty) = $tag:literal),*) => {
         /// Which ETA estimator agents use.
         #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
         pub enum EstimatorKind {

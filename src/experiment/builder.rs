@@ -11,7 +11,6 @@ use crate::estimate::EstimatorKind;
 use crate::network::NetworkModel;
 use crate::network::fusion::{Fallback, Rule};
 use crate::topology::TopologyKind;
-use std::collections::BTreeMap;
 
 /// Builds a scenario field by field. Every setter documents its unit; the
 /// defaults are those of an experiment file (see [`super::defaults`]).
@@ -70,7 +69,8 @@ impl ScenarioBuilder {
                 fleet: None,
                 success: SuccessCfg::default(),
                 trace: TraceCfg::default(),
-                sweep: BTreeMap::new(),
+                seeds: Default::default(),
+                sweep: Default::default(),
             },
         }
     }

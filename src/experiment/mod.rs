@@ -23,6 +23,7 @@ pub mod defaults;
 mod error;
 pub mod model;
 pub mod scenario;
+pub mod sweep;
 pub mod validate;
 
 pub use builder::ScenarioBuilder;
@@ -37,8 +38,8 @@ use std::path::{Path, PathBuf};
 /// Keys whose value may be a path to a model file.
 pub const MODEL_KEYS: [&str; 4] = ["dynamics", "target", "network", "disturbance"];
 
-/// Largest number of runs over all points in one invocation (per-run
-/// metrics are kept for quantiles).
+/// Largest number of runs over all points in one invocation, i.e. one
+/// shard (per-run metrics are kept for exact quantiles).
 pub const MAX_TOTAL_RUNS: u64 = 10_000_000;
 
 /// A composed experiment document with its provenance.
@@ -272,51 +273,80 @@ impl Document {
         validate::batch(&self.typed()?, self)
     }
 
+    /// The composed document with every default filled in: what the run
+    /// will use (`validate --print`, and the document in experiment.json).
+    /// A default derived from other values (T_min, T_freeze, t_max, h_max,
+    /// the trace step) is written only when it is the same at every sweep
+    /// point, so filling it in changes no point.
+    pub fn resolved(&self, points: &[Point]) -> Result<Value, InputError> {
+        let typed = self.typed()?;
+        let mut v = serde_json::to_value(&typed)
+            .map_err(|e| InputError::new(&self.file, "", e.to_string()))?;
+        let same = |f: &dyn Fn(&Scenario) -> f64| -> Option<Value> {
+            let first = f(&points.first()?.scenario);
+            points
+                .iter()
+                .all(|p| f(&p.scenario).to_bits() == first.to_bits())
+                .then(|| serde_json::json!(first))
+        };
+        let fills: [(&str, &str, Option<Value>); 5] = [
+            ("protocol", "t_min", same(&|s| s.t_min)),
+            ("protocol", "t_freeze", same(&|s| s.t_freeze)),
+            ("protocol", "t_max", same(&|s| s.t_max)),
+            ("network", "h_max", same(&|s| s.h_max)),
+            ("trace", "dt", same(&|s| s.trace_dt)),
+        ];
+        for (section, key, value) in fills {
+            if let (Some(obj), Some(value)) =
+                (v.get_mut(section).and_then(Value::as_object_mut), value)
+                && obj.get(key).is_none_or(Value::is_null)
+            {
+                obj.insert(key.into(), value);
+            }
+        }
+        Ok(v)
+    }
+
+    /// The sweep's axes, in file order.
+    pub fn axes(&self) -> Result<Vec<sweep::Axis>, InputError> {
+        sweep::axes(&self.typed()?.sweep, &self.file)
+    }
+
+    /// Refuses a `--set` of a path the sweep varies (or a parent or child
+    /// of one): the sweep would silently override it.
+    pub fn check_not_swept(&self, path: &str, origin: &str) -> Result<(), InputError> {
+        let Some(Value::Object(sweep)) = self.root.get("sweep") else {
+            return Ok(());
+        };
+        let keys: indexmap::IndexMap<String, Vec<Value>> = sweep
+            .keys()
+            .map(|k| (k.clone(), vec![Value::Null]))
+            .collect();
+        let axes = sweep::axes(&keys, &self.file).unwrap_or_default();
+        match sweep::touches(&axes, path) {
+            Some(swept) => Err(InputError::new(
+                origin,
+                path,
+                format!("the sweep varies `{swept}`; change the sweep instead of setting it"),
+            )),
+            None => Ok(()),
+        }
+    }
+
     /// Expands the sweep and validates every point. Nothing runs if any
     /// point is invalid.
     pub fn points(&self) -> Result<Vec<Point>, InputError> {
         let exp = self.typed()?;
-        let axes: Vec<(String, Vec<Value>)> = exp.sweep.clone().into_iter().collect();
-        for (path, values) in &axes {
-            let top = path.split('.').next().unwrap_or("");
-            if ["runs", "seed", "name"].contains(&top) {
-                return Err(InputError::new(
-                    &self.file,
-                    format!("sweep.{path}"),
-                    format!(
-                        "`{top}` is a batch setting and cannot be swept (use --{top} or separate runs)"
-                    ),
-                ));
-            }
-            if values.is_empty() {
-                return Err(InputError::new(
-                    &self.file,
-                    format!("sweep.{path}"),
-                    "a sweep needs at least one value",
-                ));
-            }
-        }
-        let total: usize = axes.iter().map(|(_, v)| v.len()).product();
-        if total as u64 > 100_000 {
-            return Err(InputError::new(
-                &self.file,
-                "sweep",
-                "more than 100000 sweep points",
-            ));
-        }
+        let axes = sweep::axes(&exp.sweep, &self.file)?;
+        let total = sweep::count(&axes);
         let mut out = Vec::with_capacity(total);
         for p in 0..total {
-            let mut rem = p;
-            let mut params = vec![(String::new(), Value::Null); axes.len()];
-            for (a, (path, values)) in axes.iter().enumerate().rev() {
-                params[a] = (path.clone(), values[rem % values.len()].clone());
-                rem /= values.len();
-            }
+            let settings = sweep::point(&axes, p);
             let mut doc = self.clone();
             if let Some(obj) = doc.root.as_object_mut() {
                 obj.remove("sweep");
             }
-            for (path, value) in &params {
+            for (path, value, _) in &settings {
                 doc.patch(path, value.clone(), &format!("{} (sweep)", self.file))
                     .map_err(|mut e| {
                         e.path = format!("sweep.{}", e.path);
@@ -326,20 +356,16 @@ impl Document {
             let typed = doc.typed()?;
             let scenario = validate::validate(&typed, &doc)?;
             out.push(Point {
-                params,
-                seed: exp.seed,
+                params: settings
+                    .into_iter()
+                    .map(|(k, _, shown)| (k, shown))
+                    .collect(),
+                seed: match exp.seeds {
+                    model::Seeds::Common => exp.seed,
+                    model::Seeds::Independent => crate::rng::point_seed(exp.seed, p as u64),
+                },
                 scenario,
             });
-        }
-        let runs_total = (out.len() as u64).saturating_mul(exp.runs);
-        if runs_total > MAX_TOTAL_RUNS {
-            return Err(InputError::new(
-                &self.file,
-                "runs",
-                format!(
-                    "{runs_total} runs in all (points × runs) exceed the limit of {MAX_TOTAL_RUNS}"
-                ),
-            ));
         }
         Ok(out)
     }

@@ -7,9 +7,20 @@ use crate::actuation::Disturbance;
 use crate::estimate::EstimatorKind;
 use crate::network::NetworkModel;
 use crate::network::fusion::{Fallback, Rule};
+use indexmap::IndexMap;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
-use std::collections::BTreeMap;
+
+/// How sweep points share random draws (SPEC §10).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Seeds {
+    /// Every point sees the same draws per run index (common random numbers).
+    #[default]
+    Common,
+    /// The point index enters the stream derivation.
+    Independent,
+}
 
 /// Which plant model (SPEC §13); the registry is [`crate::plant::AnyPlant`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -191,8 +202,11 @@ pub struct ExperimentDoc {
     /// Trace settings.
     #[serde(default)]
     pub trace: TraceCfg,
-    /// Sweep: dotted path → values (Cartesian product, paths in sorted order,
-    /// the last varying fastest). `runs`, `seed` and `name` cannot be swept.
+    /// How sweep points share random draws, default `common`.
     #[serde(default)]
-    pub sweep: BTreeMap<String, Vec<Value>>,
+    pub seeds: Seeds,
+    /// Sweep: dotted path → values, in file order, the first varying
+    /// slowest; see [`super::sweep`] for paired axes and labels.
+    #[serde(default, skip_serializing_if = "IndexMap::is_empty")]
+    pub sweep: IndexMap<String, Vec<Value>>,
 }

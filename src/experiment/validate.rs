@@ -183,11 +183,6 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
     if (t_max - t0) / trace_dt > 1e6 {
         return Err(c.err("trace.dt", "more than 10⁶ trace samples per run"));
     }
-    for path in e.sweep.keys() {
-        if path.is_empty() {
-            return Err(c.err("sweep", "empty sweep path"));
-        }
-    }
 
     Ok(Scenario {
         plant: AnyPlant::Chain(ChainPlant::new(n, d)),

@@ -20,6 +20,7 @@ use crate::rng::Stream;
 use crate::time::Time;
 use crate::topology::TopologyKind;
 use crate::topology::central_unit::Decision;
+use crate::topology::graph::GraphSpec;
 use delay::{DelayModel, Link};
 use loss::LossModel;
 use serde::{Deserialize, Serialize};
@@ -51,6 +52,12 @@ pub struct NetworkModel {
     /// Central unit only: downlink delay; default instantaneous.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub downlink_delay: Option<DelayModel>,
+    /// Central unit only: downlink loss; default none (SPEC §4 rev. 4).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub downlink_loss: Option<LossModel>,
+    /// Graph topology only: the communication graph.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub graph: Option<GraphSpec>,
 }
 
 /// A node of the network: an agent, or an infrastructure node (the
@@ -95,6 +102,9 @@ pub struct Msg {
     pub sent_at: Time,
     /// Hops travelled (1: sent by its origin).
     pub hops: u8,
+    /// The sender's sequence number (a central unit's decision number; 0
+    /// for ETAs).
+    pub stamp: u32,
     /// Carried value (an ETA, or a central unit's t_f).
     pub value: f64,
 }
@@ -121,6 +131,10 @@ pub struct Counters {
     pub late: u64,
     /// Lost.
     pub lost: u64,
+    /// Downlinks ignored because a newer decision was applied (SPEC §4).
+    pub downlinks_stale: u64,
+    /// Downlinks lost.
+    pub downlinks_lost: u64,
 }
 
 /// A timer request of a topology handler: (timer id, ranking agent, when;
@@ -175,7 +189,7 @@ impl Net<'_> {
             Some(h) => {
                 self.counters.delivered += 1;
                 let sender = NodeId::Agent(from as u32);
-                self.post(Time(t.0 + h), t, round, sender, to, value);
+                self.post(Time(t.0 + h), t, round, sender, to, value, 0);
             }
         }
     }
@@ -186,8 +200,20 @@ impl Net<'_> {
         model.get().sample(self.rng, link)
     }
 
+    /// Whether the next message on `link` of `model` is lost, drawn from
+    /// this run's network stream (a topology's own uncounted links).
+    pub fn lost(&mut self, model: &mut LossModel, link: usize) -> bool {
+        model.get_mut().lost(self.rng, link)
+    }
+
+    /// The run's counters (a topology counts its own links' outcomes).
+    pub fn counters(&mut self) -> &mut Counters {
+        self.counters
+    }
+
     /// Queues an uncounted message from `sender` (its own origin) arriving
-    /// at `to` at time `at`.
+    /// at `to` at time `at`, with the sender's sequence number `stamp`.
+    #[allow(clippy::too_many_arguments)]
     pub fn post(
         &mut self,
         at: Time,
@@ -196,6 +222,7 @@ impl Net<'_> {
         sender: NodeId,
         to: NodeId,
         value: f64,
+        stamp: u32,
     ) {
         let order = match (to, sender) {
             (NodeId::Agent(j), _) => j,
@@ -212,6 +239,7 @@ impl Net<'_> {
             round,
             sent_at,
             hops: 1,
+            stamp,
             value,
         });
     }

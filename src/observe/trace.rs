@@ -18,9 +18,9 @@ pub struct Sample {
     pub axis: usize,
     /// Position.
     pub p: f64,
-    /// Velocity (plants with one; else the input).
+    /// Velocity (for a single integrator: the input).
     pub v: f64,
-    /// Acceleration (plants with one; else 0).
+    /// Acceleration (double integrator: the input; single: its derivative).
     pub a: f64,
     /// Applied input at t (after the event).
     pub u: f64,
@@ -112,14 +112,16 @@ impl Observer for Recorder {
             let x = a.state_at(plant, t);
             let applied = a.applied(plant);
             for ax in 0..d {
-                let u = plant.input(&applied, ax, (t - a.seg_start).max(0.0));
+                let tau = (t - a.seg_start).max(0.0);
+                let u = plant.input(&applied, ax, tau);
+                let [p, v, acc] = plant.kinematics(&x, &applied, ax, tau);
                 self.samples.push(Sample {
                     t,
                     agent: i,
                     axis: ax,
-                    p: plant.position(&x, ax),
-                    v: plant.velocity(&x, ax).unwrap_or(u),
-                    a: plant.acceleration(&x, ax).unwrap_or(0.0),
+                    p,
+                    v,
+                    a: acc,
                     u,
                     tf: a.tf,
                 });

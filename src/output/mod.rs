@@ -45,6 +45,8 @@ pub struct Context<'a> {
     pub trace_runs: &'a [(usize, u64)],
     /// The experiment record (experiment.json's content).
     pub record: &'a Value,
+    /// The command line that made the outputs.
+    pub command: &'a [String],
 }
 
 /// What a finished batch produced.

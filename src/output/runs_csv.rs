@@ -16,6 +16,17 @@ struct Open {
     metrics: csv::Writer<BufWriter<File>>,
     paths: [(PathBuf, PathBuf); 2],
     seed: u64,
+    /// Per point, the swept values (runs.csv's last columns).
+    params: Vec<Vec<String>>,
+}
+
+/// A swept value as a CSV cell: strings (and labels) as they are, other
+/// JSON values in their JSON form.
+pub fn param_cell(v: &serde_json::Value) -> String {
+    match v {
+        serde_json::Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
 }
 
 /// The runs/metrics exporter.
@@ -41,6 +52,9 @@ impl Exporter for RunsCsv {
         let mut metrics = open(&metrics_path)?;
         let mut head: Vec<&str> = KEY_COLUMNS.to_vec();
         head.extend(&RunMetrics::NAMES[..RUNS_CSV_METRICS]);
+        if let Some(p) = ctx.points.first() {
+            head.extend(p.params.iter().map(|(path, _)| path.as_str()));
+        }
         runs.write_record(&head)?;
         let mut head: Vec<&str> = KEY_COLUMNS.to_vec();
         head.extend(RunMetrics::NAMES);
@@ -53,6 +67,11 @@ impl Exporter for RunsCsv {
                 (tmp_path(&metrics_path), metrics_path),
             ],
             seed: ctx.batch.seed,
+            params: ctx
+                .points
+                .iter()
+                .map(|p| p.params.iter().map(|(_, v)| param_cell(v)).collect())
+                .collect(),
         });
         Ok(())
     }
@@ -70,6 +89,9 @@ impl Exporter for RunsCsv {
         row.extend(m.values().iter().map(|v| num(*v)));
         o.metrics.write_record(&row)?;
         row.truncate(KEY_COLUMNS.len() + RUNS_CSV_METRICS);
+        if let Some(params) = o.params.get(point) {
+            row.extend(params.iter().cloned());
+        }
         o.runs.write_record(&row)?;
         Ok(())
     }
@@ -110,8 +132,7 @@ pub fn read_metrics(path: &Path, rows: &mut Vec<Row>) -> Result<(), String> {
             "false" => false,
             _ => return Err(bad("success")),
         };
-        let m = RunMetrics::from_cells(success, rec.iter().skip(KEY_COLUMNS.len()))
-            .map_err(bad)?;
+        let m = RunMetrics::from_cells(success, rec.iter().skip(KEY_COLUMNS.len())).map_err(bad)?;
         rows.push((point, run, m));
     }
     Ok(())

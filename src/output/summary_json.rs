@@ -42,6 +42,24 @@ pub struct Perf {
     pub threads: usize,
 }
 
+/// The tool that wrote the outputs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Tool {
+    /// `rendezvous`.
+    pub name: String,
+    /// The crate version.
+    pub version: String,
+}
+
+impl Default for Tool {
+    fn default() -> Self {
+        Tool {
+            name: env!("CARGO_PKG_NAME").into(),
+            version: env!("CARGO_PKG_VERSION").into(),
+        }
+    }
+}
+
 /// The whole summary.json document.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SummaryDoc {
@@ -55,6 +73,10 @@ pub struct SummaryDoc {
     pub complete: bool,
     /// The RNG stream derivation (SPEC §8).
     pub rng: String,
+    /// The tool and its version.
+    pub tool: Tool,
+    /// The command line (argument list) that made the outputs.
+    pub command: Vec<String>,
     /// One entry per sweep point.
     pub points: Vec<PointSummary>,
     /// Throughput.
@@ -63,7 +85,12 @@ pub struct SummaryDoc {
 
 impl SummaryDoc {
     /// The summary of a finished batch.
-    pub fn new(batch: &Batch, reports: &[PointReport], result: &BatchResult) -> SummaryDoc {
+    pub fn new(
+        batch: &Batch,
+        reports: &[PointReport],
+        result: &BatchResult,
+        command: &[String],
+    ) -> SummaryDoc {
         let points = reports
             .iter()
             .map(|r| PointSummary {
@@ -86,6 +113,8 @@ impl SummaryDoc {
             runs: batch.runs,
             complete: result.complete,
             rng: crate::rng::DERIVATION.into(),
+            tool: Tool::default(),
+            command: command.to_vec(),
             points,
             perf: Perf {
                 events: result.events,
@@ -113,7 +142,7 @@ impl Exporter for SummaryJson {
         &["summary.json"]
     }
     fn finish(&mut self, ctx: &Context, done: &Finished) -> io::Result<()> {
-        let doc = SummaryDoc::new(ctx.batch, done.reports, done.result);
+        let doc = SummaryDoc::new(ctx.batch, done.reports, done.result, ctx.command);
         let text = serde_json::to_string_pretty(&doc).map_err(io::Error::other)?;
         write_atomic(&ctx.dir.join("summary.json"), text.as_bytes())
     }

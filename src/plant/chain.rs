@@ -228,11 +228,23 @@ impl Plant for ChainPlant {
     fn velocity(&self, x: &ChainState, axis: usize) -> Option<f64> {
         (self.chain.n >= 2).then(|| x[axis][1])
     }
-    fn acceleration(&self, x: &ChainState, axis: usize) -> Option<f64> {
-        (self.chain.n >= 3).then(|| x[axis][2])
-    }
     fn input(&self, u: &ChainSignal, axis: usize, tau: f64) -> f64 {
         u[axis].eval(tau)
+    }
+    fn kinematics(&self, x: &ChainState, u: &ChainSignal, axis: usize, tau: f64) -> [f64; 3] {
+        let n = self.chain.n;
+        let mut out = [0.0; 3];
+        let mut du = u[axis];
+        for (k, o) in out.iter_mut().enumerate() {
+            if k < n {
+                *o = x[axis][k];
+            } else {
+                // Derivative k of the position is derivative k − n of u.
+                *o = du.eval(tau);
+                du = du.deriv();
+            }
+        }
+        out
     }
     fn position_poly(&self, x: &ChainState, u: &ChainSignal, axis: usize) -> Option<Poly> {
         Some(self.chain.position_poly(&x[axis], &u[axis]))

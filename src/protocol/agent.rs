@@ -31,6 +31,11 @@ pub struct Agent {
     pub(crate) terminal_error: f64,
     /// ‖v − v_T‖ at arrival (plants with a velocity).
     pub(crate) terminal_speed_error: f64,
+    /// The applied input just before the first replan at `left_at` (the
+    /// input's left limit there), in local time from `left_at`.
+    left: AnySignal,
+    /// When `left` was kept (NaN: never).
+    left_at: f64,
 }
 
 impl Agent {
@@ -42,6 +47,7 @@ impl Agent {
             x,
             plan: plant.zero_signal(),
             factor: [1.0; MAX_AXES],
+            left_at: f64::NAN,
             ..Agent::default()
         }
     }
@@ -104,6 +110,27 @@ impl Agent {
     /// The exact state at `t` ≥ seg_start, without advancing.
     pub(crate) fn state_at(&self, plant: &AnyPlant, t: f64) -> AnyState {
         plant.flow(&self.x, &self.applied(plant), (t - self.seg_start).max(0.0))
+    }
+
+    /// Keeps the applied input at `t` (= seg_start) before a replan at `t`,
+    /// unless one was already kept at `t` (the left limit is the input
+    /// before the instant's first replan).
+    pub(crate) fn keep_left_limit(&mut self, plant: &AnyPlant, t: f64) {
+        if self.left_at != t {
+            self.left = self.applied(plant);
+            self.left_at = t;
+        }
+    }
+
+    /// The input applied just before `t` (= seg_start), continued: the
+    /// kept left limit when the agent replanned at `t`, else the current
+    /// applied input.
+    pub(crate) fn held_input(&self, plant: &AnyPlant, t: f64) -> AnySignal {
+        if self.left_at == t {
+            self.left
+        } else {
+            self.applied(plant)
+        }
     }
 
     /// Replans from the current state (at `seg_start`) to `goal` at the

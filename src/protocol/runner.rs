@@ -79,7 +79,9 @@ impl<O: Observer> Fleet for FleetView<'_, O> {
         let sc = self.sc;
         let a = &mut self.agents[i];
         a.advance(&sc.plant, t.0);
-        let applied = a.applied(&sc.plant);
+        // The input applied just before t_k (SPEC §6), even when a message
+        // at t_k replanned first.
+        let applied = a.held_input(&sc.plant, t.0);
         let mut target_p = [0.0; MAX_AXES];
         for (ax, p) in target_p.iter_mut().enumerate().take(sc.axes()) {
             *p = sc.target_at(ax, t.0);
@@ -110,7 +112,16 @@ impl<O: Observer> Fleet for FleetView<'_, O> {
     }
 }
 
-/// The change rule of SPEC §3 for agent `i` at `t`.
+/// ε_tf of SPEC §3: proposals this close to the current t_f are rounding
+/// noise of an estimator, not updates.
+#[inline]
+pub(crate) fn tf_tolerance(tf: f64) -> f64 {
+    1e-9 * tf.abs().max(1.0)
+}
+
+/// The change rule of SPEC §3 for agent `i` at `t`: a proposal within ε_tf
+/// of t_f changes nothing, before and after the clamp to t + T_min; a
+/// change replans at once, keeping the control interval's factor.
 fn propose<O: Observer>(
     sc: &Scenario,
     a: &mut Agent,
@@ -120,23 +131,25 @@ fn propose<O: Observer>(
     queue: &mut Queue,
     obs: &mut O,
 ) {
-    if !a.listening(t, sc.t_freeze) || value == a.tf || !value.is_finite() {
+    let eps = tf_tolerance(a.tf);
+    if !a.listening(t, sc.t_freeze) || !value.is_finite() || (value - a.tf).abs() <= eps {
         return;
     }
     let mut v = value;
     let mut clamped = false;
     if v < t + sc.t_min {
         v = t + sc.t_min;
-        a.clamped += 1;
         clamped = true;
     }
-    if v == a.tf {
+    if (v - a.tf).abs() <= eps {
         return;
     }
+    a.clamped += u64::from(clamped);
     let old = a.tf;
     a.tf = v;
     a.tf_updates += 1;
     a.advance(&sc.plant, t);
+    a.keep_left_limit(&sc.plant, t);
     a.replan(&sc.plant, &goal(sc, v));
     queue.schedule(Slot::Arrival(i as u32), Time(v), i as u32);
     obs.tf_change(t, i, old, v, clamped);

@@ -1,7 +1,7 @@
 //! All-to-all (thesis §3.1.2, second part): every agent i sends its ETA to
 //! every j ≠ i with independent delays; each receiver fuses its own table.
 
-use super::{Fleet, Topology, reject_unit_settings};
+use super::{Fleet, Topology, reject_foreign_settings};
 use crate::experiment::InputError;
 use crate::experiment::check::Check;
 use crate::network::fusion::{Fallback, Rule, Table};
@@ -30,7 +30,7 @@ impl Topology for AllToAll {
     const PER_LINK_DELAYS: bool = true;
 
     fn validate(model: &NetworkModel, c: &Check, agents: usize) -> Result<(), InputError> {
-        reject_unit_settings(model, c)?;
+        reject_foreign_settings(model, c)?;
         if agents > MAX_AGENTS {
             return Err(c.err(
                 "network.topology",

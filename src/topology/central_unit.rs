@@ -5,12 +5,19 @@
 //! decides once per round at t_k + h_max, or as soon as every message sent
 //! to it this round has arrived. Downlinks are uncounted, go only to agents
 //! en route, and are instantaneous unless a downlink delay model is given.
+//! Each decision carries a sequence number (1, 2, … per run): an agent
+//! applies a downlink only when it is newer than the last decision it
+//! applied, so a delayed older decision cannot undo a newer one (counted in
+//! `downlinks_stale`). An optional downlink loss model draws after the
+//! downlink's delay (`downlinks_lost`).
 
-use super::{Fleet, Topology};
+use super::{Fleet, Topology, reject_foreign_settings};
 use crate::experiment::InputError;
 use crate::experiment::check::Check;
 use crate::network::delay::{DelayModel, Link, LinkShape};
 use crate::network::fusion::{Fallback, Rule, Table};
+use crate::network::loss::LossModel;
+use crate::protocol::runner::tf_tolerance;
 use crate::network::{Msg, Net, NetworkModel, NodeId};
 use crate::time::Time;
 use serde::{Deserialize, Serialize};
@@ -38,6 +45,11 @@ pub struct CentralUnit {
     fallback: Fallback,
     deadline_mode: bool,
     downlink: Option<DelayModel>,
+    downlink_loss: Option<LossModel>,
+    /// Number of the last decision sent (1, 2, … per run).
+    seq: u32,
+    /// Per agent, the number of the last decision it applied.
+    applied: Vec<u32>,
     table: Table,
     tf: f64,
     round: u32,
@@ -57,39 +69,68 @@ impl CentralUnit {
     fn decide<F: Fleet>(&mut self, t: Time, fleet: &mut F, net: &mut Net) {
         self.decided = true;
         let fused = self.table.fused();
-        if fused == self.tf {
+        if (fused - self.tf).abs() <= tf_tolerance(self.tf) {
             return;
         }
         self.tf = fused;
+        self.seq += 1;
         self.decisions.push((t.0, fused));
         for i in 0..fleet.len() {
-            if fleet.en_route(i) && !self.downlink(t, i, fused, net) {
-                fleet.propose(i, fused, t);
+            if fleet.en_route(i) {
+                self.downlink(t, i, fused, fleet, net);
             }
         }
     }
 
-    /// Sends an uncounted downlink to agent `to`; `false` when downlinks
-    /// are instantaneous (the caller applies the value at once).
-    fn downlink(&self, t: Time, to: usize, value: f64, net: &mut Net) -> bool {
-        let Some(model) = &self.downlink else {
-            return false;
-        };
+    /// Sends decision `self.seq` to agent `to`: a delay draw (when the
+    /// downlink is delayed), then a loss draw (when it is lossy); an
+    /// instantaneous downlink is applied at once.
+    fn downlink<F: Fleet>(&mut self, t: Time, to: usize, value: f64, fleet: &mut F, net: &mut Net) {
         let link = Link {
             round: self.round,
             from: to,
             to: None,
         };
-        let h = net.sample(model, link).unwrap_or(0.0);
-        net.post(
-            Time(t.0 + h),
-            t,
-            self.round,
-            UNIT,
-            NodeId::Agent(to as u32),
-            value,
-        );
-        true
+        let h = self
+            .downlink
+            .as_ref()
+            .map(|model| net.sample(model, link).unwrap_or(0.0));
+        if let Some(loss) = &mut self.downlink_loss
+            && net.lost(loss, to)
+        {
+            net.counters().downlinks_lost += 1;
+            return;
+        }
+        match h {
+            None => self.apply(to, self.seq, value, t, fleet, net),
+            Some(h) => net.post(
+                Time(t.0 + h),
+                t,
+                self.round,
+                UNIT,
+                NodeId::Agent(to as u32),
+                value,
+                self.seq,
+            ),
+        }
+    }
+
+    /// Agent `i` receives decision `seq`: applied only when newer than the
+    /// last decision it applied (an older one is stale); ignored, and not
+    /// counted, when the agent is frozen or arrived.
+    fn apply<F: Fleet>(&mut self, i: usize, seq: u32, value: f64, t: Time, fleet: &mut F, net: &mut Net) {
+        if !fleet.listening(i, t) {
+            return;
+        }
+        let Some(last) = self.applied.get_mut(i) else {
+            return;
+        };
+        if seq > *last {
+            *last = seq;
+            fleet.propose(i, value, t);
+        } else {
+            net.counters().downlinks_stale += 1;
+        }
     }
 }
 
@@ -97,6 +138,7 @@ impl Topology for CentralUnit {
     const PER_LINK_DELAYS: bool = false;
 
     fn validate(model: &NetworkModel, c: &Check, agents: usize) -> Result<(), InputError> {
+        reject_foreign_settings(model, c)?;
         if let Some(dl) = &model.downlink_delay {
             let shape = LinkShape {
                 agents,
@@ -110,6 +152,9 @@ impl Topology for CentralUnit {
                 ));
             }
         }
+        if let Some(loss) = &model.downlink_loss {
+            loss.get().validate(c, "network.downlink_loss")?;
+        }
         Ok(())
     }
 
@@ -119,6 +164,9 @@ impl Topology for CentralUnit {
             fallback,
             deadline_mode: model.decision == Some(Decision::Deadline),
             downlink: model.downlink_delay.clone(),
+            downlink_loss: model.downlink_loss.clone(),
+            seq: 0,
+            applied: Vec::new(),
             table: Table::default(),
             tf: 0.0,
             round: 0,
@@ -141,6 +189,12 @@ impl Topology for CentralUnit {
         self.arrived = 0;
         self.decided = true;
         self.decisions.clear();
+        self.seq = 0;
+        self.applied.clear();
+        self.applied.resize(n, 0);
+        if let Some(loss) = &mut self.downlink_loss {
+            loss.get_mut().reset(n);
+        }
     }
 
     fn round<F: Fleet>(&mut self, k: u32, t: Time, fleet: &mut F, net: &mut Net) {
@@ -170,7 +224,9 @@ impl Topology for CentralUnit {
 
     fn deliver<F: Fleet>(&mut self, msg: &Msg, fleet: &mut F, net: &mut Net) {
         match (msg.to, msg.origin.agent()) {
-            (NodeId::Agent(i), _) => fleet.propose(i as usize, msg.value, msg.time),
+            (NodeId::Agent(i), _) => {
+                self.apply(i as usize, msg.stamp, msg.value, msg.time, fleet, net)
+            }
             (NodeId::Infra(_), None) => {}
             (NodeId::Infra(_), Some(from)) => {
                 self.table.set(from, msg.value);

@@ -5,6 +5,7 @@
 //! | `none` — no communication at all (no rounds) | [`none`] |
 //! | `all-to-all` — every agent fuses what reached it | [`all_to_all`] |
 //! | `central-unit` — one unit fuses and broadcasts | [`central_unit`] |
+//! | `graph` — neighbours in a communication graph (ring, edge list) | [`graph`] |
 //!
 //! A topology implements [`Topology`]; it sees agents only through
 //! [`Fleet`] and the network only through [`Net`] (sending, its own
@@ -12,10 +13,6 @@
 //! the network model, validates its own settings there, and holds them.
 //! A new topology (ring, k-nearest, random graph) is one new file plus one
 //! line in the `topologies!` list below.
-
-pub mod all_to_all;
-pub mod central_unit;
-pub mod none;
 
 use crate::experiment::InputError;
 use crate::experiment::check::Check;
@@ -71,7 +68,11 @@ pub trait Topology: Sized {
 /// Generates [`TopologyKind`] (the `topology` field of a network model)
 /// and [`AnyTopology`] with its dispatch: one line per topology.
 macro_rules! topologies {
-    ($($(#[$m:meta])* $name:ident($ty:ty) = $tag:literal),* $(,)?) => {
+    ($($(#[$m:meta])* $name:ident($module:ident :: $tyname:ident) = $tag:literal),* $(,)?) => {
+        $(pub mod $module;)*
+        topologies!(@gen $($(#[$m])* $name($module::$tyname) = $tag),*);
+    };
+    (@gen $($(#[$m:meta])* $name:ident($ty:ty) = $tag:literal),*) => {
         /// Which topology (the `topology` field of a network model).
         #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
         pub enum TopologyKind {
@@ -139,20 +140,35 @@ topologies! {
     AllToAll(all_to_all::AllToAll) = "all-to-all",
     /// Agents send to a central unit, which broadcasts its fused t_f.
     CentralUnit(central_unit::CentralUnit) = "central-unit",
+    /// Agents exchange ETAs with their neighbours in a graph (SPEC §16).
+    Graph(graph::Graph) = "graph",
 }
 
-/// Rejects a central-unit setting on a topology that has none.
-pub(crate) fn reject_unit_settings(model: &NetworkModel, c: &Check) -> Result<(), InputError> {
-    if model.downlink_delay.is_some() {
+/// Rejects settings that belong to another topology than `model`'s.
+pub(crate) fn reject_foreign_settings(model: &NetworkModel, c: &Check) -> Result<(), InputError> {
+    let unit = model.topology == TopologyKind::CentralUnit;
+    if model.downlink_loss.is_some() && !unit {
+        return Err(c.err(
+            "network.downlink_loss",
+            "only the central-unit topology has downlinks",
+        ));
+    }
+    if model.downlink_delay.is_some() && !unit {
         return Err(c.err(
             "network.downlink_delay",
             "only the central-unit topology has downlinks",
         ));
     }
-    if model.decision.is_some() {
+    if model.decision.is_some() && !unit {
         return Err(c.err(
             "network.decision",
             "only the central-unit topology has a decision mode",
+        ));
+    }
+    if model.graph.is_some() && model.topology != TopologyKind::Graph {
+        return Err(c.err(
+            "network.graph",
+            "only the graph topology has a graph (set \"topology\": \"graph\")",
         ));
     }
     Ok(())

@@ -1,7 +1,7 @@
 //! `none`: no communication at all. Agents fly their initial plan to tf0
 //! (the thesis's §2.2 case); there are no rounds and no messages.
 
-use super::{Fleet, Topology, reject_unit_settings};
+use super::{Fleet, Topology, reject_foreign_settings};
 use crate::experiment::InputError;
 use crate::experiment::check::Check;
 use crate::network::fusion::{Fallback, Rule};
@@ -16,7 +16,7 @@ impl Topology for NoNetwork {
     const PER_LINK_DELAYS: bool = false;
     const HAS_ROUNDS: bool = false;
     fn validate(model: &NetworkModel, c: &Check, _agents: usize) -> Result<(), InputError> {
-        reject_unit_settings(model, c)
+        reject_foreign_settings(model, c)
     }
     fn new(_model: &NetworkModel, _rule: Rule, _fallback: Fallback) -> Self {
         NoNetwork

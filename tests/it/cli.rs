@@ -1,5 +1,5 @@
-//! Issue: reliability — every bad input gets exit 2 and a message naming
-//! the file and JSON path, and writes nothing; every subcommand works.
+//! The command line: every bad input gets exit 2 and a message naming the
+//! file and JSON path, and writes nothing; every subcommand works.
 
 use crate::common::root;
 use crate::montecarlo::bin;
@@ -179,7 +179,7 @@ fn cases() -> Vec<(Case, &'static str)> {
         (Set("trace.dt", json!(0)), "`trace.dt`"),
         (Set("runs", json!(0)), "`runs`"),
         (Set("runs", json!(-5)), "`runs`"),
-        (Set("runs", json!(u64::MAX)), "`runs`"),
+        (Set("runs", json!(u64::MAX)), "split it with --shard"),
         (Set("name", json!("a/b")), "`name`"),
         (
             Set("sweep", json!({"protocol.tff": [1, 2]})),
@@ -263,8 +263,9 @@ fn bad_inputs_exit_2_naming_the_path_and_write_nothing() {
             1,
             "case {k}: one clear message, got {stderr:?}"
         );
-        // `validate` agrees (flags aside).
-        if !matches!(case, Case::Flags(_)) {
+        // `validate` agrees (flags aside; a run count beyond the
+        // per-invocation limit is valid for a sharded run, SPEC §10 rev. 4).
+        if !matches!(case, Case::Flags(_)) && !needle.contains("--shard") {
             bin().args(["validate"]).arg(&file).assert().code(2);
         }
     }

@@ -1,4 +1,5 @@
-//! Issue: core dynamics, planner, kernel and first end-to-end runs.
+//! Dynamics and planning end to end: exact goals, Bellman consistency,
+//! golden energies, moving targets.
 
 use crate::common::*;
 use rendezvous::experiment::Document;

@@ -9,3 +9,4 @@ mod montecarlo;
 mod network;
 mod protocol;
 mod robustness;
+mod strategies;

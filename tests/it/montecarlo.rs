@@ -1,4 +1,4 @@
-//! Issue: Monte Carlo runs, sweeps, threads, shards and merge.
+//! Monte Carlo: sweeps, common random numbers, threads, shards and merge.
 
 use crate::common::*;
 use assert_cmd::Command;
@@ -14,7 +14,9 @@ pub fn bin() -> Command {
 fn summary_without_perf(dir: &Path) -> Value {
     let mut v: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
-    v.as_object_mut().unwrap().remove("perf");
+    let o = v.as_object_mut().unwrap();
+    o.remove("perf");
+    o.remove("command");
     v
 }
 
@@ -23,7 +25,8 @@ fn read(dir: &Path, f: &str) -> String {
 }
 
 /// Two output folders hold the same results: runs.csv, metrics.csv and
-/// summary.csv byte for byte, summary.json apart from its perf block.
+/// summary.csv byte for byte, summary.json apart from its perf block and the
+/// command line that produced it.
 pub fn assert_same_results(a: &Path, b: &Path) {
     for f in ["runs.csv", "metrics.csv", "summary.csv"] {
         assert_eq!(read(a, f), read(b, f), "{f} differs");
@@ -157,13 +160,50 @@ fn outputs_have_the_contract_shapes() {
     let runs = read(&out, "runs.csv");
     assert_eq!(
         runs.lines().next().unwrap(),
-        "point,run,seed,success,rendezvous_time,arrival_spread,max_miss,energy_total,peak_input,messages_sent,messages_delivered,messages_late,messages_lost,tf_updates,events"
+        "point,run,seed,success,rendezvous_time,arrival_spread,max_miss,energy_total,peak_input,messages_sent,messages_delivered,messages_late,messages_lost,tf_updates,events,disturbance.sigma"
     );
     assert_eq!(runs.lines().count(), 1 + 6 * 20);
     assert!(!runs.contains("NaN") && !runs.contains("inf"));
     let s: Value = serde_json::from_str(&read(&out, "summary.json")).unwrap();
-    for key in ["experiment", "seed", "runs", "points", "perf"] {
+    for key in [
+        "experiment",
+        "seed",
+        "runs",
+        "points",
+        "perf",
+        "rng",
+        "complete",
+    ] {
         assert!(s.get(key).is_some(), "summary.json lacks {key}");
+    }
+    // SPEC §10 rev. 4: who made it and how.
+    assert_eq!(s["tool"]["name"], "rendezvous");
+    assert_eq!(s["tool"]["version"], env!("CARGO_PKG_VERSION"));
+    let cmd: Vec<&str> = s["command"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    assert_eq!(
+        cmd[1..4],
+        [
+            "run",
+            "experiments/thesis-3.3.1-disturbance-sweep.json",
+            "--runs"
+        ]
+    );
+    assert_eq!(s["complete"], true);
+    // Each runs.csv row carries its point's swept value.
+    for line in runs.lines().skip(1) {
+        let cells: Vec<&str> = line.split(',').collect();
+        let point: usize = cells[0].parse().unwrap();
+        let sigma = [0.0, 0.02, 0.025, 1.0 / 30.0, 0.05, 0.1][point];
+        assert_eq!(
+            cells.last().unwrap().parse::<f64>().unwrap(),
+            sigma,
+            "{line}"
+        );
     }
     let pts = s["points"].as_array().unwrap();
     assert_eq!(pts.len(), 6);
@@ -190,6 +230,16 @@ fn outputs_have_the_contract_shapes() {
             .unwrap()
             .starts_with("point,disturbance.sigma,runs,success_rate,success_ci95_lo")
     );
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    for col in [
+        "energy_total_mean",
+        "energy_total_p05",
+        "energy_total_p50",
+        "energy_total_p95",
+        "complete",
+    ] {
+        assert!(header.contains(&col), "summary.csv lacks {col}: {header:?}");
+    }
     // Sweep figures.
     for f in ["sweep-success.svg", "sweep-spread.svg", "sweep-overlay.svg"] {
         let svg = read(&out.join("plots"), f);

@@ -1,4 +1,4 @@
-//! Issue: network — delays, losses, timeouts, fusion, topologies, `fuse`.
+//! The network: delays, losses, timeouts, fusion, topologies, `fuse`.
 
 use crate::common::*;
 use rendezvous::protocol::fuse::{self, FuseInput};
@@ -261,5 +261,93 @@ fn central_unit_decision_modes_agree_after_every_replayed_round() {
             )
         };
         assert_eq!(run("on-arrival"), run("deadline"), "{fallback}");
+    }
+}
+
+/// A complete graph (no relaying) is the all-to-all topology: the same
+/// sends in the same order draw the same streams, so every metric of every
+/// run is equal, with delays, losses (bursty too) and every fusion rule.
+#[test]
+fn a_complete_graph_reproduces_all_to_all_exactly() {
+    let edges: Vec<[usize; 2]> = (0..3)
+        .flat_map(|i| (i + 1..3).map(move |j| [i, j]))
+        .collect();
+    let graph = format!(r#"{{"kind": "edges", "edges": {}}}"#, json!(edges));
+    for (rule, fallback, loss) in [
+        (
+            "min",
+            "last-received",
+            r#"{"model": "bernoulli", "p": 0.1}"#,
+        ),
+        (
+            "median",
+            "previous-final-time",
+            r#"{"model": "bernoulli", "p": 0}"#,
+        ),
+        (
+            "mean",
+            "last-received",
+            r#"{"model": "gilbert-elliott", "p_good_bad": 0.2, "p_bad_good": 0.3, "loss_bad": 0.8}"#,
+        ),
+    ] {
+        let rule = format!("\"{rule}\"");
+        let fallback = format!("\"{fallback}\"");
+        let common = [
+            ("protocol.fusion.rule", rule.as_str()),
+            ("protocol.fusion.fallback", fallback.as_str()),
+            ("network.loss", loss),
+        ];
+        let a2a = points("experiments/thesis-3.1.2-all-to-all.json", &common);
+        let mut with_graph = common.to_vec();
+        with_graph.push(("network.topology", "\"graph\""));
+        with_graph.push(("network.graph", &graph));
+        let g = points("experiments/thesis-3.1.2-all-to-all.json", &with_graph);
+        let (ra, rg) = (run(&a2a[0], 60), run(&g[0], 60));
+        assert_eq!(ra, rg, "{rule} {fallback} {loss}");
+        assert!(ra.iter().any(|m| m.messages_late > 0 && m.tf_updates > 0));
+    }
+}
+
+/// On a ring each agent hears only its two neighbours: with zero delay and
+/// min fusion, an agent's t_f after its own turn in round 2 is the minimum
+/// of its round-2 ETA and its two neighbours' round-1 ETAs (last-received
+/// entries), where all-to-all takes every agent's round-1 ETA.
+#[test]
+fn a_ring_agent_fuses_only_its_neighbours() {
+    let rounds = |topology: &str| {
+        let mut patches = vec![
+            ("network.delay", r#"{"model": "none"}"#),
+            ("protocol.estimator", "\"held-input\""),
+            (
+                "disturbance",
+                r#"{"model": "sporadic-multiplicative", "probability": 1, "sigma": 0.05}"#,
+            ),
+            ("network.topology", topology),
+        ];
+        if topology.contains("graph") {
+            patches.push(("network.graph", r#"{"kind": "ring"}"#));
+        }
+        let p = points("experiments/scale-all-to-all-10.json", &patches);
+        traced(&p[0], 0).1.rounds
+    };
+    for (topology, ring) in [("\"graph\"", true), ("\"all-to-all\"", false)] {
+        let log = rounds(topology);
+        let eta = |k: u32, i: usize| {
+            log.iter()
+                .find(|r| r.round == k && r.agent == i)
+                .and_then(|r| r.eta)
+                .unwrap()
+        };
+        let n = 10;
+        for r in log.iter().filter(|r| r.round == 2) {
+            let i = r.agent;
+            let heard: Vec<usize> = if ring {
+                vec![(i + 1) % n, (i + n - 1) % n]
+            } else {
+                (0..n).filter(|j| *j != i).collect()
+            };
+            let expect = heard.iter().map(|j| eta(1, *j)).fold(eta(2, i), f64::min);
+            assert_eq!(r.tf, expect, "{topology} agent {i}");
+        }
     }
 }

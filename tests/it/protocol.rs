@@ -1,4 +1,4 @@
-//! Issue: the thesis protocol end to end — estimators, freeze, 2-D, moving
+//! The thesis protocol end to end: estimators, freeze, 2-D, moving
 //! targets, every thesis scenario.
 
 use crate::common::*;
@@ -76,7 +76,9 @@ fn thesis_3_1_1_updates_tf_and_mostly_meets() {
         .filter(|m| m.get("tf_updates").unwrap() > 0.0)
         .count();
     let met = runs.iter().filter(|m| m.success).count();
-    assert!(updated > 390, "{updated} of 400 runs changed t_f");
+    // Runs whose disturbance never moves the min ETA by more than ε_tf
+    // (SPEC §3 rev. 4) make no update: about one in ten.
+    assert!(updated > 320, "{updated} of 400 runs changed t_f");
     assert!(met as f64 >= 0.9 * 400.0, "{met} of 400 met");
     // Changes happen only at communication instants (perfect network: zero delay).
     let (_, rec, _) = traced(&p[0], 3);

@@ -1,117 +1,21 @@
-//! Issue: reliability — no panic is reachable from input; numbers stay
-//! finite; interrupted runs keep what they finished.
+//! Robustness: no panic is reachable from input; numbers stay finite;
+//! interrupted runs keep what they finished.
 
 use crate::common::*;
+use crate::strategies::{self, bases, mutate, paths};
 use proptest::prelude::*;
 use rendezvous::experiment::Document;
 use rendezvous::protocol::{RunId, Runner};
 use serde_json::{Value, json};
 
-/// Composed shipped documents to mutate (models inlined).
-fn bases() -> Vec<Value> {
-    [
-        "experiments/thesis-3.1.2-central.json",
-        "experiments/thesis-3.2.3b.json",
-        "experiments/example-1d-moving-target.json",
-        "experiments/example-2d-moving-target.json",
-        "experiments/thesis-3.3.2-delay-sweep.json",
-    ]
-    .iter()
-    .map(|f| Document::load(&root().join(f)).unwrap().root)
-    .collect()
-}
-
-/// Every path in a document (objects and arrays, depth first).
-fn paths(v: &Value, prefix: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
-    match v {
-        Value::Object(m) => {
-            for (k, x) in m {
-                prefix.push(k.clone());
-                out.push(prefix.clone());
-                paths(x, prefix, out);
-                prefix.pop();
-            }
-        }
-        Value::Array(a) => {
-            for (i, x) in a.iter().enumerate() {
-                prefix.push(i.to_string());
-                out.push(prefix.clone());
-                paths(x, prefix, out);
-                prefix.pop();
-            }
-        }
-        _ => {}
-    }
-}
-
-fn nasty(k: usize) -> Value {
-    match k % 16 {
-        0 => Value::Null,
-        1 => json!(true),
-        2 => json!("x"),
-        3 => json!([]),
-        4 => json!({}),
-        5 => json!(1e308),
-        6 => json!(-1e308),
-        7 => json!(-0.0),
-        8 => json!(1e-308),
-        9 => json!(0),
-        10 => json!(-1),
-        11 => json!(1e9),
-        12 => json!(u64::MAX),
-        13 => json!(3.7),
-        14 => json!([1e308, -0.0]),
-        _ => json!({"model": "none"}),
-    }
-}
-
-fn mutate(doc: &mut Value, path: &[String], op: usize) {
-    let Some((last, parent)) = path.split_last() else {
-        return;
-    };
-    let mut cur = doc;
-    for s in parent {
-        cur = match cur {
-            Value::Object(m) => m.get_mut(s).unwrap(),
-            Value::Array(a) => &mut a[s.parse::<usize>().unwrap()],
-            _ => return,
-        };
-    }
-    match cur {
-        Value::Object(m) => {
-            if op.is_multiple_of(5) {
-                m.remove(last);
-            } else {
-                m.insert(last.clone(), nasty(op));
-            }
-        }
-        Value::Array(a) => {
-            let i: usize = last.parse().unwrap();
-            if op.is_multiple_of(5) {
-                a.remove(i);
-            } else {
-                a[i] = nasty(op);
-            }
-        }
-        _ => {}
-    }
-}
-
 proptest! {
     // A fixed seed keeps CI deterministic; PROPTEST_RNG_SEED=N explores others.
-    #![proptest_config(ProptestConfig {
-        cases: 2000,
-        failure_persistence: None,
-        rng_seed: proptest::test_runner::RngSeed::Fixed(
-            std::env::var("PROPTEST_RNG_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(20_261_212),
-        ),
-        ..ProptestConfig::default()
-    })]
+    #![proptest_config(strategies::config(2000))]
 
     /// Mutated documents (deletions, type swaps, extreme numbers) give a
     /// clean error or a valid scenario that runs; never a panic.
     #[test]
-    fn mutated_experiments_never_panic(base in 0usize..5, edits in prop::collection::vec((any::<usize>(), any::<usize>()), 1..4)) {
+    fn mutated_experiments_never_panic(base in 0usize..5, edits in strategies::edits()) {
         let mut doc = bases()[base].clone();
         for (p, op) in edits {
             let mut all = Vec::new();
@@ -135,8 +39,9 @@ proptest! {
 }
 
 /// t_f updates arriving arbitrarily close to t_f (a delayed downlink that
-/// lands ε before the agents' arrival) are clamped by T_min; nothing
-/// non-finite reaches the outputs, and every agent still arrives.
+/// lands ε before the agents' arrival) are clamped by T_min, and a clamp
+/// landing within ε_tf of t_f changes nothing; nothing non-finite reaches
+/// the outputs, and every agent still arrives.
 #[test]
 fn tf_updates_arbitrarily_close_to_tf_stay_finite() {
     for exp in 1..=14 {
@@ -167,15 +72,15 @@ fn tf_updates_arbitrarily_close_to_tf_stay_finite() {
                 "ε = {eps}"
             );
         }
-        // The late downlink (round 1 at t = 4, landing at 20 − ε) really
-        // arrived just before t_f and was applied or clamped.
-        assert!(
-            rec.changes
-                .iter()
-                .any(|c| (c.t - (20.0 - eps)).abs() < 1e-9),
-            "ε = {eps}: no change near t_f: {:?}",
-            rec.changes
-        );
+        // The late downlink (round 1 at t = 4, landing at 20 − ε, carrying
+        // min ETA ≈ 16.5) is clamped to 20 − ε + T_min. SPEC §3 rev. 4: that
+        // is a change only when it lands more than ε_tf = 2e-8 from t_f = 20.
+        let late = rec
+            .changes
+            .iter()
+            .any(|c| (c.t - (20.0 - eps)).abs() < 1e-9);
+        let moves = (2e-8 - eps).abs() > 1e-9 * 20.0;
+        assert_eq!(late, moves, "ε = {eps}: changes {:?}", rec.changes);
     }
 }
 

@@ -8,16 +8,9 @@
 //! | `uniform` | [`uniform`] | U(`low`, `high`) |
 //! | `folded-normal` | [`folded_normal`] | \|μ + σZ\| (thesis eq. 3.4, 3.11) |
 //! | `exponential` | [`exponential`] | Exp with mean `mean` |
+//! | `shifted-exponential` | [`shifted_exponential`] | `offset` + Exp with mean `mean` |
 //! | `lognormal` | [`lognormal`] | exp(μ + σZ) |
 //! | `trace` | [`trace`] | read per round and link from recorded data (`null` = lost) |
-
-pub mod constant;
-pub mod exponential;
-pub mod folded_normal;
-pub mod lognormal;
-pub mod none;
-pub mod trace;
-pub mod uniform;
 
 pub use trace::TraceRound;
 
@@ -69,6 +62,8 @@ tagged_models! {
         FoldedNormal(folded_normal::FoldedNormal) = "folded-normal",
         /// Exponential delays.
         Exponential(exponential::Exponential) = "exponential",
+        /// A fixed latency plus exponential delays.
+        ShiftedExponential(shifted_exponential::ShiftedExponential) = "shifted-exponential",
         /// exp(μ + σZ).
         Lognormal(lognormal::Lognormal) = "lognormal",
         /// Recorded delays.
@@ -125,6 +120,10 @@ mod tests {
                 sigma: 0.05f64.sqrt(),
             }),
             DelayModel::Exponential(exponential::Exponential { mean: 0.25 }),
+            DelayModel::ShiftedExponential(shifted_exponential::ShiftedExponential {
+                offset: 0.05,
+                mean: 0.2,
+            }),
             DelayModel::Lognormal(lognormal::Lognormal {
                 mu: -1.0,
                 sigma: 0.5,

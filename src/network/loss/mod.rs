@@ -6,9 +6,6 @@
 //! | `bernoulli` | [`bernoulli`] | each message lost independently with probability `p` |
 //! | `gilbert-elliott` | [`gilbert_elliott`] | per-link two-state Markov chain (good/bad), each state with its own loss probability |
 
-pub mod bernoulli;
-pub mod gilbert_elliott;
-
 use crate::experiment::InputError;
 use crate::experiment::check::Check;
 use crate::registry::tagged_models;

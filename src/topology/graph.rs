@@ -1,0 +1,261 @@
+//! `graph` (SPEC §16): agents exchange ETAs with their neighbours in a
+//! communication graph. Each agent holds one table entry of its own and one
+//! per in-neighbour (initialised to tf0), in agent-index order, so mean and
+//! median run over the entries it holds. Rounds, fusion, fallbacks and
+//! timeouts are those of all-to-all, which a complete graph reproduces
+//! exactly (same sends in the same order, so the same streams).
+//!
+//! Graph kinds here: `ring` and explicit `edges` (directed or not). Per-agent
+//! state is O(degree): adjacency in compressed rows, one table per agent.
+//! Relaying, the position-dependent kinds (k-nearest, geometric) and
+//! Erdős–Rényi graphs are not implemented yet and are refused at validation.
+
+use super::{Fleet, Topology, reject_foreign_settings};
+use crate::experiment::InputError;
+use crate::experiment::check::Check;
+use crate::network::fusion::{Fallback, Rule, Table};
+use crate::network::{Msg, Net, NetworkModel, NodeId};
+use crate::time::Time;
+use serde::{Deserialize, Serialize};
+
+/// Which graph (the `graph` field of a network model).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum GraphSpec {
+    /// Agent i talks to i − 1 and i + 1 (mod N).
+    Ring,
+    /// An explicit edge list.
+    Edges {
+        /// Pairs [i, j] of agent indices, i ≠ j.
+        edges: Vec<[usize; 2]>,
+        /// One-way edges i → j (default: both ways).
+        #[serde(default)]
+        directed: bool,
+    },
+}
+
+impl GraphSpec {
+    /// Directed edges (sender, receiver), sorted and without duplicates.
+    fn arcs(&self, n: usize) -> Vec<(usize, usize)> {
+        let mut arcs = Vec::new();
+        match self {
+            GraphSpec::Ring => {
+                for i in 0..n {
+                    for j in [(i + n - 1) % n, (i + 1) % n] {
+                        if j != i {
+                            arcs.push((i, j));
+                        }
+                    }
+                }
+            }
+            GraphSpec::Edges { edges, directed } => {
+                for &[i, j] in edges {
+                    arcs.push((i, j));
+                    if !directed {
+                        arcs.push((j, i));
+                    }
+                }
+            }
+        }
+        arcs.sort_unstable();
+        arcs.dedup();
+        arcs
+    }
+}
+
+/// Graph topology state.
+#[derive(Clone, Debug)]
+pub struct Graph {
+    spec: GraphSpec,
+    rule: Rule,
+    fallback: Fallback,
+    /// Out-neighbours of i: `out[out_off[i]..out_off[i + 1]]`, ascending.
+    out_off: Vec<usize>,
+    out: Vec<usize>,
+    /// Agents whose entries i holds (itself and its in-neighbours),
+    /// ascending: `held[held_off[i]..held_off[i + 1]]`.
+    held_off: Vec<usize>,
+    held: Vec<usize>,
+    tables: Vec<Table>,
+    n: usize,
+}
+
+impl Graph {
+    fn build(&mut self, n: usize) {
+        self.n = n;
+        let arcs = self.spec.arcs(n);
+        self.out_off.clear();
+        self.out.clear();
+        self.out_off.push(0);
+        let mut held: Vec<Vec<usize>> = (0..n).map(|i| vec![i]).collect();
+        let mut a = 0;
+        for i in 0..n {
+            while a < arcs.len() && arcs[a].0 == i {
+                let j = arcs[a].1;
+                self.out.push(j);
+                held[j].push(i);
+                a += 1;
+            }
+            self.out_off.push(self.out.len());
+        }
+        self.held_off.clear();
+        self.held.clear();
+        self.held_off.push(0);
+        for mut h in held {
+            h.sort_unstable();
+            self.held.extend(h);
+            self.held_off.push(self.held.len());
+        }
+    }
+
+    fn held_by(&self, r: usize) -> &[usize] {
+        &self.held[self.held_off[r]..self.held_off[r + 1]]
+    }
+
+    /// The slot of agent `j`'s entry in receiver `r`'s table.
+    fn slot(&self, r: usize, j: usize) -> Option<usize> {
+        self.held_by(r).binary_search(&j).ok()
+    }
+
+    /// Receiver r's table (for tests and traces).
+    pub fn table(&self, r: usize) -> &Table {
+        &self.tables[r]
+    }
+}
+
+impl Topology for Graph {
+    const PER_LINK_DELAYS: bool = true;
+
+    fn validate(model: &NetworkModel, c: &Check, agents: usize) -> Result<(), InputError> {
+        reject_foreign_settings(model, c)?;
+        match &model.graph {
+            None => Err(c.err(
+                "network.graph",
+                "missing: topology \"graph\" needs a graph, e.g. {\"kind\": \"ring\"}",
+            )),
+            Some(GraphSpec::Ring) => Ok(()),
+            Some(GraphSpec::Edges { edges, .. }) => {
+                for (k, &[i, j]) in edges.iter().enumerate() {
+                    let path = format!("network.graph.edges.{k}");
+                    if i >= agents || j >= agents {
+                        return Err(c.err(
+                            &path,
+                            format!("agent index out of range (the fleet has {agents} agents)"),
+                        ));
+                    }
+                    if i == j {
+                        return Err(c.err(&path, "an edge joins two different agents"));
+                    }
+                }
+                Ok(())
+            }
+        }
+    }
+
+    fn new(model: &NetworkModel, rule: Rule, fallback: Fallback) -> Self {
+        Graph {
+            spec: model.graph.clone().unwrap_or(GraphSpec::Ring),
+            rule,
+            fallback,
+            out_off: Vec::new(),
+            out: Vec::new(),
+            held_off: Vec::new(),
+            held: Vec::new(),
+            tables: Vec::new(),
+            n: usize::MAX,
+        }
+    }
+
+    fn links(&self, _n: usize) -> usize {
+        self.out.len()
+    }
+
+    fn reset(&mut self, n: usize, tf0: f64) {
+        if self.n != n {
+            self.build(n);
+        }
+        self.tables.resize_with(n, Table::default);
+        for r in 0..n {
+            let held = self.held_off[r + 1] - self.held_off[r];
+            self.tables[r].reset(held, tf0, self.rule);
+        }
+    }
+
+    fn round<F: Fleet>(&mut self, k: u32, t: Time, fleet: &mut F, net: &mut Net) {
+        let n = fleet.len();
+        if self.fallback == Fallback::PreviousFinalTime {
+            for r in 0..n {
+                if fleet.listening(r, t) {
+                    let own = self.slot(r, r);
+                    self.tables[r].reset_except(own, fleet.tf(r));
+                }
+            }
+        }
+        for i in 0..n {
+            if !fleet.listening(i, t) {
+                continue;
+            }
+            let eta = fleet.eta(i, k, t);
+            let own = self.slot(i, i).unwrap_or(0);
+            let fused = self.tables[i].set(own, eta);
+            fleet.propose(i, fused, t);
+            for e in self.out_off[i]..self.out_off[i + 1] {
+                let j = self.out[e];
+                net.send(t, k, i, NodeId::Agent(j as u32), e, eta);
+            }
+        }
+    }
+
+    fn deliver<F: Fleet>(&mut self, msg: &Msg, fleet: &mut F, _net: &mut Net) {
+        let (Some(r), Some(from)) = (msg.to.agent(), msg.origin.agent()) else {
+            return;
+        };
+        if !fleet.listening(r, msg.time) {
+            return;
+        }
+        let Some(slot) = self.slot(r, from) else {
+            return;
+        };
+        let fused = self.tables[r].set(slot, msg.value);
+        fleet.propose(r, fused, msg.time);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_ring_holds_itself_and_its_two_neighbours() {
+        let mut g = Graph::new(
+            &NetworkModel {
+                graph: Some(GraphSpec::Ring),
+                ..NetworkModel::default()
+            },
+            Rule::Min,
+            Fallback::LastReceived,
+        );
+        g.reset(5, 20.0);
+        assert_eq!(g.held_by(0), &[0, 1, 4]);
+        assert_eq!(g.held_by(2), &[1, 2, 3]);
+        assert_eq!(g.links(5), 10);
+        g.reset(2, 20.0);
+        assert_eq!(g.held_by(0), &[0, 1]);
+        g.reset(1, 20.0);
+        assert_eq!(g.held_by(0), &[0]);
+    }
+
+    #[test]
+    fn directed_edges_reach_only_their_heads() {
+        let spec = GraphSpec::Edges {
+            edges: vec![[0, 1], [2, 1]],
+            directed: true,
+        };
+        assert_eq!(spec.arcs(3), vec![(0, 1), (2, 1)]);
+        let undirected = GraphSpec::Edges {
+            edges: vec![[0, 1], [1, 0]],
+            directed: false,
+        };
+        assert_eq!(undirected.arcs(2), vec![(0, 1), (1, 0)]);
+    }
+}
