@@ -18,6 +18,16 @@ pub const MAX_ORDER: usize = 4;
 /// State of one axis; components beyond `n` are zero.
 pub type AxisState = [f64; MAX_ORDER];
 
+/// m·v over the leading n×n block.
+#[inline]
+fn mat_vec(
+    m: &[[f64; MAX_ORDER]; MAX_ORDER],
+    v: &[f64; MAX_ORDER],
+    n: usize,
+) -> [f64; MAX_ORDER] {
+    std::array::from_fn(|i| (0..n).map(|j| m[i][j] * v[j]).sum())
+}
+
 fn factorial(k: usize) -> f64 {
     (1..=k).map(|i| i as f64).product()
 }
@@ -26,6 +36,7 @@ fn factorial(k: usize) -> f64 {
 #[derive(Clone, Debug)]
 pub struct Chain {
     n: usize,
+    w1: [[f64; MAX_ORDER]; MAX_ORDER],
     w1_inv: [[f64; MAX_ORDER]; MAX_ORDER],
 }
 
@@ -37,16 +48,23 @@ impl Chain {
         let w1 = DMatrix::from_fn(n, n, |i, j| gramian_entry(n, i, j, 1.0));
         // W(1) is symmetric positive definite (the chain is controllable).
         let inv = w1
+            .clone()
             .cholesky()
             .map(|c| c.inverse())
             .unwrap_or_else(|| DMatrix::identity(n, n));
         let mut w1_inv = [[0.0; MAX_ORDER]; MAX_ORDER];
-        for (i, row) in w1_inv.iter_mut().enumerate().take(n) {
-            for (j, v) in row.iter_mut().enumerate().take(n) {
-                *v = inv[(i, j)];
+        let mut w1_arr = [[0.0; MAX_ORDER]; MAX_ORDER];
+        for i in 0..n {
+            for j in 0..n {
+                w1_inv[i][j] = inv[(i, j)];
+                w1_arr[i][j] = w1[(i, j)];
             }
         }
-        Chain { n, w1_inv }
+        Chain {
+            n,
+            w1: w1_arr,
+            w1_inv,
+        }
     }
 
     /// Chain length n.
@@ -121,10 +139,17 @@ impl Chain {
         for i in 0..n {
             sd[i] = (goal[i] - phi[i]) / (t.powi((n - i - 1) as i32) * root);
         }
-        let mut mu = [0.0; MAX_ORDER];
+        let mut mu = mat_vec(&self.w1_inv, &sd, n);
+        // One step of iterative refinement: W(1)⁻¹ times a vector is not
+        // backward stable (W(1) has condition ~1e4 at n = 4), and the
+        // residual is the plan's miss at t_f, which splits the ETA
+        // polynomial's n-fold root there (SPEC §6).
+        let w_mu = mat_vec(&self.w1, &mu, n);
+        let res: [f64; MAX_ORDER] = std::array::from_fn(|i| sd[i] - w_mu[i]);
+        let fix = mat_vec(&self.w1_inv, &res, n);
         let mut energy = 0.0;
         for i in 0..n {
-            mu[i] = (0..n).map(|j| self.w1_inv[i][j] * sd[j]).sum();
+            mu[i] += fix[i];
             energy += 0.5 * sd[i] * mu[i];
         }
         let mut c = [0.0; MAX_ORDER];

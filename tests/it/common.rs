@@ -97,3 +97,12 @@ pub const QUIET: [(&str, &str); 3] = [
     ("network.delay", r#"{"model": "none"}"#),
     ("network.loss", r#"{"model": "bernoulli", "p": 0}"#),
 ];
+
+/// The points of an in-memory experiment document (model paths relative
+/// to experiments/).
+pub fn inline_points(doc: serde_json::Value) -> Vec<Point> {
+    Document::from_value(doc, "inline", &root().join("experiments"))
+        .unwrap()
+        .points()
+        .unwrap()
+}

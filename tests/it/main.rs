@@ -10,3 +10,4 @@ mod network;
 mod protocol;
 mod robustness;
 mod strategies;
+mod sweeps;

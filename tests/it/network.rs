@@ -351,3 +351,93 @@ fn a_ring_agent_fuses_only_its_neighbours() {
         }
     }
 }
+
+/// SPEC §4 rev. 4 (issue 11 item 1): with delayed downlinks an older
+/// decision can land after a newer one; agents ignore it (counted in
+/// downlinks_stale), so each agent adopts the unit's decisions in the order
+/// they were made, and on-arrival keeps the success rate of the deadline
+/// mode (before: 0.58 vs 0.92 at downlink mean 0.1, 1000 runs).
+#[test]
+fn stale_downlinks_never_undo_a_newer_decision() {
+    let file = "experiments/central-downlink-delay.json";
+    let at = |m: &'static str, decision: &'static str| {
+        points(
+            file,
+            &[
+                ("network.downlink_delay", m),
+                ("network.decision", decision),
+            ],
+        )
+        .remove(0)
+    };
+    let slow = r#"{"model": "exponential", "mean": 0.3}"#;
+    let fast = r#"{"model": "exponential", "mean": 0.1}"#;
+    let on = at(slow, "\"on-arrival\"");
+    let mut stale = 0.0;
+    for run_index in 0..40 {
+        let (m, rec, runner) = traced(&on, run_index);
+        stale += m.get("downlinks_stale").unwrap();
+        let AnyTopology::CentralUnit(cu) = runner.topology() else {
+            panic!("central unit expected")
+        };
+        for agent in 0..on.scenario.agents() {
+            let mut last: Option<usize> = None;
+            for c in rec
+                .changes
+                .iter()
+                .filter(|c| c.agent == agent && !c.clamped)
+            {
+                let from = last.map_or(0, |j| j + 1);
+                let j = cu.decisions[from..]
+                    .iter()
+                    .position(|d| d.1 == c.new)
+                    .map(|j| j + from);
+                assert!(
+                    j.is_some(),
+                    "run {run_index} agent {agent}: t_f {} at {} is not a decision newer than #{last:?}",
+                    c.new,
+                    c.t
+                );
+                last = j;
+            }
+        }
+    }
+    assert!(stale > 0.0, "no downlink overtaken in 40 runs");
+    // The success rates of the two decision modes stay close.
+    let rate = |p: &rendezvous::experiment::Point| {
+        run(p, 1000).iter().filter(|m| m.success).count() as f64 / 1000.0
+    };
+    for dl in [fast, slow] {
+        let a = rate(&at(dl, "\"on-arrival\""));
+        let b = rate(&at(dl, "\"deadline\""));
+        assert!(
+            (a - b).abs() < 0.06,
+            "downlink {dl}: on-arrival {a}, deadline {b}"
+        );
+    }
+}
+
+/// Downlink loss: every lost downlink is counted, and a unit whose
+/// downlinks are all lost leaves each agent on tf0 (no decision applied).
+#[test]
+fn lost_downlinks_are_counted_and_never_applied() {
+    let p = points(
+        "experiments/central-downlink-delay.json",
+        &[("network.downlink_loss", r#"{"model": "bernoulli", "p": 1}"#)],
+    );
+    for run_index in 0..20 {
+        let (m, rec, runner) = traced(&p[0], run_index);
+        let AnyTopology::CentralUnit(cu) = runner.topology() else {
+            panic!()
+        };
+        assert!(rec.changes.is_empty(), "run {run_index}: {:?}", rec.changes);
+        assert_eq!(m.get("downlinks_stale"), Some(0.0));
+        let lost = m.get("downlinks_lost").unwrap();
+        assert!(lost >= cu.decisions.len() as f64, "run {run_index}");
+    }
+    // Off by default: undefined, not 0 (SPEC §9 rev. 4).
+    let plain = points("experiments/central-downlink-delay.json", &[]);
+    assert_eq!(run(&plain[0], 1)[0].get("downlinks_lost"), None);
+    let a2a = points("experiments/thesis-3.1.1.json", &[]);
+    assert_eq!(run(&a2a[0], 1)[0].get("downlinks_stale"), None);
+}

@@ -2,6 +2,7 @@
 //! targets, every thesis scenario.
 
 use crate::common::*;
+use rendezvous::topology::AnyTopology;
 
 /// history-fit on an undisturbed run returns t_f to 1e-6 at every round;
 /// held-input with w = 0 returns it to 1e-9.
@@ -267,4 +268,137 @@ fn logged_etas_match_the_history_fit_of_the_traced_velocities() {
         }
     }
     assert!(compared > 20, "{compared}");
+}
+
+/// Issue 11 item 2 (SPEC §6 cluster rule): undisturbed over a perfect
+/// network, held-input ETAs equal t_f to 1e-9 for chains of order 2…4 in
+/// 1…3 axes, fixed and moving targets. (Unbalanced companion eigenvalues
+/// and a plan solved by the explicit W(1)⁻¹ product split the n = 4
+/// four-fold root wider than the cluster radius: 10 + 4.3e-3 on a moving
+/// target.)
+#[test]
+fn held_input_etas_are_exact_for_every_order_and_dimension() {
+    use serde_json::json;
+    for n in 2..=4 {
+        for d in 1..=3usize {
+            for moving in [false, true] {
+                let at = |k: f64| (0..d).map(|ax| k * (1.0 + ax as f64)).collect::<Vec<_>>();
+                let v = if moving { at(0.1) } else { vec![0.0; d] };
+                let p = inline_points(json!({
+                    "name": "held", "seed": 1, "runs": 1,
+                    "dynamics": {"order": n, "axes": d},
+                    "target": {"position": vec![0.0; d], "velocity": v},
+                    "network": "../models/network/perfect.json",
+                    "disturbance": {"model": "none"},
+                    "protocol": {"t0": 0, "tf0": 10, "control_period": 0.2, "comm_period": 2,
+                                 "estimator": "held-input",
+                                 "fusion": {"rule": "min", "fallback": "last-received"}},
+                    "agents": [{"position": at(3.0)}, {"position": at(5.0)}, {"position": at(-4.0)}]
+                }));
+                let (m, rec, _) = traced(&p[0], 0);
+                let etas: Vec<_> = rec.rounds.iter().filter_map(|r| r.eta).collect();
+                assert!(etas.len() >= 9, "n {n} D {d}: {} ETAs", etas.len());
+                for eta in etas {
+                    assert!(
+                        (eta - 10.0).abs() < 1e-9,
+                        "n {n} D {d} moving {moving}: eta {eta}"
+                    );
+                }
+                assert_eq!(m.get("tf_updates"), Some(0.0), "n {n} D {d}");
+            }
+        }
+    }
+}
+
+/// Issue 11 item 4 (SPEC §3 rev. 4, ε_tf): rounding noise is not an update.
+/// Undisturbed (thesis-3.3.1 at σ = 0) no run changes t_f (before: 20 per
+/// run), and the central unit broadcasts nothing; with t_freeze = 0 the
+/// thesis-2.3 pair is no longer clamped apart by a 1e-14 ETA difference
+/// (before: success 0.716; an independent implementation gets 0.967).
+#[test]
+fn rounding_noise_is_not_an_update() {
+    let p = points("experiments/thesis-3.3.1-disturbance-sweep.json", &[]);
+    assert_eq!(p[0].params[0].1.as_f64(), Some(0.0));
+    for m in run(&p[0], 50) {
+        assert_eq!(m.get("tf_updates"), Some(0.0));
+        assert_eq!(m.get("clamped_updates"), Some(0.0));
+    }
+    let c = points("experiments/thesis-3.1.2-central.json", &[NO_DISTURBANCE]);
+    for run_index in 0..20 {
+        let (m, _, runner) = traced(&c[0], run_index);
+        let AnyTopology::CentralUnit(cu) = runner.topology() else {
+            panic!()
+        };
+        assert!(
+            cu.decisions.is_empty(),
+            "run {run_index}: {:?}",
+            cu.decisions
+        );
+        assert_eq!(m.get("tf_updates"), Some(0.0));
+    }
+    let two = points(
+        "experiments/thesis-2.3-two-vehicles.json",
+        &[("protocol.t_freeze", "0")],
+    );
+    let runs = run(&two[0], 1000);
+    let met = runs.iter().filter(|m| m.success).count();
+    assert!(met >= 940, "{met} of 1000 met with t_freeze = 0");
+}
+
+/// Issue 11 item 3 (SPEC §6): the held input of a round at t_k is the one
+/// applied just before t_k, even when a message landing exactly at t_k
+/// replanned first. Messages of round 1 land exactly at t_2 with a
+/// constant delay of Δc, or just after it with Δc·(1 + 1e-9): round 2's
+/// (late: h_max = Δc) ETAs are the same in both.
+#[test]
+fn held_input_uses_the_left_limit_at_the_round_instant() {
+    let base = "experiments/thesis-3.1.1.json";
+    let with = |delay: f64| {
+        points(
+            base,
+            &[
+                (
+                    "network.delay",
+                    &format!(r#"{{"model": "constant", "value": {delay}}}"#),
+                ),
+                ("network.h_max", "4"),
+                ("protocol.estimator", "\"held-input\""),
+            ],
+        )
+        .remove(0)
+    };
+    let exact = with(4.0);
+    let after = with(4.0 * (1.0 + 1e-9));
+    let mut replanned = 0;
+    for run_index in 0..200 {
+        let (_, a, _) = traced(&exact, run_index);
+        let (_, b, _) = traced(&after, run_index);
+        if a.changes.iter().any(|c| c.t == 8.0) {
+            replanned += 1;
+        }
+        let round2 = |r: &rendezvous::observe::trace::Recorder| -> Vec<Option<f64>> {
+            r.rounds
+                .iter()
+                .filter(|e| e.round == 2)
+                .map(|e| e.eta)
+                .collect()
+        };
+        assert_eq!(round2(&a), round2(&b), "run {run_index}");
+    }
+    assert!(replanned >= 20, "only {replanned} runs replanned at t_2");
+}
+
+/// Issue 11 item 5: the trace's `a` column is the acceleration, which for a
+/// double integrator is the applied input u (it read 0).
+#[test]
+fn trace_acceleration_of_a_double_integrator_is_the_input() {
+    let p = points(
+        "experiments/thesis-3.1.1.json",
+        &[("dynamics", r#"{"order": 2, "axes": 1}"#)],
+    );
+    let (_, rec, _) = traced(&p[0], 0);
+    assert!(rec.samples.iter().any(|s| s.u.abs() > 1e-3));
+    for s in &rec.samples {
+        assert_eq!(s.a, s.u, "t {} agent {}", s.t, s.agent);
+    }
 }
