@@ -70,6 +70,7 @@ impl ScenarioBuilder {
                 success: SuccessCfg::default(),
                 trace: TraceCfg::default(),
                 seeds: Default::default(),
+                plot: Default::default(),
                 sweep: Default::default(),
             },
         }

@@ -270,7 +270,24 @@ impl Document {
 
     /// The batch settings (name, seed, runs), validated.
     pub fn batch(&self) -> Result<Batch, InputError> {
-        validate::batch(&self.typed()?, self)
+        let batch = validate::batch(&self.typed()?, self)?;
+        if let Some(x) = &batch.plot_x {
+            let axes = self.axes()?;
+            if !axes.iter().any(|a| a.paths.iter().any(|p| p == x)) {
+                let swept: Vec<&str> = axes
+                    .iter()
+                    .flat_map(|a| a.paths.iter().map(String::as_str))
+                    .collect();
+                return Err(check::Check::new(self).err(
+                    "plot.x",
+                    format!(
+                        "`{x}` is not a swept path; expected one of [{}]",
+                        swept.join(", ")
+                    ),
+                ));
+            }
+        }
+        Ok(batch)
     }
 
     /// The composed document with every default filled in: what the run

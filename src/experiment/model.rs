@@ -162,6 +162,16 @@ pub struct TraceCfg {
     pub dt: Option<f64>,
 }
 
+/// Figure settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct PlotCfg {
+    /// The sweep path on the x axis of the sweep figures (default: the
+    /// first sweep path).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub x: Option<String>,
+}
+
 /// An experiment document after composition (the typed form).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -205,6 +215,9 @@ pub struct ExperimentDoc {
     /// How sweep points share random draws, default `common`.
     #[serde(default)]
     pub seeds: Seeds,
+    /// Figure settings.
+    #[serde(default)]
+    pub plot: PlotCfg,
     /// Sweep: dotted path → values, in file order, the first varying
     /// slowest; see [`super::sweep`] for paired axes and labels.
     #[serde(default, skip_serializing_if = "IndexMap::is_empty")]

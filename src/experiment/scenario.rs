@@ -17,6 +17,9 @@ pub struct Batch {
     pub seed: u64,
     /// Runs per point.
     pub runs: u64,
+    /// The x parameter of the sweep figures (`plot.x`; default the first
+    /// sweep path).
+    pub plot_x: Option<String>,
 }
 
 /// A validated, resolved scenario: everything one run needs.

@@ -34,6 +34,7 @@ pub fn batch(e: &ExperimentDoc, doc: &Document) -> Result<Batch, InputError> {
         name: e.name.clone(),
         seed: e.seed,
         runs: e.runs,
+        plot_x: e.plot.x.clone(),
     })
 }
 

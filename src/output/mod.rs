@@ -23,7 +23,10 @@ pub mod traces;
 use crate::batch::{BatchResult, PointAgg, Shard};
 use crate::experiment::{Batch, Point};
 use crate::metrics::RunMetrics;
-use crate::stats::{Summary, summarize};
+use crate::stats::{Summary, quantile_sorted, summarize};
+
+/// Steps of the ECDF quantile grid.
+const ECDF_STEPS: usize = 200;
 use serde_json::Value;
 use std::fs::{self, File};
 use std::io::{self, Write};
@@ -185,11 +188,27 @@ pub struct PointReport {
     pub successes: u64,
     /// Per metric, in [`RunMetrics::NAMES`] order.
     pub metrics: Vec<Summary>,
+    /// Quantile grids (0 %, 0.5 %, …, 100 %) of rendezvous_time and
+    /// arrival_spread, for the ECDF figure.
+    pub ecdf: [Vec<f64>; 2],
 }
 
 impl PointReport {
     /// From a point's accumulation.
     pub fn new(point: &Point, agg: &PointAgg) -> PointReport {
+        let grid = |name: &str| -> Vec<f64> {
+            let Some(i) = RunMetrics::NAMES.iter().position(|m| *m == name) else {
+                return Vec::new();
+            };
+            let mut v = agg.values[i].clone();
+            v.sort_by(f64::total_cmp);
+            if v.is_empty() {
+                return v;
+            }
+            (0..=ECDF_STEPS)
+                .filter_map(|k| quantile_sorted(&v, k as f64 / ECDF_STEPS as f64))
+                .collect()
+        };
         PointReport {
             params: point.params.clone(),
             runs: agg.runs,
@@ -199,6 +218,7 @@ impl PointReport {
                 .iter()
                 .map(|v| summarize(&mut v.clone()))
                 .collect(),
+            ecdf: [grid("rendezvous_time"), grid("arrival_spread")],
         }
     }
 

@@ -7,7 +7,7 @@
 //! run 0 of every point is also run traced for the overlay figure.
 
 use super::plot::{self, SweepPoint};
-use super::{Context, Exporter, Finished, PointReport, num, param_label, write_csv};
+use super::{Context, Exporter, Finished, PointReport, num, write_csv};
 use crate::experiment::Point;
 use crate::observe::trace::Recorder;
 use crate::protocol::{RunId, Runner};
@@ -71,7 +71,14 @@ impl Exporter for Traces {
         if sweep && ctx.shard.index == 1 {
             let plots = dir.join("plots");
             std::fs::create_dir_all(&plots)?;
-            sweep_plots(&plots, &ctx.batch.name, points, done.reports, &overlay)?;
+            sweep_plots(
+                &plots,
+                &ctx.batch.name,
+                ctx.batch.plot_x.as_deref(),
+                points,
+                done.reports,
+                &overlay,
+            )?;
         }
         Ok(())
     }
@@ -80,44 +87,28 @@ impl Exporter for Traces {
 fn sweep_plots(
     dir: &Path,
     name: &str,
+    x_path: Option<&str>,
     points: &[Point],
     reports: &[PointReport],
     overlay: &[Option<Recorder>],
 ) -> io::Result<()> {
-    let xdesc = points[0]
-        .params
-        .first()
-        .map(|(p, _)| p.clone())
-        .unwrap_or_else(|| "point".into());
     let pts: Vec<SweepPoint> = points
         .iter()
         .zip(reports)
         .zip(overlay)
-        .enumerate()
-        .map(|(i, ((p, r), rec))| {
-            let x = p
-                .params
-                .first()
-                .and_then(|(_, v)| v.as_f64())
-                .unwrap_or(i as f64);
-            let label = p
-                .params
-                .iter()
-                .map(|(k, v)| param_label(k, v))
-                .collect::<Vec<_>>()
-                .join(", ");
+        .map(|((p, r), rec)| {
             let s = r.metric("arrival_spread");
             SweepPoint {
-                x,
-                label,
+                params: &p.params,
                 rate: r.success_rate(),
                 ci: crate::stats::wilson(r.successes, r.runs),
                 spread: [s.p05, s.p50, s.p95],
+                ecdf: [&r.ecdf[0], &r.ecdf[1]],
                 trace: rec.as_ref().map(|rec| (&p.scenario, rec)),
             }
         })
         .collect();
-    plot::sweep_figures(dir, name, &xdesc, &pts)?;
+    plot::sweep_figures(dir, name, x_path, &pts)?;
     Ok(())
 }
 

@@ -296,3 +296,139 @@ fn validate_print_is_the_resolved_document_of_the_run() {
     expect["runs"] = json!(2);
     assert_eq!(record["document"], expect);
 }
+
+/// The texts of an SVG and its width.
+fn svg_texts(path: &Path) -> (f64, Vec<(f64, f64, String)>) {
+    let svg = std::fs::read_to_string(path).unwrap();
+    let attr = |s: &str, name: &str| -> f64 {
+        let k = s.find(&format!(" {name}=\"")).unwrap() + name.len() + 3;
+        s[k..k + s[k..].find('"').unwrap()].parse().unwrap()
+    };
+    let width = attr(&svg, "width");
+    let texts = svg
+        .split("<text")
+        .skip(1)
+        .map(|t| {
+            let body = t[t.find('>').unwrap() + 1..t.find("</text>").unwrap()].trim();
+            (attr(t, "x"), attr(t, "y"), body.to_string())
+        })
+        .collect();
+    (width, texts)
+}
+
+/// SPEC §11 rev. 4 (issue 11 item 6): one line per level of the other
+/// path, a categorical axis for text values (`plot.x`), a heatmap for two
+/// numeric paths, per-point ECDFs, legends beside the data.
+#[test]
+fn sweep_figures_draw_levels_categories_heatmaps_and_ecdfs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let src = root().join("experiments/central-downlink-delay.json");
+    let base: Value = serde_json::from_str(&std::fs::read_to_string(&src).unwrap()).unwrap();
+    let write = |name: &str, edit: &dyn Fn(&mut Value)| {
+        let mut d = base.clone();
+        for key in ["dynamics", "target", "disturbance"] {
+            let rel = d[key].as_str().unwrap().to_string();
+            d[key] = json!(root().join("experiments").join(rel).to_string_lossy());
+        }
+        d["runs"] = json!(20);
+        edit(&mut d);
+        let f = tmp.path().join(format!("{name}.json"));
+        std::fs::write(&f, d.to_string()).unwrap();
+        let out = tmp.path().join(name);
+        bin()
+            .arg("run")
+            .arg(&f)
+            .arg("--out")
+            .arg(&out)
+            .assert()
+            .success();
+        out.join("plots")
+    };
+    // Default x = the first path (numeric); one line per decision mode.
+    let plots = write("lines", &|_| {});
+    let (width, texts) = svg_texts(&plots.join("sweep-success.svg"));
+    for level in ["decision=on-arrival", "decision=deadline"] {
+        let (x, _, _) = texts
+            .iter()
+            .find(|t| t.2 == level)
+            .unwrap_or_else(|| panic!("{level}"));
+        assert!(
+            *x > 900.0 && *x < width,
+            "legend entry {level} at x = {x} (data ends at 900)"
+        );
+    }
+    assert!(texts.iter().any(|t| t.2 == "network.downlink_delay.mean"));
+    assert!(
+        !plots.join("sweep-heatmap.svg").exists(),
+        "a text-valued path: no heatmap"
+    );
+    assert!(plots.join("sweep-ecdf.svg").exists());
+    // plot.x = the text-valued path: categories under the axis, in sweep order.
+    let plots = write("cats", &|d| d["plot"] = json!({"x": "network.decision"}));
+    let (_, texts) = svg_texts(&plots.join("sweep-success.svg"));
+    let on = texts.iter().find(|t| t.2 == "on-arrival").unwrap();
+    let dl = texts.iter().find(|t| t.2 == "deadline").unwrap();
+    assert!(on.0 < dl.0 && (on.1 - dl.1).abs() < 1e-9);
+    assert!(texts.iter().any(|t| t.2 == "downlink_delay.mean=0.1"));
+    // Two numeric paths: a heatmap of the success rate.
+    let plots = write(
+        "heat",
+        &|d| {
+            d["sweep"] = json!({"network.downlink_delay.mean": [0.1, 0.3], "network.delay.mean": [0.05, 0.1]})
+        },
+    );
+    let (_, texts) = svg_texts(&plots.join("sweep-heatmap.svg"));
+    assert!(texts.iter().any(|t| t.2 == "delay.mean=0.05"), "{texts:?}");
+    assert!(
+        texts
+            .iter()
+            .filter(|t| t.2.parse::<f64>().is_ok_and(|v| (0.0..=1.0).contains(&v)))
+            .count()
+            >= 4
+    );
+    // plot.x must name a swept path.
+    let f = tmp.path().join("bad.json");
+    let mut d = base.clone();
+    d["plot"] = json!({"x": "protocol.tf0"});
+    for key in ["dynamics", "target", "disturbance"] {
+        let rel = d[key].as_str().unwrap().to_string();
+        d[key] = json!(root().join("experiments").join(rel).to_string_lossy());
+    }
+    std::fs::write(&f, d.to_string()).unwrap();
+    let a = bin().arg("validate").arg(&f).assert().code(2);
+    assert!(stderr_of(&a).contains("`plot.x`"));
+}
+
+/// A traced 40-agent run: the legend wraps into columns and every text
+/// stays inside the figure (elision beyond three columns: the plot
+/// module's unit test).
+#[test]
+fn legends_of_large_fleets_stay_inside_the_figure() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("o");
+    bin()
+        .args([
+            "run",
+            "experiments/scale-all-to-all-10.json",
+            "--set",
+            "fleet.count=40",
+        ])
+        .args(["--runs", "1", "--trace", "1", "--out"])
+        .arg(&out)
+        .assert()
+        .success();
+    let (width, texts) = svg_texts(&out.join("plots/point0-run0-inputs.svg"));
+    let legend: Vec<_> = texts
+        .iter()
+        .filter(|t| t.2.starts_with("vehicle "))
+        .collect();
+    assert_eq!(legend.len(), 40);
+    let columns: std::collections::BTreeSet<i64> = legend.iter().map(|t| t.0 as i64).collect();
+    assert_eq!(columns.len(), 2);
+    for t in &texts {
+        assert!(
+            t.0 >= 0.0 && t.0 < width && t.1 >= 0.0 && t.1 < 560.0,
+            "{t:?} outside {width}"
+        );
+    }
+}
