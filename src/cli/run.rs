@@ -120,6 +120,19 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
     run_batch(&ctx, threads)
 }
 
+/// The progress bar's look; the rate is a plain number (indicatif's
+/// `{per_sec}` abbreviates it, "12.3k/s").
+fn progress_style() -> indicatif::ProgressStyle {
+    indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs  {rate} runs/s  eta {eta}")
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .with_key(
+            "rate",
+            |s: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+                let _ = write!(w, "{:.0}", s.per_sec());
+            },
+        )
+}
+
 fn run_batch(ctx: &Context, threads: usize) -> Result<ExitCode> {
     let interrupted = Arc::new(AtomicBool::new(false));
     {
@@ -131,12 +144,7 @@ fn run_batch(ctx: &Context, threads: usize) -> Result<ExitCode> {
     let total = (hi - lo) * ctx.points.len() as u64;
     let bar = std::io::stderr().is_terminal().then(|| {
         let b = indicatif::ProgressBar::new(total);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{bar:40} {pos}/{len} runs  {per_sec}  eta {eta}",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
+        b.set_style(progress_style());
         b
     });
     let progress = |done: u64| {
@@ -231,4 +239,32 @@ pub(crate) fn write_merged(
     }
     print!("{}", output::table::table(&batch.name, &reports, &result));
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn progress_rate_is_a_plain_number() {
+        let term = indicatif::InMemoryTerm::new(2, 120);
+        let bar = indicatif::ProgressBar::with_draw_target(
+            Some(1_000_000),
+            indicatif::ProgressDrawTarget::term_like(Box::new(term.clone())),
+        );
+        bar.set_style(progress_style());
+        for k in 1..=50 {
+            std::thread::sleep(std::time::Duration::from_millis(2));
+            bar.set_position(k * 20_000);
+        }
+        bar.tick();
+        let shown = term.contents();
+        let rate = shown
+            .split_whitespace()
+            .rev()
+            .skip_while(|w| *w != "runs/s")
+            .nth(1)
+            .unwrap_or_else(|| panic!("no rate in {shown:?}"));
+        assert!(rate.chars().all(|c| c.is_ascii_digit()), "{shown:?}");
+    }
 }

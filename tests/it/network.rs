@@ -441,3 +441,30 @@ fn lost_downlinks_are_counted_and_never_applied() {
     let a2a = points("experiments/thesis-3.1.1.json", &[]);
     assert_eq!(run(&a2a[0], 1)[0].get("downlinks_stale"), None);
 }
+
+/// `shifted-exponential` (the delay seam's demo model): h = offset + Exp,
+/// so an offset beyond h_max makes every uplink late and a negligible one
+/// makes none late.
+#[test]
+fn shifted_exponential_delays_are_at_least_their_offset() {
+    let with = |offset: f64, mean: f64| {
+        points(
+            "experiments/thesis-3.1.2-central.json",
+            &[(
+                "network.delay",
+                &format!(
+                    r#"{{"model": "shifted-exponential", "offset": {offset}, "mean": {mean}}}"#
+                ),
+            )],
+        )
+        .remove(0)
+    };
+    for m in run(&with(1.05, 0.5), 20) {
+        let sent = m.get("messages_sent").unwrap();
+        assert!(sent > 0.0);
+        assert_eq!(m.get("messages_late"), Some(sent));
+    }
+    for m in run(&with(0.0, 1e-6), 20) {
+        assert_eq!(m.get("messages_late"), Some(0.0));
+    }
+}
