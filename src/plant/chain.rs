@@ -18,16 +18,6 @@ pub const MAX_ORDER: usize = 4;
 /// State of one axis; components beyond `n` are zero.
 pub type AxisState = [f64; MAX_ORDER];
 
-/// m·v over the leading n×n block.
-#[inline]
-fn mat_vec(
-    m: &[[f64; MAX_ORDER]; MAX_ORDER],
-    v: &[f64; MAX_ORDER],
-    n: usize,
-) -> [f64; MAX_ORDER] {
-    std::array::from_fn(|i| (0..n).map(|j| m[i][j] * v[j]).sum())
-}
-
 fn factorial(k: usize) -> f64 {
     (1..=k).map(|i| i as f64).product()
 }
@@ -130,36 +120,61 @@ impl Chain {
     /// (−1)^k T^(−1/2−k)/k! · Σ_{i ≤ n−1−k} μ_i/(n−1−i−k)!, which stays well
     /// conditioned as T → 0 (no T-dependent matrix is ever formed).
     pub fn plan(&self, x: &AxisState, goal: &AxisState, t: f64) -> (Poly, f64) {
-        let n = self.n;
-        let phi = self.free_flow(x, t);
+        // One copy per chain length, so every loop below has a constant
+        // trip count (the plan runs at every control instant of every agent).
+        match self.n {
+            1 => self.plan_n::<1>(x, goal, t),
+            2 => self.plan_n::<2>(x, goal, t),
+            3 => self.plan_n::<3>(x, goal, t),
+            _ => self.plan_n::<MAX_ORDER>(x, goal, t),
+        }
+    }
+
+    #[inline(always)]
+    fn plan_n<const N: usize>(&self, x: &AxisState, goal: &AxisState, t: f64) -> (Poly, f64) {
+        const FACT: [f64; MAX_ORDER] = [1.0, 1.0, 2.0, 6.0];
+        // Φ(T) x.
+        let mut phi = [0.0; N];
+        for (i, o) in phi.iter_mut().enumerate() {
+            let mut s = 0.0;
+            let mut pw = 1.0; // τ^(j−i)/(j−i)!
+            for (k, xj) in x.iter().enumerate().take(N).skip(i) {
+                s += xj * pw;
+                pw *= t / (k - i + 1) as f64;
+            }
+            *o = s;
+        }
         // T^(n−i−1/2) and T^(−1/2−k) from one square root and integer powers
         // (powf dominated the profile).
         let root = t.sqrt();
-        let mut sd = [0.0; MAX_ORDER]; // S⁻¹ d
-        for i in 0..n {
-            sd[i] = (goal[i] - phi[i]) / (t.powi((n - i - 1) as i32) * root);
+        let mut sd = [0.0; N]; // S⁻¹ d
+        for i in 0..N {
+            sd[i] = (goal[i] - phi[i]) / (t.powi((N - i - 1) as i32) * root);
         }
-        let mut mu = mat_vec(&self.w1_inv, &sd, n);
+        let mat_vec = |m: &[[f64; MAX_ORDER]; MAX_ORDER], v: &[f64; N]| -> [f64; N] {
+            std::array::from_fn(|i| (0..N).map(|j| m[i][j] * v[j]).sum())
+        };
+        let mut mu = mat_vec(&self.w1_inv, &sd);
         // One step of iterative refinement: W(1)⁻¹ times a vector is not
         // backward stable (W(1) has condition ~1e4 at n = 4), and the
         // residual is the plan's miss at t_f, which splits the ETA
         // polynomial's n-fold root there (SPEC §6).
-        let w_mu = mat_vec(&self.w1, &mu, n);
-        let res: [f64; MAX_ORDER] = std::array::from_fn(|i| sd[i] - w_mu[i]);
-        let fix = mat_vec(&self.w1_inv, &res, n);
+        let w_mu = mat_vec(&self.w1, &mu);
+        let res: [f64; N] = std::array::from_fn(|i| sd[i] - w_mu[i]);
+        let fix = mat_vec(&self.w1_inv, &res);
         let mut energy = 0.0;
-        for i in 0..n {
+        for i in 0..N {
             mu[i] += fix[i];
             energy += 0.5 * sd[i] * mu[i];
         }
-        let mut c = [0.0; MAX_ORDER];
+        let mut c = [0.0; N];
         let mut scale = 1.0 / root; // (−1)^k T^(−1/2−k) / k!
-        for (k, ck) in c.iter_mut().enumerate().take(n) {
-            let s: f64 = (0..n - k).map(|i| mu[i] / factorial(n - 1 - i - k)).sum();
+        for (k, ck) in c.iter_mut().enumerate() {
+            let s: f64 = (0..N - k).map(|i| mu[i] / FACT[N - 1 - i - k]).sum();
             *ck = scale * s;
             scale *= -1.0 / (t * (k + 1) as f64);
         }
-        (Poly::new(&c[..n]), energy)
+        (Poly::new(&c), energy)
     }
 }
 
@@ -231,6 +246,35 @@ impl Plant for ChainPlant {
             out[ax] = self.chain.flow(&x[ax], &u[ax], tau);
         }
         out
+    }
+    #[inline]
+    fn advance(
+        &self,
+        x: &mut ChainState,
+        plan: &mut ChainSignal,
+        f: &Factors,
+        coasting: bool,
+        tau: f64,
+        s: &mut Spend,
+    ) {
+        // Per axis in place: the composed default copies every axis's
+        // polynomials three times per event.
+        for ax in 0..self.d {
+            let u = if coasting {
+                Poly::zero()
+            } else {
+                plan[ax].scale(f[ax])
+            };
+            x[ax] = self.chain.flow(&x[ax], &u, tau);
+        }
+        if !coasting {
+            for ax in 0..self.d {
+                let u = plan[ax].scale(f[ax]);
+                s.energy += 0.5 * u.integral_of_square(tau);
+                s.peak = s.peak.max(u.max_abs_on(tau));
+                plan[ax] = plan[ax].shift(tau);
+            }
+        }
     }
     #[inline]
     fn spend(&self, u: &ChainSignal, tau: f64, s: &mut Spend) {

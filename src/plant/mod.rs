@@ -60,6 +60,32 @@ pub trait Plant: Clone + Debug {
     fn flow(&self, x: &Self::State, u: &Self::Signal, tau: f64) -> Self::State;
     /// Adds what `u` spends over [0, tau] to `spend` (exact for polynomials).
     fn spend(&self, u: &Self::Signal, tau: f64, spend: &mut Spend);
+    /// Advances `x` by `tau` under the applied input (`plan` scaled by
+    /// `factors`; zero when `coasting`). Unless coasting, adds what the
+    /// input spent to `spend` and moves `plan`'s time origin to `tau`. The
+    /// default composes [`Plant::applied`], [`Plant::spend`],
+    /// [`Plant::shift`] and [`Plant::flow`]; a plant may fuse them (the
+    /// hot path of every event).
+    fn advance(
+        &self,
+        x: &mut Self::State,
+        plan: &mut Self::Signal,
+        factors: &Factors,
+        coasting: bool,
+        tau: f64,
+        spend: &mut Spend,
+    ) {
+        let u = if coasting {
+            self.zero_signal()
+        } else {
+            self.applied(plan, factors)
+        };
+        if !coasting {
+            self.spend(&u, tau, spend);
+            *plan = self.shift(plan, tau);
+        }
+        *x = self.flow(x, &u, tau);
+    }
     /// `u` with its time origin moved to `tau` (continuous continuation).
     fn shift(&self, u: &Self::Signal, tau: f64) -> Self::Signal;
     /// Position on `axis`.
@@ -134,6 +160,14 @@ macro_rules! plants {
                 #[allow(unreachable_patterns)]
                 match (self, u) {
                     $((Self::$name(p), AnySignal::$name(u)) => p.spend(u, tau, s),)*
+                    _ => {}
+                }
+            }
+            #[inline]
+            fn advance(&self, x: &mut AnyState, plan: &mut AnySignal, f: &Factors, coasting: bool, tau: f64, s: &mut Spend) {
+                #[allow(unreachable_patterns)]
+                match (self, x, plan) {
+                    $((Self::$name(p), AnyState::$name(x), AnySignal::$name(u)) => p.advance(x, u, f, coasting, tau, s),)*
                     _ => {}
                 }
             }

@@ -4,28 +4,40 @@
 //! detection of high-degree inputs ([`super::Poly::max_abs_on`]).
 
 use nalgebra::{Complex, SMatrix};
-use std::ops::IndexMut;
 
-/// Balances an n×n matrix in place by a diagonal similarity D⁻¹MD with
-/// powers of two (Parlett–Reinsch, as LAPACK's GEBAL): exact in floating
-/// point, eigenvalues unchanged, row and column norms made comparable. A
-/// companion matrix's entries span many orders of magnitude; unbalanced,
-/// the QR iteration's backward error splits a 4-fold root wider than the
-/// root rule's cluster radius (SPEC §6), balanced it does not.
-fn balance<M: IndexMut<(usize, usize), Output = f64>>(m: &mut M, n: usize) {
+/// Balances the n×n companion matrix with subdiagonal `sub` (`sub[i]` is
+/// entry (i, i−1); `sub[0]` unused) and last column `last` in place, by a
+/// diagonal similarity D⁻¹MD with powers of two (Parlett–Reinsch, as
+/// LAPACK's GEBAL): exact in floating point, eigenvalues unchanged, row and
+/// column norms made comparable. The similarity keeps the companion
+/// pattern, so a sweep costs O(n). A companion matrix's entries span many
+/// orders of magnitude; unbalanced, the QR iteration's backward error
+/// splits a 4-fold root wider than the root rule's cluster radius
+/// (SPEC §6), balanced it does not.
+fn balance(sub: &mut [f64], last: &mut [f64], n: usize) {
     const RADIX: f64 = 2.0;
+    if n < 2 {
+        return;
+    }
     for _ in 0..100 {
         let mut converged = true;
         for i in 0..n {
-            let (mut c, mut r) = (0.0f64, 0.0f64);
-            for j in (0..n).filter(|j| *j != i) {
-                c += m[(j, i)].abs();
-                r += m[(i, j)].abs();
-            }
+            // Off-diagonal column and row sums, in ascending index order.
+            let c = if i + 1 < n {
+                sub[i + 1].abs()
+            } else {
+                last[..n - 1].iter().fold(0.0, |a, v| a + v.abs())
+            };
+            let r = match i {
+                0 => last[0].abs(),
+                _ if i + 1 < n => sub[i].abs() + last[i].abs(),
+                _ => sub[i].abs(),
+            };
             if c == 0.0 || r == 0.0 {
                 continue;
             }
             let s = c + r;
+            let mut c = c;
             let mut f = 1.0;
             let mut g = r / RADIX;
             while c < g {
@@ -39,9 +51,17 @@ fn balance<M: IndexMut<(usize, usize), Output = f64>>(m: &mut M, n: usize) {
             }
             if (c + r) / f < 0.95 * s {
                 converged = false;
-                for j in 0..n {
-                    m[(i, j)] /= f;
-                    m[(j, i)] *= f;
+                // Row i divided by f, column i multiplied by f.
+                if i > 0 {
+                    sub[i] /= f;
+                }
+                last[i] /= f;
+                if i + 1 < n {
+                    sub[i + 1] *= f;
+                } else {
+                    for v in last.iter_mut().take(n) {
+                        *v *= f;
+                    }
                 }
             }
         }
@@ -71,6 +91,24 @@ fn roots_of_companion(c: &[f64], out: &mut Vec<Complex<f64>>, balanced: bool) {
     if d == 0 || c.iter().any(|v| !v.is_finite()) || c[d] == 0.0 {
         return;
     }
+    // The companion matrix's nonzeros: subdiagonal ones, last column −c/c_d.
+    let mut sub = [1.0f64; 16];
+    let mut last = [0.0f64; 16];
+    let big = d > sub.len();
+    let (mut sub_v, mut last_v) = (Vec::new(), Vec::new());
+    let (sub, last): (&mut [f64], &mut [f64]) = if big {
+        sub_v.resize(d, 1.0);
+        last_v.resize(d, 0.0);
+        (&mut sub_v, &mut last_v)
+    } else {
+        (&mut sub[..d], &mut last[..d])
+    };
+    for i in 0..d {
+        last[i] = -c[i] / c[d];
+    }
+    if balanced {
+        balance(sub, last, d);
+    }
     macro_rules! companion {
         ($($deg:literal)*) => {
             match d {
@@ -78,26 +116,20 @@ fn roots_of_companion(c: &[f64], out: &mut Vec<Complex<f64>>, balanced: bool) {
                 $($deg => {
                     let mut m = SMatrix::<f64, $deg, $deg>::zeros();
                     for i in 1..$deg {
-                        m[(i, i - 1)] = 1.0;
+                        m[(i, i - 1)] = sub[i];
                     }
                     for i in 0..$deg {
-                        m[(i, $deg - 1)] = -c[i] / c[$deg];
-                    }
-                    if balanced {
-                        balance(&mut m, $deg);
+                        m[(i, $deg - 1)] = last[i];
                     }
                     out.extend(m.complex_eigenvalues().iter().copied());
                 })*
                 _ => {
                     let mut m = nalgebra::DMatrix::<f64>::zeros(d, d);
                     for i in 1..d {
-                        m[(i, i - 1)] = 1.0;
+                        m[(i, i - 1)] = sub[i];
                     }
                     for i in 0..d {
-                        m[(i, d - 1)] = -c[i] / c[d];
-                    }
-                    if balanced {
-                        balance(&mut m, d);
+                        m[(i, d - 1)] = last[i];
                     }
                     out.extend(m.complex_eigenvalues().iter().copied());
                 }

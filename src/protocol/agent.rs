@@ -98,12 +98,14 @@ impl Agent {
         if !(tau > 0.0) {
             return;
         }
-        let u = self.applied(plant);
-        if !self.arrived {
-            plant.spend(&u, tau, &mut self.spend);
-            self.plan = plant.shift(&self.plan, tau);
-        }
-        self.x = plant.flow(&self.x, &u, tau);
+        plant.advance(
+            &mut self.x,
+            &mut self.plan,
+            &self.factor,
+            self.arrived,
+            tau,
+            &mut self.spend,
+        );
         self.seg_start = t;
     }
 
