@@ -18,7 +18,7 @@ macro_rules! tagged_models {
         $(pub mod $module;)*
 
         $(#[$meta])*
-        #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+        #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
         #[serde(tag = "model")]
         $vis enum $enum {
             $($(#[$vmeta])* #[serde(rename = $tag)] $variant($module::$ty),)*

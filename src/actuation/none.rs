@@ -7,7 +7,7 @@ use crate::rng::Stream;
 use serde::{Deserialize, Serialize};
 
 /// No disturbance: every factor is 1.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct NoDisturbance {}
 

@@ -31,6 +31,10 @@ pub(crate) enum Command {
         /// Rounds file (JSON).
         rounds: PathBuf,
     },
+    /// Print the JSON Schema (draft 2020-12) of experiment and model files.
+    Schema,
+    /// List the shipped experiments and models with their descriptions.
+    List,
     /// Merge shard output folders into one result.
     Merge {
         /// Shard output folders.

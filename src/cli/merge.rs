@@ -163,12 +163,11 @@ pub(crate) fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<ExitCod
     for d in dirs {
         carry_traces(d, out)?;
     }
-    println!(
+    super::print_out(&format!(
         "merged {} shard folder(s) into {}",
         dirs.len(),
         out.display()
-    );
-    Ok(ExitCode::SUCCESS)
+    ))
 }
 
 #[cfg(test)]

@@ -91,11 +91,10 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             let batch = doc.batch()?;
             let points = doc.points()?;
             if print {
-                println!("{}", serde_json::to_string_pretty(&doc.resolved(&points)?)?);
-                return Ok(ExitCode::SUCCESS);
+                return print_out(&serde_json::to_string_pretty(&doc.resolved(&points)?)?);
             }
             let sc = &points[0].scenario;
-            println!(
+            print_out(&format!(
                 "{}: valid — {} point(s) × {} run(s), {} agent(s), n = {}, D = {}",
                 experiment.display(),
                 points.len(),
@@ -103,8 +102,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
                 sc.agents(),
                 sc.order.unwrap_or(0),
                 sc.axes()
-            );
-            Ok(ExitCode::SUCCESS)
+            ))
         }
         Command::Fuse { rounds } => {
             let shown = rounds.display().to_string();
@@ -112,10 +110,65 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
                 .map_err(|e| InputError::new(&shown, "", format!("cannot read file: {e}")))?;
             let input = rendezvous::protocol::fuse::parse(&text, &shown)?;
             let out = rendezvous::protocol::fuse::replay(&input);
-            println!("{}", serde_json::to_string_pretty(&out)?);
-            Ok(ExitCode::SUCCESS)
+            print_out(&serde_json::to_string_pretty(&out)?)
         }
+        Command::Schema => {
+            let schema = rendezvous::experiment::schema::experiment_schema();
+            print_out(&serde_json::to_string_pretty(&schema)?)
+        }
+        Command::List => list(),
         Command::Run(args) => run::run(args),
         Command::Merge { dirs, out, force } => merge::merge(&dirs, &out, force),
+    }
+}
+
+/// `rendezvous list`: the shipped experiments and models (from the working
+/// directory's experiments/ and models/, else the source tree's) with
+/// their descriptions.
+fn list() -> Result<ExitCode> {
+    let here = std::path::Path::new(".");
+    let root = if here.join("experiments").is_dir() {
+        here.to_path_buf()
+    } else {
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+    };
+    fn files(dir: &std::path::Path, out: &mut Vec<std::path::PathBuf>) {
+        let Ok(rd) = std::fs::read_dir(dir) else {
+            return;
+        };
+        let mut entries: Vec<_> = rd.filter_map(|e| e.ok().map(|e| e.path())).collect();
+        entries.sort();
+        for p in entries {
+            if p.is_dir() {
+                files(&p, out);
+            } else if p.extension().is_some_and(|e| e == "json") {
+                out.push(p);
+            }
+        }
+    }
+    let mut text = String::new();
+    for section in ["experiments", "models"] {
+        let mut found = Vec::new();
+        files(&root.join(section), &mut found);
+        text.push_str(&format!("{section}:\n"));
+        for p in found {
+            let raw = std::fs::read_to_string(&p).unwrap_or_default();
+            let v: serde_json::Value = serde_json::from_str(&raw).unwrap_or_default();
+            let desc = v.get("description").and_then(|d| d.as_str()).unwrap_or("");
+            let shown = p.strip_prefix(&root).unwrap_or(&p).display().to_string();
+            text.push_str(&format!("  {shown:<58} {desc}\n"));
+        }
+    }
+    print_out(text.trim_end())
+}
+
+/// Prints `text` and a newline to stdout; a closed pipe (`| head`) is not
+/// an error.
+pub(crate) fn print_out(text: &str) -> Result<ExitCode> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match writeln!(out, "{text}").and_then(|()| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
+        _ => Ok(ExitCode::SUCCESS),
     }
 }

@@ -176,11 +176,11 @@ fn run_batch(ctx: &Context, threads: usize) -> Result<ExitCode> {
     for e in &mut exporters {
         e.finish(ctx, &done)?;
     }
-    print!(
-        "{}",
-        output::table::table(&ctx.batch.name, &reports, &result)
-    );
-    println!("outputs in {}", ctx.dir.display());
+    super::print_out(&format!(
+        "{}outputs in {}",
+        output::table::table(&ctx.batch.name, &reports, &result),
+        ctx.dir.display()
+    ))?;
     if !result.complete {
         eprintln!(
             "interrupted: outputs hold the runs finished so far (summary.json has \"complete\": false)"
@@ -237,7 +237,7 @@ pub(crate) fn write_merged(
     for e in &mut exporters {
         e.finish(&ctx, &done)?;
     }
-    print!("{}", output::table::table(&batch.name, &reports, &result));
+    super::print_out(output::table::table(&batch.name, &reports, &result).trim_end())?;
     Ok(())
 }
 

@@ -75,7 +75,7 @@ macro_rules! estimators {
     };
     (@gen $($(#[$m:meta])* $name:ident($ty:ty) = $tag:literal),*) => {
         /// Which ETA estimator agents use.
-        #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema)]
         pub enum EstimatorKind {
             $($(#[$m])* #[serde(rename = $tag)] $name,)*
         }

@@ -23,6 +23,7 @@ pub mod defaults;
 mod error;
 pub mod model;
 pub mod scenario;
+pub mod schema;
 pub mod sweep;
 pub mod validate;
 
@@ -144,6 +145,15 @@ impl Document {
             }
             self.root[key] = model;
             self.sources.insert(key.to_string(), shown);
+        }
+        // A `"$schema"` key (editor support) is not part of the document.
+        if let Some(o) = self.root.as_object_mut() {
+            o.remove("$schema");
+        }
+        for key in MODEL_KEYS {
+            if let Some(o) = self.root.get_mut(key).and_then(Value::as_object_mut) {
+                o.remove("$schema");
+            }
         }
         // Trace delays given by file: read them into `rounds`.
         for delay_key in ["delay", "downlink_delay"] {

@@ -12,7 +12,9 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 /// How sweep points share random draws (SPEC §10).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum Seeds {
     /// Every point sees the same draws per run index (common random numbers).
@@ -23,7 +25,9 @@ pub enum Seeds {
 }
 
 /// Which plant model (SPEC §13); the registry is [`crate::plant::AnyPlant`].
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum PlantKind {
     /// D independent chains of n integrators.
@@ -32,7 +36,7 @@ pub enum PlantKind {
 }
 
 /// The dynamics model.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct DynamicsModel {
     /// Free text.
@@ -48,7 +52,7 @@ pub struct DynamicsModel {
 }
 
 /// The target: p_T(t) = position + velocity·(t − t0).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TargetModel {
     /// Free text.
@@ -63,7 +67,7 @@ pub struct TargetModel {
 }
 
 /// Fusion settings.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct FusionCfg {
     /// Rule F, default `min`.
@@ -75,7 +79,7 @@ pub struct FusionCfg {
 }
 
 /// Protocol parameters (SPEC §3).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ProtocolCfg {
     /// Start time t0 (s), default 0.
@@ -107,7 +111,7 @@ pub struct ProtocolCfg {
 }
 
 /// One agent's initial state (unset derivatives are 0: at rest).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct AgentInit {
     /// Position (D values).
@@ -121,7 +125,7 @@ pub struct AgentInit {
 }
 
 /// A generated fleet: `count` agents at rest, evenly spaced from `from` to `to`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct FleetCfg {
     /// Number of agents N ≥ 1.
@@ -133,7 +137,7 @@ pub struct FleetCfg {
 }
 
 /// Success tolerances (SPEC §9).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SuccessCfg {
     /// Largest arrival spread (s), default 0.05.
@@ -154,7 +158,7 @@ impl Default for SuccessCfg {
 }
 
 /// Trace settings.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TraceCfg {
     /// Uniform sampling step (s), default Δu/4.
@@ -163,7 +167,7 @@ pub struct TraceCfg {
 }
 
 /// Figure settings.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PlotCfg {
     /// The sweep path on the x axis of the sweep figures (default: the
@@ -173,7 +177,7 @@ pub struct PlotCfg {
 }
 
 /// An experiment document after composition (the typed form).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ExperimentDoc {
     /// Name (default output folder `results/<name>`).

@@ -16,7 +16,9 @@
 use serde::{Deserialize, Serialize};
 
 /// A fusion rule.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum Rule {
     /// Minimum (default).
@@ -31,7 +33,9 @@ pub enum Rule {
 }
 
 /// What a table entry holds when no timely message arrived.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum Fallback {
     /// Entries persist across rounds (thesis eq. 3.5).

@@ -28,7 +28,7 @@ use serde::{Deserialize, Serialize};
 /// The network model (a `models/network/*.json` file). Topology-specific
 /// settings are optional fields here (the file format is flat, SPEC §4);
 /// each topology reads and validates its own and rejects the others'.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct NetworkModel {
     /// Free text.

@@ -28,7 +28,7 @@ pub const UNIT: NodeId = NodeId::Infra(0);
 const DEADLINE: u32 = 0;
 
 /// When the central unit decides.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum Decision {
     /// After each accepted arrival (matches the thesis figures).

@@ -19,7 +19,7 @@ use crate::time::Time;
 use serde::{Deserialize, Serialize};
 
 /// Which graph (the `graph` field of a network model).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum GraphSpec {
     /// Agent i talks to i − 1 and i + 1 (mod N).

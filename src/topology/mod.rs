@@ -74,7 +74,7 @@ macro_rules! topologies {
     };
     (@gen $($(#[$m:meta])* $name:ident($ty:ty) = $tag:literal),*) => {
         /// Which topology (the `topology` field of a network model).
-        #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema)]
         pub enum TopologyKind {
             $($(#[$m])* #[serde(rename = $tag)] $name,)*
         }

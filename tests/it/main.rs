@@ -9,5 +9,6 @@ mod montecarlo;
 mod network;
 mod protocol;
 mod robustness;
+mod schema;
 mod strategies;
 mod sweeps;

@@ -7,7 +7,7 @@ use crate::rng::Stream;
 use serde::{Deserialize, Serialize};
 
 /// A fixed delay.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Constant {
     /// Delay (s), 0 ≤ value ≤ 1e9.

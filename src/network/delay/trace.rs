@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 /// A recorded round of delays: one per uplink (central unit) or an N×N
 /// matrix `delay[i][j]` from agent i to agent j (all-to-all). `None` = lost.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(untagged)]
 pub enum TraceRound {
     /// Per-sender delays.
@@ -20,7 +20,7 @@ pub enum TraceRound {
 }
 
 /// Recorded delays.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Trace {
     /// The rounds (inline, or read from `file` when the model is loaded).
