@@ -61,23 +61,56 @@ pub struct NetworkModel {
 }
 
 /// A node of the network: an agent, or an infrastructure node (the
-/// central unit is `Infra(0)`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum NodeId {
+/// central unit is infrastructure node 0). Four bytes (the high bit marks
+/// infrastructure), so a message stays small: all-to-all at N = 1 000 keeps
+/// a million in flight. Agents sort before infrastructure, each by index.
+#[derive(Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct NodeId(u32);
+
+/// What a [`NodeId`] names.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Node {
     /// Agent `i`.
     Agent(u32),
     /// Infrastructure node `k`.
     Infra(u32),
 }
 
+const INFRA: u32 = 1 << 31;
+
 impl NodeId {
+    /// Agent `i` (i < 2³¹; fleets are far smaller).
+    #[inline]
+    pub const fn of_agent(i: u32) -> NodeId {
+        NodeId(i & !INFRA)
+    }
+    /// Infrastructure node `k`.
+    #[inline]
+    pub const fn of_infra(k: u32) -> NodeId {
+        NodeId(INFRA | k)
+    }
+    /// What this names.
+    #[inline]
+    pub fn node(self) -> Node {
+        if self.0 & INFRA == 0 {
+            Node::Agent(self.0)
+        } else {
+            Node::Infra(self.0 & !INFRA)
+        }
+    }
     /// The agent index, for an agent.
     #[inline]
     pub fn agent(self) -> Option<usize> {
-        match self {
-            NodeId::Agent(i) => Some(i as usize),
-            NodeId::Infra(_) => None,
+        match self.node() {
+            Node::Agent(i) => Some(i as usize),
+            Node::Infra(_) => None,
         }
+    }
+}
+
+impl std::fmt::Debug for NodeId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.node().fmt(f)
     }
 }
 
@@ -188,7 +221,7 @@ impl Net<'_> {
             Some(h) if !(h <= self.h_max) => self.counters.late += 1,
             Some(h) => {
                 self.counters.delivered += 1;
-                let sender = NodeId::Agent(from as u32);
+                let sender = NodeId::of_agent(from as u32);
                 self.post(Time(t.0 + h), t, round, sender, to, value, 0);
             }
         }
@@ -224,10 +257,10 @@ impl Net<'_> {
         value: f64,
         stamp: u32,
     ) {
-        let order = match (to, sender) {
-            (NodeId::Agent(j), _) => j,
-            (NodeId::Infra(_), NodeId::Agent(i)) => i,
-            (NodeId::Infra(_), NodeId::Infra(_)) => 0,
+        let order = match (to.node(), sender.node()) {
+            (Node::Agent(j), _) => j,
+            (Node::Infra(_), Node::Agent(i)) => i,
+            (Node::Infra(_), Node::Infra(_)) => 0,
         };
         self.streams.send(Msg {
             time: at,

@@ -77,7 +77,7 @@ impl Topology for AllToAll {
             fleet.propose(i, fused, t);
             for j in 0..n {
                 if j != i {
-                    net.send(t, k, i, NodeId::Agent(j as u32), i * n + j, eta);
+                    net.send(t, k, i, NodeId::of_agent(j as u32), i * n + j, eta);
                 }
             }
         }

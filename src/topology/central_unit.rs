@@ -18,12 +18,12 @@ use crate::network::delay::{DelayModel, Link, LinkShape};
 use crate::network::fusion::{Fallback, Rule, Table};
 use crate::network::loss::LossModel;
 use crate::protocol::runner::tf_tolerance;
-use crate::network::{Msg, Net, NetworkModel, NodeId};
+use crate::network::{Msg, Net, NetworkModel, Node, NodeId};
 use crate::time::Time;
 use serde::{Deserialize, Serialize};
 
 /// The unit's node id.
-pub const UNIT: NodeId = NodeId::Infra(0);
+pub const UNIT: NodeId = NodeId::of_infra(0);
 /// Its deadline timer.
 const DEADLINE: u32 = 0;
 
@@ -108,7 +108,7 @@ impl CentralUnit {
                 t,
                 self.round,
                 UNIT,
-                NodeId::Agent(to as u32),
+                NodeId::of_agent(to as u32),
                 value,
                 self.seq,
             ),
@@ -223,12 +223,12 @@ impl Topology for CentralUnit {
     }
 
     fn deliver<F: Fleet>(&mut self, msg: &Msg, fleet: &mut F, net: &mut Net) {
-        match (msg.to, msg.origin.agent()) {
-            (NodeId::Agent(i), _) => {
+        match (msg.to.node(), msg.origin.agent()) {
+            (Node::Agent(i), _) => {
                 self.apply(i as usize, msg.stamp, msg.value, msg.time, fleet, net)
             }
-            (NodeId::Infra(_), None) => {}
-            (NodeId::Infra(_), Some(from)) => {
+            (Node::Infra(_), None) => {}
+            (Node::Infra(_), Some(from)) => {
                 self.table.set(from, msg.value);
                 if !self.deadline_mode {
                     self.decide(msg.time, fleet, net);

@@ -201,7 +201,7 @@ impl Topology for Graph {
             fleet.propose(i, fused, t);
             for e in self.out_off[i]..self.out_off[i + 1] {
                 let j = self.out[e];
-                net.send(t, k, i, NodeId::Agent(j as u32), e, eta);
+                net.send(t, k, i, NodeId::of_agent(j as u32), e, eta);
             }
         }
     }
