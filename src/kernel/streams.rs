@@ -13,6 +13,9 @@ pub trait Keyed: Copy {
     fn set_seq(&mut self, seq: u64);
 }
 
+/// Outboxes up to this size are sorted in place.
+const SORT_DIRECT: usize = 256;
+
 /// Sorted message streams, each occupying one queue slot keyed by its head.
 pub struct Streams<M> {
     streams: Vec<(Vec<M>, usize)>,
@@ -21,6 +24,8 @@ pub struct Streams<M> {
     outbox: Vec<M>,
     /// Next message scheduling order.
     seq: u64,
+    /// Scratch for sorting large outboxes by (key, index).
+    keys: Vec<(Key, u32)>,
 }
 
 impl<M> Default for Streams<M> {
@@ -30,6 +35,7 @@ impl<M> Default for Streams<M> {
             free: Vec::new(),
             outbox: Vec::new(),
             seq: 0,
+            keys: Vec::new(),
         }
     }
 }
@@ -68,11 +74,30 @@ impl<M: Keyed> Streams<M> {
                 (self.streams.len() - 1) as u32
             }
         };
-        let (buf, head) = &mut self.streams[id as usize];
-        std::mem::swap(buf, &mut self.outbox);
-        self.outbox.clear();
+        let Streams {
+            streams,
+            outbox,
+            keys,
+            ..
+        } = self;
+        let (buf, head) = &mut streams[id as usize];
         *head = 0;
-        buf.sort_unstable_by_key(|m| m.key());
+        if outbox.len() <= SORT_DIRECT {
+            std::mem::swap(buf, outbox);
+            outbox.clear();
+            buf.sort_unstable_by_key(|m| m.key());
+        } else {
+            // Large rounds (a million messages at N = 1 000): sort small
+            // (key, index) pairs, then move each message once. Keys are
+            // distinct (the scheduling order is unique), so the order is
+            // the same as sorting the messages themselves.
+            keys.clear();
+            keys.extend(outbox.iter().enumerate().map(|(i, m)| (m.key(), i as u32)));
+            keys.sort_unstable_by_key(|k| k.0);
+            buf.clear();
+            buf.extend(keys.iter().map(|&(_, i)| outbox[i as usize]));
+            outbox.clear();
+        }
         q.schedule_key(Slot::Stream(id), buf[0].key());
     }
 
