@@ -196,29 +196,30 @@ pub struct PointReport {
 impl PointReport {
     /// From a point's accumulation.
     pub fn new(point: &Point, agg: &PointAgg) -> PointReport {
-        let grid = |name: &str| -> Vec<f64> {
-            let Some(i) = RunMetrics::NAMES.iter().position(|m| *m == name) else {
-                return Vec::new();
-            };
-            let mut v = agg.values[i].clone();
-            v.sort_by(f64::total_cmp);
-            if v.is_empty() {
-                return v;
-            }
-            (0..=ECDF_STEPS)
-                .filter_map(|k| quantile_sorted(&v, k as f64 / ECDF_STEPS as f64))
-                .collect()
-        };
+        let ecdf_of = ["rendezvous_time", "arrival_spread"]
+            .map(|name| RunMetrics::NAMES.iter().position(|m| *m == name));
+        let mut ecdf: [Vec<f64>; 2] = Default::default();
+        let metrics = agg
+            .values
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let mut sorted = v.clone();
+                let summary = summarize(&mut sorted); // sorts `sorted`
+                if let Some(k) = ecdf_of.iter().position(|e| *e == Some(i)) {
+                    ecdf[k] = (0..=ECDF_STEPS)
+                        .filter_map(|s| quantile_sorted(&sorted, s as f64 / ECDF_STEPS as f64))
+                        .collect();
+                }
+                summary
+            })
+            .collect();
         PointReport {
             params: point.params.clone(),
             runs: agg.runs,
             successes: agg.successes,
-            metrics: agg
-                .values
-                .iter()
-                .map(|v| summarize(&mut v.clone()))
-                .collect(),
-            ecdf: [grid("rendezvous_time"), grid("arrival_spread")],
+            metrics,
+            ecdf,
         }
     }
 

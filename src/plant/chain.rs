@@ -18,6 +18,23 @@ pub const MAX_ORDER: usize = 4;
 /// State of one axis; components beyond `n` are zero.
 pub type AxisState = [f64; MAX_ORDER];
 
+/// Φ(τ) x over the first `n` components (inlined, so a constant `n` gives
+/// constant trip counts).
+#[inline(always)]
+fn free_flow(x: &AxisState, tau: f64, n: usize) -> AxisState {
+    let mut out = [0.0; MAX_ORDER];
+    for (i, o) in out.iter_mut().enumerate().take(n) {
+        let mut s = 0.0;
+        let mut pw = 1.0; // τ^(j−i)/(j−i)!
+        for (k, xj) in x.iter().enumerate().take(n).skip(i) {
+            s += xj * pw;
+            pw *= tau / (k - i + 1) as f64;
+        }
+        *o = s;
+    }
+    out
+}
+
 fn factorial(k: usize) -> f64 {
     (1..=k).map(|i| i as f64).product()
 }
@@ -70,17 +87,7 @@ impl Chain {
 
     /// Φ(τ) x: the free flow.
     pub fn free_flow(&self, x: &AxisState, tau: f64) -> AxisState {
-        let mut out = [0.0; MAX_ORDER];
-        for (i, o) in out.iter_mut().enumerate().take(self.n) {
-            let mut s = 0.0;
-            let mut pw = 1.0; // τ^(j−i)/(j−i)!
-            for (k, xj) in x.iter().enumerate().take(self.n).skip(i) {
-                s += xj * pw;
-                pw *= tau / (k - i + 1) as f64;
-            }
-            *o = s;
-        }
-        out
+        free_flow(x, tau, self.n)
     }
 
     /// Exact state after `tau` under input `u` (polynomial in local time).
@@ -133,17 +140,7 @@ impl Chain {
     #[inline(always)]
     fn plan_n<const N: usize>(&self, x: &AxisState, goal: &AxisState, t: f64) -> (Poly, f64) {
         const FACT: [f64; MAX_ORDER] = [1.0, 1.0, 2.0, 6.0];
-        // Φ(T) x.
-        let mut phi = [0.0; N];
-        for (i, o) in phi.iter_mut().enumerate() {
-            let mut s = 0.0;
-            let mut pw = 1.0; // τ^(j−i)/(j−i)!
-            for (k, xj) in x.iter().enumerate().take(N).skip(i) {
-                s += xj * pw;
-                pw *= t / (k - i + 1) as f64;
-            }
-            *o = s;
-        }
+        let phi = free_flow(x, t, N);
         // T^(n−i−1/2) and T^(−1/2−k) from one square root and integer powers
         // (powf dominated the profile).
         let root = t.sqrt();
@@ -260,20 +257,15 @@ impl Plant for ChainPlant {
         // Per axis in place: the composed default copies every axis's
         // polynomials three times per event.
         for ax in 0..self.d {
-            let u = if coasting {
-                Poly::zero()
-            } else {
-                plan[ax].scale(f[ax])
-            };
-            x[ax] = self.chain.flow(&x[ax], &u, tau);
-        }
-        if !coasting {
-            for ax in 0..self.d {
-                let u = plan[ax].scale(f[ax]);
-                s.energy += 0.5 * u.integral_of_square(tau);
-                s.peak = s.peak.max(u.max_abs_on(tau));
-                plan[ax] = plan[ax].shift(tau);
+            if coasting {
+                x[ax] = self.chain.flow(&x[ax], &Poly::zero(), tau);
+                continue;
             }
+            let u = plan[ax].scale(f[ax]);
+            x[ax] = self.chain.flow(&x[ax], &u, tau);
+            s.energy += 0.5 * u.integral_of_square(tau);
+            s.peak = s.peak.max(u.max_abs_on(tau));
+            plan[ax] = plan[ax].shift(tau);
         }
     }
     #[inline]
