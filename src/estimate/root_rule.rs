@@ -160,20 +160,7 @@ impl RootRule {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// Coefficients (lowest first) of Π (x − r_i) for real roots.
-    fn from_roots(roots: &[f64]) -> Vec<f64> {
-        let mut c = vec![1.0];
-        for &r in roots {
-            let mut next = vec![0.0; c.len() + 1];
-            for (k, &ck) in c.iter().enumerate() {
-                next[k + 1] += ck;
-                next[k] -= r * ck;
-            }
-            c = next;
-        }
-        c
-    }
+    use crate::poly::roots::from_roots;
 
     fn sorted_real(c: &[f64]) -> Vec<f64> {
         let mut out = Vec::new();

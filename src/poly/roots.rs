@@ -141,23 +141,24 @@ fn roots_of_companion(c: &[f64], out: &mut Vec<Complex<f64>>, balanced: bool) {
     out.retain(|z| z.re.is_finite() && z.im.is_finite());
 }
 
+/// Coefficients (lowest first) of Π (x − r_i) for real roots (tests).
+#[cfg(test)]
+pub(crate) fn from_roots(roots: &[f64]) -> Vec<f64> {
+    let mut c = vec![1.0];
+    for &r in roots {
+        let mut next = vec![0.0; c.len() + 1];
+        for (k, &ck) in c.iter().enumerate() {
+            next[k + 1] += ck;
+            next[k] -= r * ck;
+        }
+        c = next;
+    }
+    c
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// Coefficients (lowest first) of Π (x − r_i).
-    fn from_roots(roots: &[f64]) -> Vec<f64> {
-        let mut c = vec![1.0];
-        for &r in roots {
-            let mut next = vec![0.0; c.len() + 1];
-            for (k, &ck) in c.iter().enumerate() {
-                next[k + 1] += ck;
-                next[k] -= r * ck;
-            }
-            c = next;
-        }
-        c
-    }
 
     #[test]
     fn balancing_keeps_a_four_fold_root_tight() {

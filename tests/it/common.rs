@@ -106,3 +106,22 @@ pub fn inline_points(doc: serde_json::Value) -> Vec<Point> {
         .points()
         .unwrap()
 }
+
+/// A JSON file's value.
+pub fn read_json(p: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+/// A shipped experiment (path relative to the crate root) with its
+/// model-file paths made absolute, so the document can be written anywhere.
+pub fn relocatable(path: &str) -> serde_json::Value {
+    let file = root().join(path);
+    let mut doc = read_json(&file);
+    let dir = file.parent().unwrap().to_path_buf();
+    for key in rendezvous::experiment::MODEL_KEYS {
+        if let Some(rel) = doc[key].as_str() {
+            doc[key] = serde_json::json!(dir.join(rel).to_string_lossy());
+        }
+    }
+    doc
+}

@@ -2,17 +2,13 @@
 //! generated from the loader's types, committed, and accepting exactly the
 //! shipped files' shapes; `rendezvous list`.
 
-use crate::common::{all_shipped, root};
+use crate::common::{all_shipped, read_json, relocatable, root};
 use crate::montecarlo::bin;
 use serde_json::{Value, json};
 
 fn generated() -> Value {
     let a = bin().arg("schema").assert().success();
     serde_json::from_slice(&a.get_output().stdout).unwrap()
-}
-
-fn read(p: &std::path::Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
 }
 
 /// A validator for `$defs/<def>` of the schema (the root when `None`).
@@ -32,7 +28,7 @@ fn validator(schema: &Value, def: Option<&str>) -> jsonschema::Validator {
 /// `cargo run -- schema > schema/experiment.schema.json`).
 #[test]
 fn committed_schema_is_the_generated_one() {
-    let committed = read(&root().join("schema/experiment.schema.json"));
+    let committed = read_json(&root().join("schema/experiment.schema.json"));
     assert_eq!(committed, generated());
     assert_eq!(
         committed["$schema"],
@@ -47,7 +43,7 @@ fn shipped_files_validate_and_bad_ones_do_not() {
     let schema = generated();
     let exp = validator(&schema, None);
     for f in all_shipped() {
-        let v = read(&f);
+        let v = read_json(&f);
         let errors: Vec<String> = exp.iter_errors(&v).map(|e| e.to_string()).collect();
         assert!(errors.is_empty(), "{}: {errors:?}", f.display());
     }
@@ -63,7 +59,7 @@ fn shipped_files_validate_and_bad_ones_do_not() {
             let p = e.unwrap().path();
             if p.extension().is_some_and(|x| x == "json") && !p.to_string_lossy().contains("delays")
             {
-                let v = read(&p);
+                let v = read_json(&p);
                 let errors: Vec<String> = val.iter_errors(&v).map(|e| e.to_string()).collect();
                 assert!(errors.is_empty(), "{}: {errors:?}", p.display());
                 n += 1;
@@ -71,7 +67,7 @@ fn shipped_files_validate_and_bad_ones_do_not() {
         }
         assert!(n > 0, "{dir}");
     }
-    let good = read(&root().join("experiments/thesis-3.1.2-central.json"));
+    let good = read_json(&root().join("experiments/thesis-3.1.2-central.json"));
     assert!(exp.is_valid(&good));
     let mut unknown = good.clone();
     unknown["protocol"]["tf00"] = json!(20);
@@ -90,15 +86,11 @@ fn shipped_files_validate_and_bad_ones_do_not() {
 #[test]
 fn schema_keys_are_accepted_and_ignored() {
     let tmp = tempfile::tempdir().unwrap();
-    let mut doc = read(&root().join("experiments/thesis-3.1.1.json"));
+    let mut doc = relocatable("experiments/thesis-3.1.1.json");
     doc["$schema"] = json!("../schema/experiment.schema.json");
-    let mut net = read(&root().join("models/network/perfect.json"));
+    let mut net = read_json(&root().join("models/network/perfect.json"));
     net["$schema"] = json!("experiment.schema.json#/$defs/NetworkModel");
     std::fs::write(tmp.path().join("net.json"), net.to_string()).unwrap();
-    for key in ["dynamics", "target", "disturbance"] {
-        let rel = doc[key].as_str().unwrap().to_string();
-        doc[key] = json!(root().join("experiments").join(rel).to_string_lossy());
-    }
     doc["network"] = json!("net.json");
     let f = tmp.path().join("e.json");
     std::fs::write(&f, doc.to_string()).unwrap();
@@ -119,7 +111,7 @@ fn list_names_every_shipped_experiment() {
             .lines()
             .find(|l| l.contains(&name))
             .unwrap_or_else(|| panic!("{name}"));
-        let desc = read(&f)["description"].as_str().unwrap().to_string();
+        let desc = read_json(&f)["description"].as_str().unwrap().to_string();
         let head: String = desc.chars().take(15).collect();
         assert!(line.contains(&head), "{line}");
     }

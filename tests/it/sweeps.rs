@@ -2,7 +2,7 @@
 //! paired axes, labels, seed policies, what cannot be swept or patched, the
 //! per-invocation run limit, traced runs and the resolved document.
 
-use crate::common::root;
+use crate::common::{read_json, relocatable};
 use crate::montecarlo::bin;
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
@@ -10,21 +10,12 @@ use std::path::{Path, PathBuf};
 /// thesis-3.1.1 with `edit` applied, written into `dir` (model paths made
 /// absolute).
 fn experiment(dir: &Path, name: &str, edit: impl FnOnce(&mut Value)) -> PathBuf {
-    let src = root().join("experiments/thesis-3.1.1.json");
-    let mut doc: Value = serde_json::from_str(&std::fs::read_to_string(&src).unwrap()).unwrap();
-    for key in ["dynamics", "target", "network", "disturbance"] {
-        let rel = doc[key].as_str().unwrap().to_string();
-        doc[key] = json!(root().join("experiments").join(rel).to_string_lossy());
-    }
+    let mut doc = relocatable("experiments/thesis-3.1.1.json");
     doc["runs"] = json!(4);
     edit(&mut doc);
     let file = dir.join(format!("{name}.json"));
     std::fs::write(&file, serde_json::to_string_pretty(&doc).unwrap()).unwrap();
     file
-}
-
-fn json_file(p: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
 }
 
 fn stderr_of(a: &assert_cmd::assert::Assert) -> String {
@@ -51,7 +42,7 @@ fn axes_follow_the_file_with_pairs_and_labels() {
         .arg(&out)
         .assert()
         .success();
-    let s = json_file(&out.join("summary.json"));
+    let s = read_json(&out.join("summary.json"));
     let params: Vec<Value> = s["points"]
         .as_array()
         .unwrap()
@@ -76,7 +67,7 @@ fn axes_follow_the_file_with_pairs_and_labels() {
     );
     let row = runs.lines().find(|l| l.starts_with("3,0,")).unwrap();
     assert!(row.ends_with(",late,late,0.02"), "{row}");
-    let doc = json_file(&out.join("experiment.json"));
+    let doc = read_json(&out.join("experiment.json"));
     assert_eq!(
         doc["document"]["sweep"]["protocol.tf0+protocol.t_max"][1]["$value"],
         json!([24, 72])
@@ -291,7 +282,7 @@ fn validate_print_is_the_resolved_document_of_the_run() {
         .arg(&out)
         .assert()
         .success();
-    let record = json_file(&out.join("experiment.json"));
+    let record = read_json(&out.join("experiment.json"));
     let mut expect = printed.clone();
     expect["runs"] = json!(2);
     assert_eq!(record["document"], expect);
@@ -322,14 +313,9 @@ fn svg_texts(path: &Path) -> (f64, Vec<(f64, f64, String)>) {
 #[test]
 fn sweep_figures_draw_levels_categories_heatmaps_and_ecdfs() {
     let tmp = tempfile::tempdir().unwrap();
-    let src = root().join("experiments/central-downlink-delay.json");
-    let base: Value = serde_json::from_str(&std::fs::read_to_string(&src).unwrap()).unwrap();
+    let base = relocatable("experiments/central-downlink-delay.json");
     let write = |name: &str, edit: &dyn Fn(&mut Value)| {
         let mut d = base.clone();
-        for key in ["dynamics", "target", "disturbance"] {
-            let rel = d[key].as_str().unwrap().to_string();
-            d[key] = json!(root().join("experiments").join(rel).to_string_lossy());
-        }
         d["runs"] = json!(20);
         edit(&mut d);
         let f = tmp.path().join(format!("{name}.json"));
@@ -390,10 +376,6 @@ fn sweep_figures_draw_levels_categories_heatmaps_and_ecdfs() {
     let f = tmp.path().join("bad.json");
     let mut d = base.clone();
     d["plot"] = json!({"x": "protocol.tf0"});
-    for key in ["dynamics", "target", "disturbance"] {
-        let rel = d[key].as_str().unwrap().to_string();
-        d[key] = json!(root().join("experiments").join(rel).to_string_lossy());
-    }
     std::fs::write(&f, d.to_string()).unwrap();
     let a = bin().arg("validate").arg(&f).assert().code(2);
     assert!(stderr_of(&a).contains("`plot.x`"));
