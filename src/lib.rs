@@ -41,6 +41,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod actuation;
+pub mod app;
 pub mod batch;
 pub mod estimate;
 pub mod experiment;

@@ -13,8 +13,8 @@ mod run;
 use anyhow::Result;
 use args::{Cli, Command};
 use clap::Parser;
+use rendezvous::app::{self, Patch};
 use rendezvous::experiment::{Document, InputError, parse_value};
-use serde_json::json;
 use std::path::Path;
 use std::process::ExitCode;
 
@@ -54,7 +54,8 @@ pub(crate) fn load(
     runs: Option<u64>,
     seed: Option<u64>,
 ) -> Result<Document> {
-    let mut doc = Document::load(experiment)?;
+    let doc = Document::load(experiment)?;
+    let mut patches = Vec::with_capacity(set.len());
     for s in set {
         let Some((path, value)) = s.split_once('=') else {
             return Err(flag(
@@ -62,22 +63,13 @@ pub(crate) fn load(
                 "expected PATH=VALUE, e.g. --set protocol.tf0=20",
             ));
         };
-        let origin = format!("{CLI} (--set {s})");
-        doc.check_not_swept(path.trim(), &origin)?;
-        doc.patch(path.trim(), parse_value(value.trim()), &origin)?;
+        patches.push(Patch {
+            path: path.trim().into(),
+            value: parse_value(value.trim()),
+            origin: format!("{CLI} (--set {s})"),
+        });
     }
-    // The file's own batch settings must be valid even when flags replace them.
-    doc.batch()?;
-    if let Some(r) = runs {
-        if r == 0 {
-            return Err(flag("--runs", "expected at least 1"));
-        }
-        doc.patch("runs", json!(r), CLI)?;
-    }
-    if let Some(s) = seed {
-        doc.patch("seed", json!(s), CLI)?;
-    }
-    Ok(doc)
+    app::load(doc, &patches, runs, seed, CLI).map_err(run::app_error)
 }
 
 fn dispatch(cli: Cli) -> Result<ExitCode> {
@@ -105,10 +97,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             ))
         }
         Command::Fuse { rounds } => {
-            let shown = rounds.display().to_string();
-            let text = std::fs::read_to_string(&rounds)
-                .map_err(|e| InputError::new(&shown, "", format!("cannot read file: {e}")))?;
-            let input = rendezvous::protocol::fuse::parse(&text, &shown)?;
+            let input = rendezvous::protocol::fuse::read(&rounds)?;
             let out = rendezvous::protocol::fuse::replay(&input);
             print_out(&serde_json::to_string_pretty(&out)?)
         }

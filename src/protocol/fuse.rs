@@ -93,6 +93,14 @@ impl Fleet for Replay {
     }
 }
 
+/// Reads, parses and checks a `fuse` input file.
+pub fn read(path: &std::path::Path) -> Result<FuseInput, InputError> {
+    let shown = path.display().to_string();
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| InputError::new(&shown, "", format!("cannot read file: {e}")))?;
+    parse(&text, &shown)
+}
+
 /// Parses and checks a `fuse` input document.
 pub fn parse(text: &str, file: &str) -> Result<FuseInput, InputError> {
     let de = &mut serde_json::Deserializer::from_str(text);
