@@ -19,6 +19,8 @@ pub const RUNS_CSV_METRICS: usize = 11;
 
 /// A metric's value type: a count or an optional real.
 pub trait MetricValue: Copy {
+    /// Whether it is a real number (else a count).
+    const REAL: bool;
     /// As written to outputs.
     fn value(self) -> Option<f64>;
     /// Read back from a CSV cell (empty: undefined).
@@ -26,6 +28,7 @@ pub trait MetricValue: Copy {
 }
 
 impl MetricValue for u64 {
+    const REAL: bool = false;
     fn value(self) -> Option<f64> {
         Some(self as f64)
     }
@@ -35,6 +38,7 @@ impl MetricValue for u64 {
 }
 
 impl MetricValue for Option<u64> {
+    const REAL: bool = false;
     fn value(self) -> Option<f64> {
         self.map(|v| v as f64)
     }
@@ -48,6 +52,7 @@ impl MetricValue for Option<u64> {
 }
 
 impl MetricValue for Option<f64> {
+    const REAL: bool = true;
     fn value(self) -> Option<f64> {
         self
     }
@@ -73,6 +78,10 @@ macro_rules! run_metrics {
         impl RunMetrics {
             /// Metric names, in output order.
             pub const NAMES: &'static [&'static str] = &[$(stringify!($name)),*];
+
+            /// Whether each metric is a real number (else a count), in
+            /// [`RunMetrics::NAMES`] order.
+            pub const REAL: &'static [bool] = &[$(<$ty as MetricValue>::REAL),*];
 
             /// Values in [`RunMetrics::NAMES`] order.
             pub fn values(&self) -> [Option<f64>; Self::NAMES.len()] {

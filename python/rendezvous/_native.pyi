@@ -1,0 +1,30 @@
+"""Type stubs of the native module (the Rust half of the package)."""
+
+from typing import List, Optional, Tuple
+
+VERSION: str
+REAL_METRICS: List[str]  # metrics that are real numbers (the rest are counts)
+
+def validate(
+    path: Optional[str],
+    document: Optional[str],
+    base: str,
+    set: List[Tuple[str, str]],
+) -> str: ...
+def run(
+    path: Optional[str],
+    document: Optional[str],
+    base: str,
+    set: List[Tuple[str, str]],
+    runs: Optional[int],
+    seed: Optional[int],
+    threads: Optional[int],
+    trace: int,
+    trace_runs: List[Tuple[int, int]],
+    out: str,
+    force: bool,
+    progress: bool,
+    command: List[str],
+) -> bool: ...
+def fuse(path: Optional[str], text: Optional[str]) -> str: ...
+def schema() -> str: ...
