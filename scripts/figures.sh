@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Regenerates docs/figures/ (the figures the README shows) with the release
-# binary: run 0 of four thesis scenarios and three sweeps.
+# binary: run 0 of four thesis scenarios and five sweeps.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --quiet
@@ -28,3 +28,5 @@ one thesis-3.2.3b trajectories tf
 sweep thesis-3.3.1-disturbance-sweep 1000 success overlay
 sweep thesis-3.3.2-delay-sweep 1000 success spread ecdf
 sweep central-downlink-delay 1000 success
+sweep protocol-delay-comparison 2000 success
+sweep protocol-delay-comparison-central 2000 success

@@ -139,6 +139,9 @@ run_metrics! {
     downlinks_stale: Option<u64>,
     /// Downlinks lost (central unit with `downlink_loss`).
     downlinks_lost: Option<u64>,
+    /// Late messages that entered a table (`protocol.delayed.late: accept`,
+    /// SPEC §17; also counted in messages_late).
+    messages_late_applied: Option<u64>,
 }
 
 /// A value that must be finite: a NaN or infinity fails loudly in debug
@@ -222,6 +225,7 @@ impl RunMetrics {
                 .downlink_loss
                 .is_some()
                 .then_some(c.downlinks_lost),
+            messages_late_applied: sc.delayed.late_accept.then_some(c.late_applied),
         };
         m.success = finite
             && all_arrived
@@ -255,6 +259,7 @@ mod tests {
             max_terminal_speed_error: None,
             downlinks_stale: Some(2),
             downlinks_lost: None,
+            messages_late_applied: Some(3),
         };
         let cells: Vec<String> = m
             .values()

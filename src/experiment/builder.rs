@@ -64,6 +64,7 @@ impl ScenarioBuilder {
                     t_max: None,
                     estimator: EstimatorKind::Plan,
                     fusion: FusionCfg::default(),
+                    delayed: Default::default(),
                 },
                 agents: Some(Vec::new()),
                 fleet: None,

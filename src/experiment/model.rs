@@ -108,6 +108,10 @@ pub struct ProtocolCfg {
     /// Fusion rule and fallback.
     #[serde(default)]
     pub fusion: FusionCfg,
+    /// Variants for delayed and lost messages (SPEC §17); every default is
+    /// the thesis protocol.
+    #[serde(default)]
+    pub delayed: crate::protocol::delayed::DelayedCfg,
 }
 
 /// One agent's initial state (unset derivatives are 0: at rest).

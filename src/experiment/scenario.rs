@@ -55,6 +55,8 @@ pub struct Scenario {
     pub network: NetworkModel,
     /// Timeout h_max (s).
     pub h_max: f64,
+    /// The protocol variant for delayed and lost messages (SPEC §17).
+    pub delayed: crate::protocol::delayed::Delayed,
     /// Disturbance.
     pub disturbance: Disturbance,
     /// Success: largest spread (s).
@@ -80,6 +82,18 @@ impl Scenario {
     #[inline]
     pub fn target_at(&self, axis: usize, t: f64) -> f64 {
         self.target_p0[axis] + self.target_v[axis] * (t - self.clock.t0)
+    }
+
+    /// What the topology is built with.
+    pub fn topology_setup(&self) -> crate::topology::Setup {
+        crate::topology::Setup {
+            rule: self.rule,
+            fallback: self.fallback,
+            delayed: self.delayed,
+            h_max: self.h_max,
+            comm_period: self.clock.m.map_or(0.0, |m| m as f64 * self.clock.du),
+            t_freeze: self.t_freeze,
+        }
     }
 
     /// What the estimator is built from.

@@ -11,6 +11,7 @@ use crate::estimate::Setup;
 use crate::network::delay::LinkShape;
 use crate::plant::chain::{ChainPlant, MAX_ORDER};
 use crate::plant::{AnyPlant, AnyState, MAX_AXES};
+use crate::protocol::delayed::Delayed;
 use crate::time::Clock;
 
 /// Largest fleet.
@@ -150,6 +151,13 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
         }
         None => dc,
     };
+    let delayed = Delayed::validate(&p.delayed, &c, h_max, m.map(|m| m as f64 * du))?;
+    if delayed.commit.is_some() && net.decision.is_some() {
+        return Err(c.err(
+            "protocol.delayed.commit",
+            "a commit delay fixes when the central unit decides (t_k + d); remove network.decision or the commit delay",
+        ));
+    }
 
     // Agents.
     let initial = agents(e, &c, n, d)?;
@@ -201,6 +209,7 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
         fallback: p.fusion.fallback,
         network: net.clone(),
         h_max,
+        delayed,
         disturbance: e.disturbance.clone(),
         max_spread,
         max_miss,

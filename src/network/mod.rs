@@ -119,8 +119,6 @@ impl std::fmt::Debug for NodeId {
 pub struct Msg {
     /// Arrival time.
     pub time: Time,
-    /// The agent it ranks by at equal times (receiver; sender for uplinks).
-    pub order: u32,
     /// Scheduling order.
     pub seq: u64,
     /// Receiver.
@@ -133,8 +131,13 @@ pub struct Msg {
     pub round: u32,
     /// When the origin sent it.
     pub sent_at: Time,
+    /// The origin's ETA rate ρ when it sent it (SPEC §17).
+    pub rho: f64,
     /// Hops travelled (1: sent by its origin).
     pub hops: u8,
+    /// Later than its receiver's timeout for its round (delivered only
+    /// when a protocol variant accepts or observes late messages).
+    pub late: bool,
     /// The sender's sequence number (a central unit's decision number; 0
     /// for ETAs).
     pub stamp: u32,
@@ -142,10 +145,23 @@ pub struct Msg {
     pub value: f64,
 }
 
+impl Msg {
+    /// The agent it ranks by at equal times: its receiver, or its sender
+    /// for an uplink to an infrastructure node (SPEC §3).
+    #[inline]
+    pub fn order(&self) -> u32 {
+        match (self.to.node(), self.sender.node()) {
+            (Node::Agent(j), _) => j,
+            (Node::Infra(_), Node::Agent(i)) => i,
+            (Node::Infra(_), Node::Infra(_)) => 0,
+        }
+    }
+}
+
 impl Keyed for Msg {
     #[inline]
     fn key(&self) -> Key {
-        Key::new(self.time, Kind::Message, self.order, self.seq)
+        Key::new(self.time, Kind::Message, self.order(), self.seq)
     }
     #[inline]
     fn set_seq(&mut self, seq: u64) {
@@ -168,6 +184,22 @@ pub struct Counters {
     pub downlinks_stale: u64,
     /// Downlinks lost.
     pub downlinks_lost: u64,
+    /// Late messages that entered a table (SPEC §17, `late: accept`).
+    pub late_applied: u64,
+}
+
+/// What one ETA message carries besides its addresses, and how its
+/// receiver classifies it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Out {
+    /// The ETA.
+    pub value: f64,
+    /// The sender's ETA rate ρ.
+    pub rho: f64,
+    /// The receiver's timeout for this round (h_max unless adaptive).
+    pub timeout: f64,
+    /// Deliver late messages too (flagged `late`).
+    pub keep_late: bool,
 }
 
 /// A timer request of a topology handler: (timer id, ranking agent, when;
@@ -202,9 +234,10 @@ impl Net<'_> {
 
     /// Sends a counted message from agent `from` to `to` on link `link` at
     /// time `t` in round `round`: one loss draw then one delay draw (always
-    /// both, SPEC §4), classified as lost, late or delivered; delivered ones
-    /// are queued.
-    pub fn send(&mut self, t: Time, round: u32, from: usize, to: NodeId, link: usize, value: f64) {
+    /// both, SPEC §4), classified as lost, late (later than `out.timeout`)
+    /// or delivered; delivered ones are queued, and late ones too when
+    /// `out.keep_late`.
+    pub fn send(&mut self, t: Time, round: u32, from: usize, to: NodeId, link: usize, out: Out) {
         let lost = self.loss.get_mut().lost(self.rng, link);
         let h = self.delay.get().sample(
             self.rng,
@@ -215,15 +248,37 @@ impl Net<'_> {
             },
         );
         self.counters.sent += 1;
-        match h {
-            _ if lost => self.counters.lost += 1,
-            None => self.counters.lost += 1,
-            Some(h) if !(h <= self.h_max) => self.counters.late += 1,
+        let late = match h {
+            _ if lost => None,
+            None => None,
+            Some(h) if !(h <= out.timeout) => {
+                self.counters.late += 1;
+                out.keep_late.then_some((h, true))
+            }
             Some(h) => {
                 self.counters.delivered += 1;
-                let sender = NodeId::of_agent(from as u32);
-                self.post(Time(t.0 + h), t, round, sender, to, value, 0);
+                Some((h, false))
             }
+        };
+        if lost || h.is_none() {
+            self.counters.lost += 1;
+        }
+        if let Some((h, late)) = late {
+            let sender = NodeId::of_agent(from as u32);
+            self.streams.send(Msg {
+                time: Time(t.0 + h),
+                seq: 0,
+                to,
+                sender,
+                origin: sender,
+                round,
+                sent_at: t,
+                rho: out.rho,
+                hops: 1,
+                late,
+                stamp: 0,
+                value: out.value,
+            });
         }
     }
 
@@ -257,21 +312,17 @@ impl Net<'_> {
         value: f64,
         stamp: u32,
     ) {
-        let order = match (to.node(), sender.node()) {
-            (Node::Agent(j), _) => j,
-            (Node::Infra(_), Node::Agent(i)) => i,
-            (Node::Infra(_), Node::Infra(_)) => 0,
-        };
         self.streams.send(Msg {
             time: at,
-            order,
             seq: 0,
             to,
             sender,
             origin: sender,
             round,
             sent_at,
+            rho: 0.0,
             hops: 1,
+            late: false,
             stamp,
             value,
         });

@@ -191,7 +191,8 @@ pub fn replay(input: &FuseInput) -> FuseOutput {
         decision: (input.topology == TopologyKind::CentralUnit).then_some(input.decision),
         ..NetworkModel::default()
     };
-    let mut topo = AnyTopology::new(&model, input.rule, input.fallback);
+    let setup = crate::topology::Setup::thesis(input.rule, input.fallback, input.h_max);
+    let mut topo = AnyTopology::new(&model, &setup);
     topo.reset(n, input.initial_tf);
     let mut fleet = Replay {
         tf: vec![input.initial_tf; n],

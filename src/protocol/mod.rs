@@ -3,10 +3,12 @@
 //!
 //! * [`agent`] — one agent's exact state, plan and spending.
 //! * [`runner`] — [`Runner`]: one run over the kernel's queue.
+//! * [`delayed`] — the variants for delayed and lost messages (SPEC §17).
 //! * [`fuse`] — `rendezvous fuse`: the network part replayed from recorded
 //!   data, through the same `network_event` dispatch the runner uses.
 
 pub mod agent;
+pub mod delayed;
 pub mod fuse;
 pub mod runner;
 

@@ -163,7 +163,7 @@ impl<'a> Runner<'a> {
             agents: Vec::new(),
             queue: Queue::new(),
             net: NetState::new(&sc.network.loss),
-            topology: AnyTopology::new(&sc.network, sc.rule, sc.fallback),
+            topology: AnyTopology::new(&sc.network, &sc.topology_setup()),
             estimator: AnyEstimator::new(sc.estimator, &sc.estimator_setup()),
             dist_rngs: Vec::new(),
             factors: [1.0; MAX_AXES],

@@ -1,28 +1,28 @@
 //! All-to-all (thesis §3.1.2, second part): every agent i sends its ETA to
-//! every j ≠ i with independent delays; each receiver fuses its own table.
+//! every j ≠ i with independent delays; each receiver fuses its own table
+//! (`topology::peers`, which carries the protocol variants of SPEC §17).
 
-use super::{Fleet, Topology, reject_foreign_settings};
+use super::peers::Peers;
+use super::{Fleet, Setup, Topology, reject_foreign_settings};
 use crate::experiment::InputError;
 use crate::experiment::check::Check;
-use crate::network::fusion::{Fallback, Rule, Table};
+use crate::network::fusion::Table;
 use crate::network::{Msg, Net, NetworkModel, NodeId};
 use crate::time::Time;
 
 /// Largest all-to-all fleet (N² links per round).
 pub const MAX_AGENTS: usize = 2_000;
 
-/// All-to-all state: one fusion table per receiver.
+/// All-to-all state: one inbox per receiver, entry i for agent i.
 #[derive(Clone, Debug)]
 pub struct AllToAll {
-    rule: Rule,
-    fallback: Fallback,
-    tables: Vec<Table>,
+    peers: Peers,
 }
 
 impl AllToAll {
     /// Receiver r's table (for tests and traces).
     pub fn table(&self, r: usize) -> &Table {
-        &self.tables[r]
+        &self.peers.inboxes[r].table
     }
 }
 
@@ -40,11 +40,9 @@ impl Topology for AllToAll {
         Ok(())
     }
 
-    fn new(_model: &NetworkModel, rule: Rule, fallback: Fallback) -> Self {
+    fn new(_model: &NetworkModel, setup: &Setup) -> Self {
         AllToAll {
-            rule,
-            fallback,
-            tables: Vec::new(),
+            peers: Peers::new(setup),
         }
     }
 
@@ -53,44 +51,30 @@ impl Topology for AllToAll {
     }
 
     fn reset(&mut self, n: usize, tf0: f64) {
-        self.tables.resize_with(n, Table::default);
-        for t in &mut self.tables {
-            t.reset(n, tf0, self.rule);
-        }
+        self.peers.reset(n, tf0, |_| n);
     }
 
     fn round<F: Fleet>(&mut self, k: u32, t: Time, fleet: &mut F, net: &mut Net) {
         let n = fleet.len();
-        if self.fallback == Fallback::PreviousFinalTime {
-            for r in 0..n {
-                if fleet.listening(r, t) {
-                    self.tables[r].reset_except(Some(r), fleet.tf(r));
-                }
-            }
-        }
-        for i in 0..n {
-            if !fleet.listening(i, t) {
-                continue;
-            }
-            let eta = fleet.eta(i, k, t);
-            let fused = self.tables[i].set(i, eta);
-            fleet.propose(i, fused, t);
-            for j in 0..n {
+        let send = |i: usize, mut out: crate::network::Out, inboxes: &[_], net: &mut Net| {
+            for (j, inbox) in inboxes.iter().enumerate().take(n) {
                 if j != i {
-                    net.send(t, k, i, NodeId::of_agent(j as u32), i * n + j, eta);
+                    out.timeout = crate::protocol::delayed::Inbox::timeout(inbox);
+                    net.send(t, k, i, NodeId::of_agent(j as u32), i * n + j, out);
                 }
             }
-        }
+        };
+        self.peers.round(k, t, fleet, net, |i| i, send);
     }
 
-    fn deliver<F: Fleet>(&mut self, msg: &Msg, fleet: &mut F, _net: &mut Net) {
+    fn deliver<F: Fleet>(&mut self, msg: &Msg, fleet: &mut F, net: &mut Net) {
         let (Some(r), Some(from)) = (msg.to.agent(), msg.origin.agent()) else {
             return;
         };
-        if !fleet.listening(r, msg.time) {
-            return;
-        }
-        let fused = self.tables[r].set(from, msg.value);
-        fleet.propose(r, fused, msg.time);
+        self.peers.deliver(r, Some(from), msg, fleet, net);
+    }
+
+    fn timer<F: Fleet>(&mut self, id: u32, t: Time, fleet: &mut F, _net: &mut Net) {
+        self.peers.timer(id as usize, t, fleet, |s| s);
     }
 }

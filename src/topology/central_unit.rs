@@ -11,21 +11,25 @@
 //! `downlinks_stale`). An optional downlink loss model draws after the
 //! downlink's delay (`downlinks_lost`).
 
-use super::{Fleet, Topology, reject_foreign_settings};
+use super::{Fleet, Setup, Topology, reject_foreign_settings};
 use crate::experiment::InputError;
 use crate::experiment::check::Check;
 use crate::network::delay::{DelayModel, Link, LinkShape};
-use crate::network::fusion::{Fallback, Rule, Table};
 use crate::network::loss::LossModel;
+use crate::network::{Msg, Net, NetworkModel, Node, NodeId, Out};
+use crate::protocol::delayed::{EtaRates, Inbox, Receipt, fallback_reset};
 use crate::protocol::runner::tf_tolerance;
-use crate::network::{Msg, Net, NetworkModel, Node, NodeId};
 use crate::time::Time;
 use serde::{Deserialize, Serialize};
 
 /// The unit's node id.
 pub const UNIT: NodeId = NodeId::of_infra(0);
-/// Its deadline timer.
+/// Its deadline timer (decision `deadline`).
 const DEADLINE: u32 = 0;
+/// Its commit timer (SPEC §17 commit delay).
+const COMMIT: u32 = 1;
+/// Its timeout timer (predicted missing entries under on-arrival decisions).
+const TIMEOUT: u32 = 2;
 
 /// When the central unit decides.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema)]
@@ -41,8 +45,7 @@ pub enum Decision {
 /// Central-unit state.
 #[derive(Clone, Debug)]
 pub struct CentralUnit {
-    rule: Rule,
-    fallback: Fallback,
+    setup: Setup,
     deadline_mode: bool,
     downlink: Option<DelayModel>,
     downlink_loss: Option<LossModel>,
@@ -50,7 +53,8 @@ pub struct CentralUnit {
     seq: u32,
     /// Per agent, the number of the last decision it applied.
     applied: Vec<u32>,
-    table: Table,
+    inbox: Inbox,
+    rates: EtaRates,
     tf: f64,
     round: u32,
     sent: usize,
@@ -68,7 +72,7 @@ impl CentralUnit {
 
     fn decide<F: Fleet>(&mut self, t: Time, fleet: &mut F, net: &mut Net) {
         self.decided = true;
-        let fused = self.table.fused();
+        let fused = self.inbox.table.fused();
         if (fused - self.tf).abs() <= tf_tolerance(self.tf) {
             return;
         }
@@ -158,16 +162,16 @@ impl Topology for CentralUnit {
         Ok(())
     }
 
-    fn new(model: &NetworkModel, rule: Rule, fallback: Fallback) -> Self {
+    fn new(model: &NetworkModel, setup: &Setup) -> Self {
         CentralUnit {
-            rule,
-            fallback,
+            setup: *setup,
             deadline_mode: model.decision == Some(Decision::Deadline),
             downlink: model.downlink_delay.clone(),
             downlink_loss: model.downlink_loss.clone(),
             seq: 0,
             applied: Vec::new(),
-            table: Table::default(),
+            inbox: Inbox::default(),
+            rates: EtaRates::default(),
             tf: 0.0,
             round: 0,
             sent: 0,
@@ -182,7 +186,9 @@ impl Topology for CentralUnit {
     }
 
     fn reset(&mut self, n: usize, tf0: f64) {
-        self.table.reset(n, tf0, self.rule);
+        let s = &self.setup;
+        self.inbox.reset(n, tf0, s.rule, &s.delayed, s.h_max);
+        self.rates.reset(n, s.comm_period);
         self.tf = tf0;
         self.round = 0;
         self.sent = 0;
@@ -198,41 +204,69 @@ impl Topology for CentralUnit {
     }
 
     fn round<F: Fleet>(&mut self, k: u32, t: Time, fleet: &mut F, net: &mut Net) {
-        if self.fallback == Fallback::PreviousFinalTime {
-            self.table.reset_except(None, self.tf);
-        }
+        let s = &self.setup;
+        let policy = &s.delayed;
+        let reset = fallback_reset(s.fallback, None, self.tf);
+        self.inbox.begin_round(k, t.0, policy, s.h_max, reset);
         self.round = k;
         self.sent = 0;
         self.arrived = 0;
+        let keep_late = policy.keeps_late();
         for i in 0..fleet.len() {
             if fleet.listening(i, t) {
                 let eta = fleet.eta(i, k, t);
-                net.send(t, k, i, UNIT, i, eta);
+                let out = Out {
+                    value: eta,
+                    rho: self.rates.rate(i, eta),
+                    timeout: self.inbox.timeout(),
+                    keep_late,
+                };
+                net.send(t, k, i, UNIT, i, out);
                 self.sent += 1;
             }
         }
         self.decided = false;
-        if self.deadline_mode {
+        if let Some(d) = policy.commit {
+            // The unit decides at the common commit instant.
+            net.set_timer(COMMIT, 0, Time(t.0 + d));
+        } else if self.deadline_mode {
             if self.sent == 0 {
                 self.decided = true;
             } else {
                 // Cancelled early if every message sent this round arrives.
-                net.set_timer(DEADLINE, 0, Time(t.0 + net.h_max()));
+                net.set_timer(DEADLINE, 0, Time(t.0 + self.inbox.timeout()));
             }
+        } else if policy.predict {
+            net.set_timer(TIMEOUT, 0, Time(t.0 + self.inbox.timeout()));
         }
     }
 
     fn deliver<F: Fleet>(&mut self, msg: &Msg, fleet: &mut F, net: &mut Net) {
-        match (msg.to.node(), msg.origin.agent()) {
+        let from = match (msg.to.node(), msg.origin.agent()) {
             (Node::Agent(i), _) => {
-                self.apply(i as usize, msg.stamp, msg.value, msg.time, fleet, net)
+                return self.apply(i as usize, msg.stamp, msg.value, msg.time, fleet, net);
             }
-            (Node::Infra(_), None) => {}
-            (Node::Infra(_), Some(from)) => {
-                self.table.set(from, msg.value);
-                if !self.deadline_mode {
+            (Node::Infra(_), None) => return,
+            (Node::Infra(_), Some(from)) => from,
+        };
+        let policy = self.setup.delayed;
+        self.inbox.observe(&policy, msg.time.0 - msg.sent_at.0);
+        match self.inbox.receive(from, msg, &policy, net.counters()) {
+            Receipt::Ignored | Receipt::Waiting => {}
+            // A commit delay, or on-arrival decisions: decide now.
+            Receipt::Apply(_) if policy.commit.is_some() || !self.deadline_mode => {
+                self.decide(msg.time, fleet, net)
+            }
+            // Deadline decisions: a late message is applied once its
+            // round's deadline has passed; timely ones count towards the
+            // early decision.
+            Receipt::Apply(_) if msg.late => {
+                if self.decided || msg.round < self.round {
                     self.decide(msg.time, fleet, net);
-                } else if msg.round == self.round && !self.decided {
+                }
+            }
+            Receipt::Apply(_) => {
+                if msg.round == self.round && !self.decided {
                     self.arrived += 1;
                     if self.arrived == self.sent {
                         net.cancel_timer(DEADLINE);
@@ -244,8 +278,15 @@ impl Topology for CentralUnit {
     }
 
     fn timer<F: Fleet>(&mut self, _id: u32, t: Time, fleet: &mut F, net: &mut Net) {
-        if !self.decided {
+        if self.decided && self.setup.delayed.commit.is_none() && self.deadline_mode {
+            return;
+        }
+        let policy = self.setup.delayed;
+        // Predictions (if any) and the commit's bookkeeping.
+        let committed = self.inbox.commit(&policy, |s| !fleet.en_route(s));
+        if committed.is_some() || !self.decided {
             self.decide(t, fleet, net);
         }
     }
 }
+

@@ -10,10 +10,11 @@
 //! Relaying, the position-dependent kinds (k-nearest, geometric) and
 //! Erdős–Rényi graphs are not implemented yet and are refused at validation.
 
-use super::{Fleet, Topology, reject_foreign_settings};
+use super::peers::Peers;
+use super::{Fleet, Setup, Topology, reject_foreign_settings};
 use crate::experiment::InputError;
 use crate::experiment::check::Check;
-use crate::network::fusion::{Fallback, Rule, Table};
+use crate::network::fusion::Table;
 use crate::network::{Msg, Net, NetworkModel, NodeId};
 use crate::time::Time;
 use serde::{Deserialize, Serialize};
@@ -67,8 +68,6 @@ impl GraphSpec {
 #[derive(Clone, Debug)]
 pub struct Graph {
     spec: GraphSpec,
-    rule: Rule,
-    fallback: Fallback,
     /// Out-neighbours of i: `out[out_off[i]..out_off[i + 1]]`, ascending.
     out_off: Vec<usize>,
     out: Vec<usize>,
@@ -76,7 +75,7 @@ pub struct Graph {
     /// ascending: `held[held_off[i]..held_off[i + 1]]`.
     held_off: Vec<usize>,
     held: Vec<usize>,
-    tables: Vec<Table>,
+    peers: Peers,
     n: usize,
 }
 
@@ -119,7 +118,7 @@ impl Graph {
 
     /// Receiver r's table (for tests and traces).
     pub fn table(&self, r: usize) -> &Table {
-        &self.tables[r]
+        &self.peers.inboxes[r].table
     }
 }
 
@@ -152,16 +151,14 @@ impl Topology for Graph {
         }
     }
 
-    fn new(model: &NetworkModel, rule: Rule, fallback: Fallback) -> Self {
+    fn new(model: &NetworkModel, setup: &Setup) -> Self {
         Graph {
             spec: model.graph.clone().unwrap_or(GraphSpec::Ring),
-            rule,
-            fallback,
             out_off: Vec::new(),
             out: Vec::new(),
             held_off: Vec::new(),
             held: Vec::new(),
-            tables: Vec::new(),
+            peers: Peers::new(setup),
             n: usize::MAX,
         }
     }
@@ -174,56 +171,50 @@ impl Topology for Graph {
         if self.n != n {
             self.build(n);
         }
-        self.tables.resize_with(n, Table::default);
-        for r in 0..n {
-            let held = self.held_off[r + 1] - self.held_off[r];
-            self.tables[r].reset(held, tf0, self.rule);
-        }
+        let off = &self.held_off;
+        self.peers.reset(n, tf0, |r| off[r + 1] - off[r]);
     }
 
     fn round<F: Fleet>(&mut self, k: u32, t: Time, fleet: &mut F, net: &mut Net) {
-        let n = fleet.len();
-        if self.fallback == Fallback::PreviousFinalTime {
-            for r in 0..n {
-                if fleet.listening(r, t) {
-                    let own = self.slot(r, r);
-                    self.tables[r].reset_except(own, fleet.tf(r));
-                }
+        let (out, out_off) = (&self.out, &self.out_off);
+        let (held, held_off) = (&self.held, &self.held_off);
+        // Every agent holds its own entry.
+        let own = |i: usize| {
+            held[held_off[i]..held_off[i + 1]]
+                .binary_search(&i)
+                .unwrap_or(0)
+        };
+        let send = |i: usize, mut o: crate::network::Out, inboxes: &[crate::protocol::delayed::Inbox], net: &mut Net| {
+            for (e, &j) in out.iter().enumerate().take(out_off[i + 1]).skip(out_off[i]) {
+                o.timeout = inboxes[j].timeout();
+                net.send(t, k, i, NodeId::of_agent(j as u32), e, o);
             }
-        }
-        for i in 0..n {
-            if !fleet.listening(i, t) {
-                continue;
-            }
-            let eta = fleet.eta(i, k, t);
-            let own = self.slot(i, i).unwrap_or(0);
-            let fused = self.tables[i].set(own, eta);
-            fleet.propose(i, fused, t);
-            for e in self.out_off[i]..self.out_off[i + 1] {
-                let j = self.out[e];
-                net.send(t, k, i, NodeId::of_agent(j as u32), e, eta);
-            }
-        }
+        };
+        self.peers.round(k, t, fleet, net, own, send);
     }
 
-    fn deliver<F: Fleet>(&mut self, msg: &Msg, fleet: &mut F, _net: &mut Net) {
+    fn deliver<F: Fleet>(&mut self, msg: &Msg, fleet: &mut F, net: &mut Net) {
         let (Some(r), Some(from)) = (msg.to.agent(), msg.origin.agent()) else {
             return;
         };
-        if !fleet.listening(r, msg.time) {
+        let slot = self.slot(r, from);
+        self.peers.deliver(r, slot, msg, fleet, net);
+    }
+
+    fn timer<F: Fleet>(&mut self, id: u32, t: Time, fleet: &mut F, _net: &mut Net) {
+        let r = id as usize;
+        if r >= self.n {
             return;
         }
-        let Some(slot) = self.slot(r, from) else {
-            return;
-        };
-        let fused = self.tables[r].set(slot, msg.value);
-        fleet.propose(r, fused, msg.time);
+        let held = &self.held[self.held_off[r]..self.held_off[r + 1]];
+        self.peers.timer(r, t, fleet, |s| held[s]);
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::network::fusion::{Fallback, Rule};
 
     #[test]
     fn a_ring_holds_itself_and_its_two_neighbours() {
@@ -232,8 +223,7 @@ mod tests {
                 graph: Some(GraphSpec::Ring),
                 ..NetworkModel::default()
             },
-            Rule::Min,
-            Fallback::LastReceived,
+            &Setup::thesis(Rule::Min, Fallback::LastReceived, 1.0),
         );
         g.reset(5, 20.0);
         assert_eq!(g.held_by(0), &[0, 1, 4]);

@@ -7,6 +7,9 @@
 //! | `central-unit` — one unit fuses and broadcasts | [`central_unit`] |
 //! | `graph` — neighbours in a communication graph (ring, edge list) | [`graph`] |
 //!
+//! `peers` is the protocol of the topologies whose agents fuse for
+//! themselves (all-to-all, graph).
+//!
 //! A topology implements [`Topology`]; it sees agents only through
 //! [`Fleet`] and the network only through [`Net`] (sending, its own
 //! timers), so the kernel never special-cases one. It builds itself from
@@ -18,6 +21,7 @@ use crate::experiment::InputError;
 use crate::experiment::check::Check;
 use crate::network::fusion::{Fallback, Rule};
 use crate::network::{Msg, Net, NetworkModel};
+use crate::protocol::delayed::Delayed;
 use crate::time::Time;
 use serde::{Deserialize, Serialize};
 
@@ -41,6 +45,38 @@ pub trait Fleet {
     fn propose(&mut self, i: usize, value: f64, t: Time);
 }
 
+/// What a topology is built with besides its network model.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Setup {
+    /// Fusion rule.
+    pub rule: Rule,
+    /// Fusion fallback.
+    pub fallback: Fallback,
+    /// The protocol variant for delayed and lost messages (SPEC §17).
+    pub delayed: Delayed,
+    /// Timeout h_max (s).
+    pub h_max: f64,
+    /// Communication period Δc (s; 0 without rounds).
+    pub comm_period: f64,
+    /// Freeze horizon T_freeze (s).
+    pub t_freeze: f64,
+}
+
+impl Setup {
+    /// The thesis protocol with `rule`, `fallback` and timeout `h_max`
+    /// (no rounds of its own: Δc and T_freeze 0), e.g. for `fuse`.
+    pub fn thesis(rule: Rule, fallback: Fallback, h_max: f64) -> Setup {
+        Setup {
+            rule,
+            fallback,
+            delayed: Delayed::default(),
+            h_max,
+            comm_period: 0.0,
+            t_freeze: 0.0,
+        }
+    }
+}
+
 /// The topology interface.
 pub trait Topology: Sized {
     /// Whether a trace delay model gives one delay per link (an N×N matrix
@@ -52,7 +88,7 @@ pub trait Topology: Sized {
     /// of other topologies) for a fleet of `agents`.
     fn validate(model: &NetworkModel, c: &Check, agents: usize) -> Result<(), InputError>;
     /// Builds the topology from a validated network model.
-    fn new(model: &NetworkModel, rule: Rule, fallback: Fallback) -> Self;
+    fn new(model: &NetworkModel, setup: &Setup) -> Self;
     /// Number of links the topology uses (for per-link loss state).
     fn links(&self, n: usize) -> usize;
     /// Prepares for a run of `n` agents starting from `tf0`.
@@ -102,8 +138,8 @@ macro_rules! topologies {
 
         impl AnyTopology {
             /// Builds the topology a network model names.
-            pub fn new(model: &NetworkModel, rule: Rule, fallback: Fallback) -> AnyTopology {
-                match model.topology { $(TopologyKind::$name => AnyTopology::$name(<$ty>::new(model, rule, fallback)),)* }
+            pub fn new(model: &NetworkModel, setup: &Setup) -> AnyTopology {
+                match model.topology { $(TopologyKind::$name => AnyTopology::$name(<$ty>::new(model, setup)),)* }
             }
             /// Number of links the topology uses (for per-link loss state).
             pub fn links(&self, n: usize) -> usize {
@@ -131,6 +167,8 @@ macro_rules! topologies {
         }
     };
 }
+
+pub(crate) mod peers;
 
 topologies! {
     /// No communication at all (no rounds).

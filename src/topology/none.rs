@@ -1,10 +1,9 @@
 //! `none`: no communication at all. Agents fly their initial plan to tf0
 //! (the thesis's §2.2 case); there are no rounds and no messages.
 
-use super::{Fleet, Topology, reject_foreign_settings};
+use super::{Fleet, Setup, Topology, reject_foreign_settings};
 use crate::experiment::InputError;
 use crate::experiment::check::Check;
-use crate::network::fusion::{Fallback, Rule};
 use crate::network::{Msg, Net, NetworkModel};
 use crate::time::Time;
 
@@ -18,7 +17,7 @@ impl Topology for NoNetwork {
     fn validate(model: &NetworkModel, c: &Check, _agents: usize) -> Result<(), InputError> {
         reject_foreign_settings(model, c)
     }
-    fn new(_model: &NetworkModel, _rule: Rule, _fallback: Fallback) -> Self {
+    fn new(_model: &NetworkModel, _setup: &Setup) -> Self {
         NoNetwork
     }
     fn links(&self, _n: usize) -> usize {

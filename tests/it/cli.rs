@@ -198,6 +198,18 @@ fn cases() -> Vec<(Case, &'static str)> {
             "model.json",
         ),
         (Set("foo", json!(1)), "`foo`"),
+        (
+            Set("protocol.delayed", json!({"commit": {"delay": 4}})),
+            "`protocol.delayed.commit.delay`",
+        ),
+        (
+            Set("protocol.delayed", json!({"age_compensation": true})),
+            "`protocol.delayed.age_compensation`",
+        ),
+        (
+            Set("protocol.delayed.late", json!("keep")),
+            "`protocol.delayed.late`",
+        ),
         (Text("{\"name\": \"x\", "), "line 1"),
         (Text("[1, 2]"), "expected a JSON object"),
         (Flags(&["--threads", "0"]), "--threads"),

@@ -4,6 +4,7 @@ mod cli;
 mod cluster;
 mod common;
 mod core;
+mod delayed;
 mod golden;
 mod montecarlo;
 mod network;

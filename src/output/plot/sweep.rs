@@ -4,7 +4,7 @@
 //!   (or labelled, or object) parameters make a categorical axis, in sweep
 //!   order.
 //! * The other swept paths that vary independently of x form groups: one
-//!   line per group (up to 8) in `sweep-success.svg` (with Wilson
+//!   line per group (up to 12) in `sweep-success.svg` (with Wilson
 //!   intervals) and `sweep-spread.svg` (median, thin 5 %/95 % lines).
 //!   Paths zipped with x (determined by it) form no groups.
 //! * More than 8 groups, or exactly two numeric paths (x and one other):
@@ -28,7 +28,7 @@ use std::io;
 use std::path::Path;
 
 /// Most groups drawn as separate lines.
-pub const MAX_LINES: usize = 8;
+pub const MAX_LINES: usize = 12;
 
 /// One sweep point for the sweep figures.
 pub struct SweepPoint<'a> {

@@ -1,0 +1,216 @@
+//! The protocol of topologies whose agents fuse for themselves (all-to-all
+//! and graph): one [`Inbox`] per agent, the round (own ETA, fallback,
+//! commit or timeout timer, sends), arrivals and timers, written once.
+//! A topology supplies only who holds which entry and whom each agent
+//! sends to.
+
+use super::{Fleet, Setup};
+use crate::network::{Msg, Net, Out};
+use crate::protocol::delayed::{EtaRates, Inbox, Receipt, fallback_reset};
+use crate::time::Time;
+
+/// The agents' inboxes and ETA rates.
+#[derive(Clone, Debug)]
+pub(crate) struct Peers {
+    pub(crate) setup: Setup,
+    pub(crate) inboxes: Vec<Inbox>,
+    rates: EtaRates,
+}
+
+impl Peers {
+    pub(crate) fn new(setup: &Setup) -> Peers {
+        Peers {
+            setup: *setup,
+            inboxes: Vec::new(),
+            rates: EtaRates::default(),
+        }
+    }
+
+    /// Prepares for a run of `n` agents; agent r holds `entries(r)` entries.
+    pub(crate) fn reset(&mut self, n: usize, tf0: f64, entries: impl Fn(usize) -> usize) {
+        let s = &self.setup;
+        self.inboxes.resize_with(n, Inbox::default);
+        for (r, inbox) in self.inboxes.iter_mut().enumerate() {
+            inbox.reset(entries(r), tf0, s.rule, &s.delayed, s.h_max);
+        }
+        self.rates.reset(n, s.comm_period);
+    }
+
+    /// Round `k` at `t`: every inbox starts the round (timeout, fallback),
+    /// then each listening agent in index order enters its own ETA at slot
+    /// `own(i)`, applies it or sets its commit or timeout timer, and sends
+    /// it through `send(i, out, inboxes, net)` (`out.timeout` is to be set
+    /// per receiver).
+    pub(crate) fn round<F: Fleet>(
+        &mut self,
+        k: u32,
+        t: Time,
+        fleet: &mut F,
+        net: &mut Net,
+        own: impl Fn(usize) -> usize,
+        mut send: impl FnMut(usize, Out, &[Inbox], &mut Net),
+    ) {
+        let s = &self.setup;
+        let policy = &s.delayed;
+        for (r, inbox) in self.inboxes.iter_mut().enumerate() {
+            let reset = if fleet.listening(r, t) {
+                fallback_reset(s.fallback, Some(own(r)), fleet.tf(r))
+            } else {
+                None
+            };
+            inbox.begin_round(k, t.0, policy, s.h_max, reset);
+        }
+        let keep_late = policy.keeps_late();
+        for i in 0..fleet.len() {
+            if !fleet.listening(i, t) {
+                continue;
+            }
+            let eta = fleet.eta(i, k, t);
+            let rho = self.rates.rate(i, eta);
+            let inbox = &mut self.inboxes[i];
+            match inbox.own(own(i), eta, rho, policy) {
+                Some(fused) => {
+                    fleet.propose(i, fused, t);
+                    if policy.predict {
+                        net.set_timer(i as u32, i as u32, Time(t.0 + inbox.timeout()));
+                    }
+                }
+                // The freeze rule: an agent that would be frozen at its
+                // commit instant skips the round.
+                None => match policy.commit {
+                    Some(d) if t.0 + d < fleet.tf(i) - s.t_freeze => {
+                        net.set_timer(i as u32, i as u32, Time(t.0 + d));
+                    }
+                    _ => inbox.skip_commit(),
+                },
+            }
+            let out = Out {
+                value: eta,
+                rho,
+                timeout: s.h_max,
+                keep_late,
+            };
+            send(i, out, &self.inboxes, net);
+        }
+    }
+
+    /// A message reaches agent `r`, whose table holds its origin at `slot`.
+    pub(crate) fn deliver<F: Fleet>(
+        &mut self,
+        r: usize,
+        slot: Option<usize>,
+        msg: &Msg,
+        fleet: &mut F,
+        net: &mut Net,
+    ) {
+        let policy = &self.setup.delayed;
+        let Some(inbox) = self.inboxes.get_mut(r) else {
+            return;
+        };
+        inbox.observe(policy, msg.time.0 - msg.sent_at.0);
+        let Some(slot) = slot else {
+            return;
+        };
+        if !fleet.listening(r, msg.time) {
+            return;
+        }
+        if let Receipt::Apply(fused) = inbox.receive(slot, msg, policy, net.counters()) {
+            fleet.propose(r, fused, msg.time);
+        }
+    }
+
+    /// Agent `r`'s commit or timeout timer; `sender(slot)` names the agent
+    /// whose entry a slot holds.
+    pub(crate) fn timer<F: Fleet>(
+        &mut self,
+        r: usize,
+        t: Time,
+        fleet: &mut F,
+        sender: impl Fn(usize) -> usize,
+    ) {
+        if r >= self.inboxes.len() || !fleet.listening(r, t) {
+            return;
+        }
+        let policy = &self.setup.delayed;
+        if let Some(fused) = self.inboxes[r].commit(policy, |s| !fleet.en_route(sender(s))) {
+            fleet.propose(r, fused, t);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::network::NodeId;
+    use crate::network::delay::DelayModel;
+    use crate::network::fusion::{Fallback, Rule};
+    use crate::network::loss::LossModel;
+    use crate::protocol::NetState;
+    use crate::protocol::delayed::Delayed;
+
+    struct Fake {
+        frozen: Vec<bool>,
+        proposed: Vec<(usize, f64)>,
+    }
+
+    impl Fleet for Fake {
+        fn len(&self) -> usize {
+            self.frozen.len()
+        }
+        fn en_route(&self, _i: usize) -> bool {
+            true
+        }
+        fn listening(&self, i: usize, _t: Time) -> bool {
+            !self.frozen[i]
+        }
+        fn tf(&self, _i: usize) -> f64 {
+            20.0
+        }
+        fn eta(&mut self, _i: usize, _k: u32, _t: Time) -> f64 {
+            20.0
+        }
+        fn propose(&mut self, i: usize, value: f64, _t: Time) {
+            self.proposed.push((i, value));
+        }
+    }
+
+    /// An accepted late message reaching a frozen receiver is ignored.
+    #[test]
+    fn a_late_message_after_the_receiver_froze_is_ignored() {
+        let mut setup = Setup::thesis(Rule::Min, Fallback::LastReceived, 0.5);
+        setup.delayed = Delayed {
+            late_accept: true,
+            ..Delayed::default()
+        };
+        let mut peers = Peers::new(&setup);
+        peers.reset(2, 20.0, |_| 2);
+        let mut state = NetState::new(&LossModel::default());
+        let delay = DelayModel::default();
+        let mut net = state.net(&delay, 0.5);
+        let late = Msg {
+            time: Time(5.0),
+            seq: 0,
+            to: NodeId::of_agent(1),
+            sender: NodeId::of_agent(0),
+            origin: NodeId::of_agent(0),
+            round: 1,
+            sent_at: Time(2.0),
+            rho: 0.0,
+            hops: 1,
+            late: true,
+            stamp: 0,
+            value: 12.0,
+        };
+        let mut fleet = Fake {
+            frozen: vec![false, true],
+            proposed: Vec::new(),
+        };
+        peers.deliver(1, Some(0), &late, &mut fleet, &mut net);
+        assert!(fleet.proposed.is_empty());
+        assert_eq!(peers.inboxes[1].table.entries(), &[20.0, 20.0]);
+        fleet.frozen[1] = false;
+        peers.deliver(1, Some(0), &late, &mut fleet, &mut net);
+        assert_eq!(fleet.proposed, vec![(1, 12.0)]);
+        assert_eq!(net.counters().late_applied, 1);
+    }
+}
