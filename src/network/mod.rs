@@ -150,10 +150,13 @@ impl Msg {
     /// for an uplink to an infrastructure node (SPEC §3).
     #[inline]
     pub fn order(&self) -> u32 {
-        match (self.to.node(), self.sender.node()) {
-            (Node::Agent(j), _) => j,
-            (Node::Infra(_), Node::Agent(i)) => i,
-            (Node::Infra(_), Node::Infra(_)) => 0,
+        let (to, sender) = (self.to.0, self.sender.0);
+        if to & INFRA == 0 {
+            to
+        } else if sender & INFRA == 0 {
+            sender
+        } else {
+            0
         }
     }
 }
@@ -248,38 +251,36 @@ impl Net<'_> {
             },
         );
         self.counters.sent += 1;
-        let late = match h {
-            _ if lost => None,
-            None => None,
+        let (h, late) = match h {
+            _ if lost => return self.counters.lost += 1,
+            None => return self.counters.lost += 1,
             Some(h) if !(h <= out.timeout) => {
                 self.counters.late += 1;
-                out.keep_late.then_some((h, true))
+                if !out.keep_late {
+                    return;
+                }
+                (h, true)
             }
             Some(h) => {
                 self.counters.delivered += 1;
-                Some((h, false))
+                (h, false)
             }
         };
-        if lost || h.is_none() {
-            self.counters.lost += 1;
-        }
-        if let Some((h, late)) = late {
-            let sender = NodeId::of_agent(from as u32);
-            self.streams.send(Msg {
-                time: Time(t.0 + h),
-                seq: 0,
-                to,
-                sender,
-                origin: sender,
-                round,
-                sent_at: t,
-                rho: out.rho,
-                hops: 1,
-                late,
-                stamp: 0,
-                value: out.value,
-            });
-        }
+        let sender = NodeId::of_agent(from as u32);
+        self.streams.send(Msg {
+            time: Time(t.0 + h),
+            seq: 0,
+            to,
+            sender,
+            origin: sender,
+            round,
+            sent_at: t,
+            rho: out.rho,
+            hops: 1,
+            late,
+            stamp: 0,
+            value: out.value,
+        });
     }
 
     /// Draws one delay from `model` on this run's network stream (for a

@@ -216,6 +216,12 @@ impl Delayed {
         Ok(out)
     }
 
+    /// Whether this is the thesis protocol (every option at its default).
+    #[inline]
+    pub fn is_thesis(&self) -> bool {
+        *self == Delayed::default()
+    }
+
     /// Whether late messages must be delivered (to be accepted, or for
     /// their delay to be observed).
     pub fn keeps_late(&self) -> bool {
@@ -403,9 +409,17 @@ impl Inbox {
         self.skipped = true;
     }
 
+    /// The thesis protocol's arrival: the value enters at `slot`; returns
+    /// the new F(K).
+    #[inline]
+    pub fn receive_thesis(&mut self, slot: usize, value: f64) -> f64 {
+        self.table.set(slot, value)
+    }
+
     /// A message reaching this receiver at `slot`, which is listening. A
     /// late message counts only when accepted; an older round's value never
     /// replaces a newer one.
+    #[inline]
     pub fn receive(
         &mut self,
         slot: usize,

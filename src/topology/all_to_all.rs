@@ -7,7 +7,7 @@ use super::{Fleet, Setup, Topology, reject_foreign_settings};
 use crate::experiment::InputError;
 use crate::experiment::check::Check;
 use crate::network::fusion::Table;
-use crate::network::{Msg, Net, NetworkModel, NodeId};
+use crate::network::{Msg, Net, NetworkModel, NodeId, Out};
 use crate::time::Time;
 
 /// Largest all-to-all fleet (N² links per round).
@@ -56,10 +56,10 @@ impl Topology for AllToAll {
 
     fn round<F: Fleet>(&mut self, k: u32, t: Time, fleet: &mut F, net: &mut Net) {
         let n = fleet.len();
-        let send = |i: usize, mut out: crate::network::Out, inboxes: &[_], net: &mut Net| {
-            for (j, inbox) in inboxes.iter().enumerate().take(n) {
+        let send = |i: usize, mut out: Out, timeouts: &[f64], net: &mut Net| {
+            for (j, &timeout) in timeouts.iter().enumerate().take(n) {
                 if j != i {
-                    out.timeout = crate::protocol::delayed::Inbox::timeout(inbox);
+                    out.timeout = timeout;
                     net.send(t, k, i, NodeId::of_agent(j as u32), i * n + j, out);
                 }
             }

@@ -184,9 +184,9 @@ impl Topology for Graph {
                 .binary_search(&i)
                 .unwrap_or(0)
         };
-        let send = |i: usize, mut o: crate::network::Out, inboxes: &[crate::protocol::delayed::Inbox], net: &mut Net| {
+        let send = |i: usize, mut o: crate::network::Out, timeouts: &[f64], net: &mut Net| {
             for (e, &j) in out.iter().enumerate().take(out_off[i + 1]).skip(out_off[i]) {
-                o.timeout = inboxes[j].timeout();
+                o.timeout = timeouts[j];
                 net.send(t, k, i, NodeId::of_agent(j as u32), e, o);
             }
         };

@@ -14,7 +14,12 @@ use crate::time::Time;
 pub(crate) struct Peers {
     pub(crate) setup: Setup,
     pub(crate) inboxes: Vec<Inbox>,
+    /// Each agent's timeout this round, beside the inboxes so that the N²
+    /// sends of a round read one compact array.
+    timeouts: Vec<f64>,
     rates: EtaRates,
+    /// Every option at its default (the thesis protocol's fast path).
+    thesis: bool,
 }
 
 impl Peers {
@@ -22,7 +27,9 @@ impl Peers {
         Peers {
             setup: *setup,
             inboxes: Vec::new(),
+            timeouts: Vec::new(),
             rates: EtaRates::default(),
+            thesis: setup.delayed.is_thesis(),
         }
     }
 
@@ -33,14 +40,16 @@ impl Peers {
         for (r, inbox) in self.inboxes.iter_mut().enumerate() {
             inbox.reset(entries(r), tf0, s.rule, &s.delayed, s.h_max);
         }
+        self.timeouts.clear();
+        self.timeouts.resize(n, s.h_max);
         self.rates.reset(n, s.comm_period);
     }
 
     /// Round `k` at `t`: every inbox starts the round (timeout, fallback),
     /// then each listening agent in index order enters its own ETA at slot
     /// `own(i)`, applies it or sets its commit or timeout timer, and sends
-    /// it through `send(i, out, inboxes, net)` (`out.timeout` is to be set
-    /// per receiver).
+    /// it through `send(i, out, timeouts, net)` (`out.timeout` is to be set
+    /// per receiver from `timeouts`, indexed by agent).
     pub(crate) fn round<F: Fleet>(
         &mut self,
         k: u32,
@@ -48,7 +57,7 @@ impl Peers {
         fleet: &mut F,
         net: &mut Net,
         own: impl Fn(usize) -> usize,
-        mut send: impl FnMut(usize, Out, &[Inbox], &mut Net),
+        mut send: impl FnMut(usize, Out, &[f64], &mut Net),
     ) {
         let s = &self.setup;
         let policy = &s.delayed;
@@ -59,6 +68,7 @@ impl Peers {
                 None
             };
             inbox.begin_round(k, t.0, policy, s.h_max, reset);
+            self.timeouts[r] = inbox.timeout();
         }
         let keep_late = policy.keeps_late();
         for i in 0..fleet.len() {
@@ -90,11 +100,12 @@ impl Peers {
                 timeout: s.h_max,
                 keep_late,
             };
-            send(i, out, &self.inboxes, net);
+            send(i, out, &self.timeouts, net);
         }
     }
 
     /// A message reaches agent `r`, whose table holds its origin at `slot`.
+    #[inline(always)]
     pub(crate) fn deliver<F: Fleet>(
         &mut self,
         r: usize,
@@ -103,10 +114,34 @@ impl Peers {
         fleet: &mut F,
         net: &mut Net,
     ) {
-        let policy = &self.setup.delayed;
         let Some(inbox) = self.inboxes.get_mut(r) else {
             return;
         };
+        if self.thesis {
+            // The hot path of large fleets: only timely messages arrive.
+            if let Some(slot) = slot
+                && fleet.listening(r, msg.time)
+            {
+                let fused = inbox.receive_thesis(slot, msg.value);
+                fleet.propose(r, fused, msg.time);
+            }
+            return;
+        }
+        self.deliver_variant(r, slot, msg, fleet, net);
+    }
+
+    /// [`Peers::deliver`] under a protocol variant.
+    #[inline(never)]
+    fn deliver_variant<F: Fleet>(
+        &mut self,
+        r: usize,
+        slot: Option<usize>,
+        msg: &Msg,
+        fleet: &mut F,
+        net: &mut Net,
+    ) {
+        let policy = &self.setup.delayed;
+        let inbox = &mut self.inboxes[r];
         inbox.observe(policy, msg.time.0 - msg.sent_at.0);
         let Some(slot) = slot else {
             return;
