@@ -47,5 +47,24 @@ def test_unknown_fields_and_wrong_types_are_rejected(root, validator):
     wrong = copy.deepcopy(doc)
     wrong["runs"] = "many"
     assert not validator.is_valid(wrong)
+    bad_model = copy.deepcopy(doc)
+    bad_model["network"] = {"topology": "central-unit",
+                            "delay": {"model": "folded-normal", "mu": 0}}
+    assert not validator.is_valid(bad_model), "folded-normal without sigma"
+    bad_variant = copy.deepcopy(doc)
+    bad_variant["protocol"]["delayed"] = {"late": "keep"}
+    assert not validator.is_valid(bad_variant)
     committed = json.loads((root / "schema/experiment.schema.json").read_text())
     assert committed == rendezvous.schema()
+
+
+def test_schema_keys_are_accepted(root, validator):
+    doc = json.loads((root / "experiments/thesis-3.1.1.json").read_text())
+    doc["$schema"] = "../schema/experiment.schema.json"
+    validator.validate(doc)
+    net = json.loads((root / "models/network/perfect.json").read_text())
+    net["$schema"] = "experiment.schema.json#/$defs/NetworkModel"
+    schema = rendezvous.schema()
+    jsonschema.Draft202012Validator(
+        {"$schema": schema["$schema"], "$ref": "#/$defs/NetworkModel", "$defs": schema["$defs"]}
+    ).validate(net)
