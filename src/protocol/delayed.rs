@@ -43,16 +43,41 @@ pub struct DelayedCfg {
 }
 
 /// When a fused value is applied.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, schemars::JsonSchema)]
 #[serde(untagged)]
 pub enum CommitCfg {
     /// `"immediate"`: a value is applied when it is fused.
     Named(CommitName),
     /// `{"delay": d}`: applied at t_k + d, the same instant for every agent.
-    Delay {
-        /// The commit delay d (s), 0 < d < Δc.
-        delay: f64,
-    },
+    Delay(CommitDelay),
+}
+
+/// `{"delay": d}` of [`CommitCfg`] (its own type so that an unknown key is
+/// refused, not ignored by the untagged enum).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CommitDelay {
+    /// The commit delay d (s), 0 < d < Δc.
+    pub delay: f64,
+}
+
+impl<'de> Deserialize<'de> for CommitCfg {
+    /// `"immediate"` or `{"delay": d}`, with a message that says so (an
+    /// untagged enum would only say that no variant matched).
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let v = serde_json::Value::deserialize(d)?;
+        let expected = r#"expected "immediate" or {"delay": d} (seconds)"#;
+        match &v {
+            serde_json::Value::String(s) if s == "immediate" => {
+                Ok(CommitCfg::Named(CommitName::Immediate))
+            }
+            serde_json::Value::Object(_) => serde_json::from_value(v)
+                .map(CommitCfg::Delay)
+                .map_err(|e| D::Error::custom(format!("{expected}: {e}"))),
+            _ => Err(D::Error::custom(format!("{expected}, got {v}"))),
+        }
+    }
 }
 
 impl Default for CommitCfg {
@@ -163,7 +188,7 @@ impl Delayed {
             }
             return Ok(out);
         };
-        if let CommitCfg::Delay { delay } = cfg.commit {
+        if let CommitCfg::Delay(CommitDelay { delay }) = cfg.commit {
             if !(delay > 0.0 && delay < dc) {
                 return Err(c.err(
                     "protocol.delayed.commit.delay",

@@ -210,6 +210,10 @@ fn cases() -> Vec<(Case, &'static str)> {
             Set("protocol.delayed.late", json!("keep")),
             "`protocol.delayed.late`",
         ),
+        (
+            Set("protocol.delayed", json!({"commit": {"delay": 1, "x": 2}})),
+            "`protocol.delayed.commit`",
+        ),
         (Text("{\"name\": \"x\", "), "line 1"),
         (Text("[1, 2]"), "expected a JSON object"),
         (Flags(&["--threads", "0"]), "--threads"),
