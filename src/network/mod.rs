@@ -146,6 +146,27 @@ pub struct Msg {
 }
 
 impl Msg {
+    /// A message from `sender` (its own origin, first hop) to `to`, sent at
+    /// `sent_at` in `round` and arriving at `at`; no rate, not late, no
+    /// stamp.
+    #[inline]
+    fn direct(at: Time, sent_at: Time, round: u32, sender: NodeId, to: NodeId, value: f64) -> Msg {
+        Msg {
+            time: at,
+            seq: 0,
+            to,
+            sender,
+            origin: sender,
+            round,
+            sent_at,
+            rho: 0.0,
+            hops: 1,
+            late: false,
+            stamp: 0,
+            value,
+        }
+    }
+
     /// The agent it ranks by at equal times: its receiver, or its sender
     /// for an uplink to an infrastructure node (SPEC §3).
     #[inline]
@@ -268,18 +289,9 @@ impl Net<'_> {
         };
         let sender = NodeId::of_agent(from as u32);
         self.streams.send(Msg {
-            time: Time(t.0 + h),
-            seq: 0,
-            to,
-            sender,
-            origin: sender,
-            round,
-            sent_at: t,
             rho: out.rho,
-            hops: 1,
             late,
-            stamp: 0,
-            value: out.value,
+            ..Msg::direct(Time(t.0 + h), t, round, sender, to, out.value)
         });
     }
 
@@ -314,18 +326,8 @@ impl Net<'_> {
         stamp: u32,
     ) {
         self.streams.send(Msg {
-            time: at,
-            seq: 0,
-            to,
-            sender,
-            origin: sender,
-            round,
-            sent_at,
-            rho: 0.0,
-            hops: 1,
-            late: false,
             stamp,
-            value,
+            ..Msg::direct(at, sent_at, round, sender, to, value)
         });
     }
 

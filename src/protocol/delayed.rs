@@ -332,6 +332,9 @@ pub struct Inbox {
     /// The most recent observed delays (a ring of at most W).
     window: Vec<f64>,
     next: usize,
+    /// Scratch for the window's quantile (kept to avoid an allocation a
+    /// round).
+    sorted: Vec<f64>,
 }
 
 impl Inbox {
@@ -380,9 +383,9 @@ impl Inbox {
         if let Some((q, _, cap)) = policy.adaptive
             && !self.window.is_empty()
         {
-            let mut sorted = self.window.clone();
-            sorted.sort_unstable_by(f64::total_cmp);
-            let quantile = crate::stats::quantile_sorted(&sorted, q).unwrap_or(h_max);
+            self.sorted.clone_from(&self.window);
+            self.sorted.sort_unstable_by(f64::total_cmp);
+            let quantile = crate::stats::quantile_sorted(&self.sorted, q).unwrap_or(h_max);
             self.timeout = quantile.clamp(h_max, cap);
         }
         if let Some((own, tf)) = fallback {
@@ -403,27 +406,29 @@ impl Inbox {
         }
     }
 
-    /// Enters a value of round `k` at `slot`; returns the new F(K).
+    /// Enters an ETA of round `k` sent at `sent_at` at `slot` (kept for
+    /// predictions, compensated under age compensation); returns F(K).
     #[inline]
-    fn enter(&mut self, slot: usize, value: f64, k: u32) -> f64 {
+    fn enter(&mut self, slot: usize, last: Last, k: u32, policy: &Delayed) -> f64 {
+        if let Some(l) = self.last.get_mut(slot) {
+            *l = Some(last);
+        }
         if let Some(r) = self.rounds.get_mut(slot) {
             *r = k;
         }
-        self.table.set(slot, value)
+        self.table.set(slot, policy.entry(last.eta, last.rho))
     }
 
     /// The receiver's own ETA of this round (peer topologies): entered at
     /// `slot`; returns the value to apply now (immediate commit).
     #[inline]
     pub fn own(&mut self, slot: usize, eta: f64, rho: f64, policy: &Delayed) -> Option<f64> {
-        if let Some(l) = self.last.get_mut(slot) {
-            *l = Some(Last {
-                eta,
-                rho,
-                sent_at: self.t_k,
-            });
-        }
-        let fused = self.enter(slot, policy.entry(eta, rho), self.k);
+        let last = Last {
+            eta,
+            rho,
+            sent_at: self.t_k,
+        };
+        let fused = self.enter(slot, last, self.k, policy);
         policy.commit.is_none().then_some(fused)
     }
 
@@ -432,13 +437,6 @@ impl Inbox {
     pub fn skip_commit(&mut self) {
         self.committed = true;
         self.skipped = true;
-    }
-
-    /// The thesis protocol's arrival: the value enters at `slot`; returns
-    /// the new F(K).
-    #[inline]
-    pub fn receive_thesis(&mut self, slot: usize, value: f64) -> f64 {
-        self.table.set(slot, value)
     }
 
     /// A message reaching this receiver at `slot`, which is listening. A
@@ -458,14 +456,12 @@ impl Inbox {
         if self.rounds.get(slot).is_some_and(|&r| msg.round < r) {
             return Receipt::Ignored;
         }
-        if let Some(l) = self.last.get_mut(slot) {
-            *l = Some(Last {
-                eta: msg.value,
-                rho: msg.rho,
-                sent_at: msg.sent_at.0,
-            });
-        }
-        let fused = self.enter(slot, policy.entry(msg.value, msg.rho), msg.round);
+        let last = Last {
+            eta: msg.value,
+            rho: msg.rho,
+            sent_at: msg.sent_at.0,
+        };
+        let fused = self.enter(slot, last, msg.round, policy);
         if msg.late {
             counters.late_applied += 1;
         }

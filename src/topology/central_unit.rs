@@ -278,15 +278,14 @@ impl Topology for CentralUnit {
     }
 
     fn timer<F: Fleet>(&mut self, _id: u32, t: Time, fleet: &mut F, net: &mut Net) {
-        if self.decided && self.setup.delayed.commit.is_none() && self.deadline_mode {
+        // The deadline (cancelled once every message of the round arrived;
+        // skipped if the round is already decided), the commit instant or
+        // the timeout: predictions if any, then the decision.
+        if self.deadline_mode && self.decided {
             return;
         }
         let policy = self.setup.delayed;
-        // Predictions (if any) and the commit's bookkeeping.
-        let committed = self.inbox.commit(&policy, |s| !fleet.en_route(s));
-        if committed.is_some() || !self.decided {
-            self.decide(t, fleet, net);
-        }
+        self.inbox.commit(&policy, |s| !fleet.en_route(s));
+        self.decide(t, fleet, net);
     }
 }
-

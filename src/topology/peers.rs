@@ -122,7 +122,7 @@ impl Peers {
             if let Some(slot) = slot
                 && fleet.listening(r, msg.time)
             {
-                let fused = inbox.receive_thesis(slot, msg.value);
+                let fused = inbox.table.set(slot, msg.value);
                 fleet.propose(r, fused, msg.time);
             }
             return;
