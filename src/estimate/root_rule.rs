@@ -3,8 +3,9 @@
 //! The roots themselves come from [`crate::poly::roots`].
 
 use crate::poly::Poly;
-use crate::poly::roots::complex_roots;
+use crate::poly::roots::{complex_roots, complex_roots_reference};
 use nalgebra::Complex;
+use std::cell::RefCell;
 
 /// Tolerances of the root rule, all from SPEC §6.
 pub mod rule {
@@ -44,6 +45,81 @@ pub enum AxisRoot {
 /// |Im| ≤ 10⁻³ and Re > 0, return the largest kept real part.
 /// `zero_scale` is max(1, |p(t_k)|, |p_T(t_k)|).
 pub fn largest_real_cluster(c: &[f64], h: f64, zero_scale: f64, s: &mut RootScratch) -> AxisRoot {
+    probe::see(c, h, zero_scale);
+    cluster_rule(c, h, zero_scale, s, complex_roots)
+}
+
+/// [`largest_real_cluster`] with the roots from the general Schur
+/// decomposition ([`complex_roots_reference`]): the reference the
+/// specialised root step is tested against.
+pub fn largest_real_cluster_reference(
+    c: &[f64],
+    h: f64,
+    zero_scale: f64,
+    s: &mut RootScratch,
+) -> AxisRoot {
+    cluster_rule(c, h, zero_scale, s, complex_roots_reference)
+}
+
+/// Test support: records the inputs of every [`largest_real_cluster`] call
+/// made on this thread while recording is on, so that a test can replay
+/// the polynomials real runs produce through another root step. Off, it
+/// costs one thread-local flag read per call.
+#[doc(hidden)]
+pub mod probe {
+    use super::RefCell;
+
+    /// One recorded call: the coefficients, H and the zero scale.
+    #[derive(Clone, Debug)]
+    pub struct Call {
+        /// Coefficients of r(τ), lowest first.
+        pub c: Vec<f64>,
+        /// The horizon H.
+        pub h: f64,
+        /// max(1, |p|, |p_T|).
+        pub zero_scale: f64,
+    }
+
+    thread_local! {
+        static CALLS: RefCell<Option<Vec<Call>>> = const { RefCell::new(None) };
+    }
+
+    /// Starts recording on this thread (dropping anything recorded).
+    pub fn start() {
+        CALLS.with(|c| *c.borrow_mut() = Some(Vec::new()));
+    }
+
+    /// Stops recording and returns what was recorded.
+    pub fn stop() -> Vec<Call> {
+        CALLS.with(|c| c.borrow_mut().take()).unwrap_or_default()
+    }
+
+    /// The calls recorded so far (recording goes on).
+    pub fn count() -> usize {
+        CALLS.with(|c| c.borrow().as_ref().map_or(0, Vec::len))
+    }
+
+    #[inline]
+    pub(super) fn see(c: &[f64], h: f64, zero_scale: f64) {
+        CALLS.with(|calls| {
+            if let Some(v) = calls.borrow_mut().as_mut() {
+                v.push(Call {
+                    c: c.to_vec(),
+                    h,
+                    zero_scale,
+                });
+            }
+        });
+    }
+}
+
+fn cluster_rule(
+    c: &[f64],
+    h: f64,
+    zero_scale: f64,
+    s: &mut RootScratch,
+    roots: fn(&[f64], &mut Vec<Complex<f64>>),
+) -> AxisRoot {
     if c.iter().any(|v| !v.is_finite()) || !(h > 0.0) {
         return AxisRoot::None;
     }
@@ -68,7 +144,7 @@ pub fn largest_real_cluster(c: &[f64], h: f64, zero_scale: f64, s: &mut RootScra
             break;
         }
     }
-    complex_roots(&s.scaled, &mut s.roots);
+    roots(&s.scaled, &mut s.roots);
     let n = s.roots.len();
     if n == 0 {
         return AxisRoot::None;
@@ -85,7 +161,7 @@ pub fn largest_real_cluster(c: &[f64], h: f64, zero_scale: f64, s: &mut RootScra
     }
     for i in 0..n {
         for j in i + 1..n {
-            if (s.roots[i] - s.roots[j]).norm() < rule::CLUSTER {
+            if (s.roots[i] - s.roots[j]).norm_sqr() < rule::CLUSTER * rule::CLUSTER {
                 let (a, b) = (find(&mut s.parent, i), find(&mut s.parent, j));
                 if a != b {
                     s.parent[a.max(b)] = a.min(b);
@@ -100,17 +176,87 @@ pub fn largest_real_cluster(c: &[f64], h: f64, zero_scale: f64, s: &mut RootScra
         s.sums[r].0 += s.roots[i];
         s.sums[r].1 += 1;
     }
-    let mut best: Option<f64> = None;
+    // The largest kept mean, in s units, with the size of its cluster.
+    let mut best: Option<(f64, usize)> = None;
     for &(sum, count) in &s.sums {
         if count == 0 {
             continue;
         }
-        let mean = sum / count as f64 * h;
-        if mean.im.abs() <= rule::IMAG && mean.re > 0.0 {
-            best = Some(best.map_or(mean.re, |b: f64| b.max(mean.re)));
+        let mean = sum / count as f64;
+        if mean.im.abs() * h <= rule::IMAG && mean.re > 0.0 && best.is_none_or(|b| mean.re > b.0) {
+            best = Some((mean.re, count));
         }
     }
-    best.map_or(AxisRoot::None, AxisRoot::At)
+    match best {
+        None => AxisRoot::None,
+        // A lone real root near a cluster it does not join (a nearly
+        // multiple root, as a disturbed rest-to-rest plan gives) comes out
+        // of any eigenvalue method only to about ε^(1/3) relative; Newton
+        // steps with compensated evaluation make it accurate to rounding.
+        Some((x, 1)) => AxisRoot::At(polish(&s.scaled, x) * h),
+        Some((x, _)) => AxisRoot::At(x * h),
+    }
+}
+
+/// Newton steps on `Σ c_k x^k` from the simple real root estimate `x0`,
+/// with the value by compensated Horner (as accurate as if computed in
+/// twice the working precision): at most four steps, each kept only while
+/// it reduces |value|, and never further than 10⁻⁶ from `x0` in all (the
+/// step refines a root, it never jumps to another one).
+fn polish(c: &[f64], x0: f64) -> f64 {
+    let mut x = x0;
+    let (mut fx, _) = value_and_slope(c, x);
+    for _ in 0..4 {
+        let (f, d) = (fx, value_and_slope(c, x).1);
+        if f == 0.0 || d == 0.0 || !d.is_finite() {
+            break;
+        }
+        let next = x - f / d;
+        let (fn_, _) = value_and_slope(c, next);
+        if !(fn_.abs() < f.abs()) || (next - x0).abs() > 1e-6 * x0.abs().max(1.0) {
+            break;
+        }
+        let step = (next - x).abs();
+        x = next;
+        fx = fn_;
+        if step <= 4.0 * f64::EPSILON * x.abs() {
+            break;
+        }
+    }
+    x
+}
+
+/// The value of `Σ c_k x^k` by compensated Horner (error-free transforms:
+/// Knuth's two-sum, Dekker's two-product) and its derivative by plain
+/// Horner.
+fn value_and_slope(c: &[f64], x: f64) -> (f64, f64) {
+    fn two_sum(a: f64, b: f64) -> (f64, f64) {
+        let s = a + b;
+        let z = s - a;
+        (s, (a - (s - z)) + (b - z))
+    }
+    fn split(a: f64) -> (f64, f64) {
+        let t = 134_217_729.0 * a; // 2^27 + 1
+        let hi = t - (t - a);
+        (hi, a - hi)
+    }
+    fn two_product(a: f64, b: f64) -> (f64, f64) {
+        let p = a * b;
+        let ((ah, al), (bh, bl)) = (split(a), split(b));
+        (p, al * bl - (((p - ah * bh) - al * bh) - ah * bl))
+    }
+    let Some((&last, rest)) = c.split_last() else {
+        return (0.0, 0.0);
+    };
+    let (mut s, mut err, mut d) = (last, 0.0, 0.0);
+    for &ck in rest.iter().rev() {
+        d = d * x + s;
+        let (p, pe) = two_product(s, x);
+        let (sum, se) = two_sum(p, ck);
+        s = sum;
+        err = err * x + (pe + se);
+    }
+    (s + err, d)
 }
 
 /// The root rule with its horizon and scratch space: what a polynomial

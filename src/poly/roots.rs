@@ -72,23 +72,47 @@ fn balance(sub: &mut [f64], last: &mut [f64], n: usize) {
 }
 
 /// All complex roots of `c[0] + c[1] x + … + c[d] x^d` (`c[d]` ≠ 0, finite),
-/// as eigenvalues of the balanced companion matrix (backward stable).
-/// Degree 1 is solved directly. Non-finite or degenerate input yields no
-/// roots.
+/// as eigenvalues of the balanced companion matrix (backward stable), by a
+/// Francis double-shift QR iteration specialised for it: the companion
+/// matrix is already upper Hessenberg, only eigenvalues are wanted, and
+/// d ≤ 7 fits a fixed 8×8 array, so no reduction, no Schur vectors and no
+/// allocation. Degree 1 is solved directly. Degrees beyond 7, or an
+/// iteration that does not converge, take [`complex_roots_reference`].
+/// Non-finite or degenerate input yields no roots.
 pub fn complex_roots(c: &[f64], out: &mut Vec<Complex<f64>>) {
-    roots_of_companion(c, out, true);
+    roots_of_companion(c, out, true, Solver::Hessenberg);
 }
 
-/// [`complex_roots`] without balancing: the reference the balanced path is
-/// tested against.
+/// [`complex_roots`] by nalgebra's general Schur decomposition of the same
+/// balanced companion matrix: the reference the specialised iteration is
+/// tested against (and its fallback).
+pub fn complex_roots_reference(c: &[f64], out: &mut Vec<Complex<f64>>) {
+    roots_of_companion(c, out, true, Solver::Schur);
+}
+
+/// [`complex_roots_reference`] without balancing: the reference the
+/// balanced path is tested against.
 pub fn complex_roots_unbalanced(c: &[f64], out: &mut Vec<Complex<f64>>) {
-    roots_of_companion(c, out, false);
+    roots_of_companion(c, out, false, Solver::Schur);
 }
 
-fn roots_of_companion(c: &[f64], out: &mut Vec<Complex<f64>>, balanced: bool) {
+#[derive(Clone, Copy, PartialEq)]
+enum Solver {
+    Hessenberg,
+    Schur,
+}
+
+/// Largest companion matrix the specialised iteration handles.
+const HQR_MAX: usize = 8;
+
+fn roots_of_companion(c: &[f64], out: &mut Vec<Complex<f64>>, balanced: bool, solver: Solver) {
     out.clear();
     let d = c.len().saturating_sub(1);
     if d == 0 || c.iter().any(|v| !v.is_finite()) || c[d] == 0.0 {
+        return;
+    }
+    if d == 1 {
+        out.push(Complex::new(-c[0] / c[1], 0.0));
         return;
     }
     // The companion matrix's nonzeros: subdiagonal ones, last column −c/c_d.
@@ -109,10 +133,22 @@ fn roots_of_companion(c: &[f64], out: &mut Vec<Complex<f64>>, balanced: bool) {
     if balanced {
         balance(sub, last, d);
     }
+    if solver == Solver::Hessenberg && d <= HQR_MAX {
+        let mut h = [[0.0f64; HQR_MAX]; HQR_MAX];
+        for i in 1..d {
+            h[i][i - 1] = sub[i];
+        }
+        for (i, row) in h.iter_mut().enumerate().take(d) {
+            row[d - 1] = last[i];
+        }
+        if hessenberg_eigenvalues(&mut h, d, out) {
+            return;
+        }
+        out.clear();
+    }
     macro_rules! companion {
         ($($deg:literal)*) => {
             match d {
-                1 => out.push(Complex::new(-c[0] / c[1], 0.0)),
                 $($deg => {
                     let mut m = SMatrix::<f64, $deg, $deg>::zeros();
                     for i in 1..$deg {
@@ -139,6 +175,185 @@ fn roots_of_companion(c: &[f64], out: &mut Vec<Complex<f64>>, balanced: bool) {
     companion!(2 3 4 5 6 7 8);
     // Eigenvalues of a finite matrix are finite unless the iteration failed.
     out.retain(|z| z.re.is_finite() && z.im.is_finite());
+}
+
+/// Eigenvalues of the upper Hessenberg matrix `h[..n][..n]` (destroyed),
+/// appended to `out` in the order they deflate: the Francis double-shift
+/// QR iteration with the classical small-subdiagonal deflation test,
+/// exceptional shifts after 10 and 20 iterations without deflation, and
+/// updates restricted to the active block (eigenvalues only). `false` when
+/// an eigenvalue takes more than 30 iterations or a value is not finite.
+fn hessenberg_eigenvalues<const N: usize>(
+    h: &mut [[f64; N]; N],
+    n: usize,
+    out: &mut Vec<Complex<f64>>,
+) -> bool {
+    const EPS: f64 = f64::EPSILON;
+    let mut norm = 0.0;
+    for (i, row) in h.iter().enumerate().take(n) {
+        norm += row[i.saturating_sub(1)..n]
+            .iter()
+            .fold(0.0, |a, v| a + v.abs());
+    }
+    if !norm.is_finite() {
+        return false;
+    }
+    let mut found = [Complex::new(0.0, 0.0); N];
+    // The active block is rows and columns l..=nn with nn = hi − 1.
+    let mut hi = n;
+    // Accumulated exceptional shifts.
+    let mut shift = 0.0;
+    let mut its = 0;
+    while hi > 0 {
+        let nn = hi - 1;
+        // The lowest l with a negligible h[l][l−1]: the block l..=nn is
+        // unreduced.
+        let mut l = nn;
+        while l >= 1 {
+            let mut s = h[l - 1][l - 1].abs() + h[l][l].abs();
+            if s == 0.0 {
+                s = norm;
+            }
+            if h[l][l - 1].abs() <= EPS * s {
+                h[l][l - 1] = 0.0;
+                break;
+            }
+            l -= 1;
+        }
+        let mut x = h[nn][nn];
+        if l == nn {
+            // One real eigenvalue deflates.
+            found[nn] = Complex::new(x + shift, 0.0);
+            hi -= 1;
+            its = 0;
+            continue;
+        }
+        let mut y = h[nn - 1][nn - 1];
+        let mut w = h[nn][nn - 1] * h[nn - 1][nn];
+        if l == nn - 1 {
+            // A 2×2 block deflates: a real pair or a complex conjugate pair.
+            let p = 0.5 * (y - x);
+            let q = p * p + w;
+            let z = q.abs().sqrt();
+            let x = x + shift;
+            if q >= 0.0 {
+                let z = p + z.copysign(p);
+                found[nn - 1] = Complex::new(x + z, 0.0);
+                found[nn] = Complex::new(if z != 0.0 { x - w / z } else { x + z }, 0.0);
+            } else {
+                found[nn - 1] = Complex::new(x + p, z);
+                found[nn] = Complex::new(x + p, -z);
+            }
+            hi -= 2;
+            its = 0;
+            continue;
+        }
+        if its == 30 {
+            return false;
+        }
+        if its == 10 || its == 20 {
+            // Exceptional shift.
+            shift += x;
+            for (i, row) in h.iter_mut().enumerate().take(nn + 1) {
+                row[i] -= x;
+            }
+            let s = h[nn][nn - 1].abs() + h[nn - 1][nn - 2].abs();
+            x = 0.75 * s;
+            y = x;
+            w = -0.4375 * s * s;
+        }
+        its += 1;
+        // The double shift's first column, started at the highest m ≥ l
+        // whose two consecutive subdiagonals make the bulge negligible above.
+        let mut m = nn - 2;
+        let (mut p, mut q, mut r);
+        loop {
+            let z = h[m][m];
+            let r0 = x - z;
+            let s0 = y - z;
+            p = (r0 * s0 - w) / h[m + 1][m] + h[m][m + 1];
+            q = h[m + 1][m + 1] - z - r0 - s0;
+            r = h[m + 2][m + 1];
+            let s = p.abs() + q.abs() + r.abs();
+            p /= s;
+            q /= s;
+            r /= s;
+            if m == l {
+                break;
+            }
+            let u = h[m][m - 1].abs() * (q.abs() + r.abs());
+            let v = p.abs() * (h[m - 1][m - 1].abs() + z.abs() + h[m + 1][m + 1].abs());
+            if u <= EPS * v {
+                break;
+            }
+            m -= 1;
+        }
+        for i in m + 2..=nn {
+            h[i][i - 2] = 0.0;
+            if i != m + 2 {
+                h[i][i - 3] = 0.0;
+            }
+        }
+        // Chase the bulge down with 3×3 Householder reflections.
+        for k in m..nn {
+            let mut scale = 0.0;
+            if k != m {
+                p = h[k][k - 1];
+                q = h[k + 1][k - 1];
+                r = if k + 1 != nn { h[k + 2][k - 1] } else { 0.0 };
+                scale = p.abs() + q.abs() + r.abs();
+                if scale != 0.0 {
+                    p /= scale;
+                    q /= scale;
+                    r /= scale;
+                }
+            }
+            let s = (p * p + q * q + r * r).sqrt().copysign(p);
+            if s == 0.0 {
+                continue;
+            }
+            if k == m {
+                if l != m {
+                    h[k][k - 1] = -h[k][k - 1];
+                }
+            } else {
+                h[k][k - 1] = -s * scale;
+            }
+            p += s;
+            let (vx, vy, vz) = (p / s, q / s, r / s);
+            q /= p;
+            r /= p;
+            let three = k + 1 != nn;
+            // Rows k, k+1, k+2 change together: indexed, not iterated.
+            #[allow(clippy::needless_range_loop)]
+            for j in k..=nn {
+                let mut t = h[k][j] + q * h[k + 1][j];
+                if three {
+                    t += r * h[k + 2][j];
+                    h[k + 2][j] -= t * vz;
+                }
+                h[k + 1][j] -= t * vy;
+                h[k][j] -= t * vx;
+            }
+            for row in h.iter_mut().take(nn.min(k + 3) + 1).skip(l) {
+                let mut t = vx * row[k] + vy * row[k + 1];
+                if three {
+                    t += vz * row[k + 2];
+                    row[k + 2] -= t * r;
+                }
+                row[k + 1] -= t * q;
+                row[k] -= t;
+            }
+        }
+    }
+    if found[..n]
+        .iter()
+        .any(|z| !(z.re.is_finite() && z.im.is_finite()))
+    {
+        return false;
+    }
+    out.extend_from_slice(&found[..n]);
+    true
 }
 
 /// Coefficients (lowest first) of Π (x − r_i) for real roots (tests).

@@ -10,6 +10,7 @@ mod montecarlo;
 mod network;
 mod protocol;
 mod robustness;
+mod roots;
 mod schema;
 mod strategies;
 mod sweeps;

@@ -1,0 +1,203 @@
+//! The specialised root step (Francis QR on the balanced companion matrix)
+//! against the general Schur decomposition it replaced (issue 16): the same
+//! root-rule decisions and ETAs on the polynomials real runs produce, and
+//! at least the same accuracy on split multiple roots.
+
+use crate::common::{all_shipped, points};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rendezvous::estimate::root_rule::{
+    AxisRoot, RootScratch, largest_real_cluster, largest_real_cluster_reference, probe,
+};
+use rendezvous::protocol::{RunId, Runner};
+
+/// Polynomials to replay (SPEC §6 root rule inputs recorded from runs).
+const RECORDED: usize = 1_000_000;
+
+/// Agreement: the same outcome, and kept roots within 1e-9 relative.
+fn same(a: AxisRoot, b: AxisRoot, tol: f64) -> bool {
+    match (a, b) {
+        (AxisRoot::At(x), AxisRoot::At(y)) => (x - y).abs() <= tol * x.abs().max(1.0),
+        _ => a == b,
+    }
+}
+
+#[test]
+fn recorded_polynomials_of_every_shipped_experiment_give_the_reference_decisions() {
+    // The large scale-* benchmarks take seconds a run; their small siblings
+    // produce the same kinds of polynomials.
+    let files: Vec<_> = all_shipped()
+        .into_iter()
+        .filter(|p| {
+            let n = p.file_name().unwrap().to_string_lossy();
+            !(n.contains("-1000") || n.contains("-100000"))
+        })
+        .collect();
+    let (mut s1, mut s2) = (RootScratch::default(), RootScratch::default());
+    let (mut total, mut kept, mut zero) = (0usize, 0usize, 0usize);
+    let mut worst = 0.0f64;
+    let mut beyond = Vec::new();
+    for (i, file) in files.iter().enumerate() {
+        // What is still missing, shared among the files left.
+        let quota = RECORDED.saturating_sub(total).div_ceil(files.len() - i);
+        let pts = points(file, &[]);
+        let mut runners: Vec<_> = pts.iter().map(|p| (p, Runner::new(&p.scenario))).collect();
+        probe::start();
+        let mut run = 0;
+        // Round-robin over the points until the quota is reached (a file
+        // whose estimator records nothing stops after 100 runs).
+        while probe::count() < quota && (run < 100 || probe::count() > 0) {
+            for (p, r) in runners.iter_mut() {
+                r.run(RunId { seed: p.seed, run }, &mut ());
+            }
+            run += 1;
+        }
+        let calls = probe::stop();
+        for call in &calls {
+            let a = largest_real_cluster(&call.c, call.h, call.zero_scale, &mut s1);
+            let b = largest_real_cluster_reference(&call.c, call.h, call.zero_scale, &mut s2);
+            // The outcome (zero, none, a kept root) never differs; a kept
+            // root may differ beyond 1e-9 only where the reference itself is
+            // that far off: clusters of nearly multiple roots, whose members
+            // an eigenvalue method gets only to about ε^(1/3). Those must
+            // be rare and still within 1e-8.
+            assert!(
+                same(a, b, 1e-8),
+                "{}: {:?} (H {}, zero scale {}): {a:?} vs reference {b:?}",
+                file.display(),
+                call.c,
+                call.h,
+                call.zero_scale
+            );
+            if !same(a, b, 1e-9) {
+                beyond.push((call.c.clone(), a, b));
+            }
+            if let (AxisRoot::At(x), AxisRoot::At(y)) = (a, b) {
+                worst = worst.max((x - y).abs() / x.abs().max(1.0));
+                kept += 1;
+            }
+            zero += usize::from(a == AxisRoot::Zero);
+        }
+        total += calls.len();
+    }
+    eprintln!(
+        "{total} recorded polynomials, {kept} with a kept root, {zero} zero; \
+         worst ETA difference {worst:.1e}; {} beyond 1e-9: {beyond:?}",
+        beyond.len()
+    );
+    assert!(total >= RECORDED, "only {total} polynomials recorded");
+    assert!(
+        beyond.len() <= 10,
+        "{} kept roots differ beyond 1e-9",
+        beyond.len()
+    );
+}
+
+/// Coefficients (lowest first) of lead · Π (x − r_i) over complex roots
+/// given as real roots and conjugate pairs.
+fn poly_from(real: &[f64], pairs: &[(f64, f64)], lead: f64) -> Vec<f64> {
+    let mut c = vec![lead];
+    let mut times = |f: &[f64]| {
+        let mut next = vec![0.0; c.len() + f.len() - 1];
+        for (i, a) in c.iter().enumerate() {
+            for (j, b) in f.iter().enumerate() {
+                next[i + j] += a * b;
+            }
+        }
+        c = next;
+    };
+    for &r in real {
+        times(&[-r, 1.0]);
+    }
+    for &(re, im) in pairs {
+        times(&[re * re + im * im, -2.0 * re, 1.0]);
+    }
+    c
+}
+
+fn sci(v: &[f64]) -> String {
+    v.iter()
+        .map(|x| format!("{x:.1e}"))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+#[test]
+fn split_multiple_roots_are_found_at_least_as_accurately_as_by_the_reference() {
+    // A root of multiplicity m = 1…4 at τ* in (0, H), split the way
+    // rounding splits it (m roots within 1e-6·H of τ*, real or in conjugate
+    // pairs), times other real roots or pairs up to degree 7, with a random
+    // leading coefficient: the rule must return the cluster's mean.
+    let mut rng = ChaCha8Rng::seed_from_u64(16);
+    let (mut s1, mut s2) = (RootScratch::default(), RootScratch::default());
+    let mut worst = [[0.0f64; 4]; 2];
+    let mut misses = [[0usize; 4]; 2];
+    for case in 0..100_000 {
+        let h = rng.random_range(10.0..100.0);
+        let m = case % 4 + 1;
+        let star = rng.random_range(0.2..0.9) * h;
+        let eps = 1e-6 * h;
+        let mut real = Vec::new();
+        let mut pairs = Vec::new();
+        let mut left = m;
+        while left > 0 {
+            if left >= 2 && rng.random_bool(0.5) {
+                pairs.push((
+                    star + rng.random_range(-eps..eps),
+                    rng.random_range(0.0..eps),
+                ));
+                left -= 2;
+            } else {
+                real.push(star + rng.random_range(-eps..eps));
+                left -= 1;
+            }
+        }
+        let exact_mean =
+            (real.iter().sum::<f64>() + 2.0 * pairs.iter().map(|p| p.0).sum::<f64>()) / m as f64;
+        // Other roots: below τ* by more than 5 cluster radii, or complex
+        // with an imaginary part the rule drops.
+        let mut degree = m;
+        while degree < 7 && rng.random_bool(0.6) {
+            if degree + 2 <= 7 && rng.random_bool(0.5) {
+                pairs.push((rng.random_range(-h..h), rng.random_range(0.01 * h..h)));
+                degree += 2;
+            } else {
+                real.push(rng.random_range(-h..star - 1e-3 * h));
+                degree += 1;
+            }
+        }
+        let lead = rng.random_range(0.1..10.0) * if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+        let c = poly_from(&real, &pairs, lead / h.powi(degree as i32));
+        let got = [
+            largest_real_cluster(&c, h, 1.0, &mut s1),
+            largest_real_cluster_reference(&c, h, 1.0, &mut s2),
+        ];
+        for (k, g) in got.iter().enumerate() {
+            match g {
+                AxisRoot::At(t) if (t - exact_mean).abs() <= 1e-6 * h => {
+                    worst[k][m - 1] = worst[k][m - 1].max((t - exact_mean).abs() / h);
+                }
+                _ => misses[k][m - 1] += 1,
+            }
+        }
+    }
+    eprintln!(
+        "worst error / H by multiplicity: new {}, reference {}; misses {misses:?}",
+        sci(&worst[0]),
+        sci(&worst[1])
+    );
+    // A miss is no estimate, or one further than 1e-6·H from the exact
+    // mean (the cluster came back split wider than its radius and only a
+    // part of it was averaged). Misses happen for both: a 3- or 4-fold
+    // root of a polynomial with rounded coefficients is split by about
+    // (ε·κ)^(1/m), at times wider than the cluster radius, and no root step
+    // can join what the coefficients have split. Simple and double roots
+    // are always found; the new step misses no more than the reference.
+    for k in 0..2 {
+        assert_eq!(misses[k][..2], [0, 0], "{misses:?}");
+    }
+    for m in 0..4 {
+        assert!(misses[0][m] <= misses[1][m], "{misses:?}");
+        assert!(worst[0][m] <= worst[1][m].max(1e-10), "{worst:?}");
+    }
+}
