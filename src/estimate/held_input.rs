@@ -39,7 +39,7 @@ impl Estimate for HeldInput {
             let p0 = plant.position(view.x, ax);
             if let Some(e) =
                 self.rule
-                    .axis_eta(view.t, &p, p0, view.target_p[ax], view.target_v[ax])
+                    .axis_eta(view.t, view.tf, &p, p0, view.target_p[ax], view.target_v[ax])
             {
                 best = Some(best.map_or(e, |b: f64| b.min(e)));
             }

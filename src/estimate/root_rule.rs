@@ -3,7 +3,7 @@
 //! The roots themselves come from [`crate::poly::roots`].
 
 use crate::poly::Poly;
-use crate::poly::roots::{complex_roots, complex_roots_reference};
+use crate::poly::roots::{complex_roots, complex_roots_near, complex_roots_reference};
 use nalgebra::Complex;
 use std::cell::RefCell;
 
@@ -45,8 +45,22 @@ pub enum AxisRoot {
 /// |Im| ≤ 10⁻³ and Re > 0, return the largest kept real part.
 /// `zero_scale` is max(1, |p(t_k)|, |p_T(t_k)|).
 pub fn largest_real_cluster(c: &[f64], h: f64, zero_scale: f64, s: &mut RootScratch) -> AxisRoot {
-    probe::see(c, h, zero_scale);
-    cluster_rule(c, h, zero_scale, s, complex_roots)
+    cluster_rule(c, h, zero_scale, s, Roots::Plain(complex_roots))
+}
+
+/// [`largest_real_cluster`] for a polynomial whose roots are expected to
+/// cluster near τ = `hint` (the agent's t_f: a rest-to-rest plan puts an
+/// n-fold root there). The hint only speeds the root step up
+/// ([`complex_roots_near`]); the outcome is the same to rounding.
+pub fn largest_real_cluster_near(
+    c: &[f64],
+    h: f64,
+    zero_scale: f64,
+    hint: f64,
+    s: &mut RootScratch,
+) -> AxisRoot {
+    probe::see(c, h, zero_scale, hint);
+    cluster_rule(c, h, zero_scale, s, Roots::Near(hint / h))
 }
 
 /// [`largest_real_cluster`] with the roots from the general Schur
@@ -58,10 +72,18 @@ pub fn largest_real_cluster_reference(
     zero_scale: f64,
     s: &mut RootScratch,
 ) -> AxisRoot {
-    cluster_rule(c, h, zero_scale, s, complex_roots_reference)
+    cluster_rule(c, h, zero_scale, s, Roots::Plain(complex_roots_reference))
 }
 
-/// Test support: records the inputs of every [`largest_real_cluster`] call
+/// Where [`cluster_rule`] takes its roots from.
+#[derive(Clone, Copy)]
+enum Roots {
+    Plain(fn(&[f64], &mut Vec<Complex<f64>>)),
+    /// [`complex_roots_near`] with the hint in s = τ/H units.
+    Near(f64),
+}
+
+/// Test support: records the inputs of every [`largest_real_cluster_near`] call
 /// made on this thread while recording is on, so that a test can replay
 /// the polynomials real runs produce through another root step. Off, it
 /// costs one thread-local flag read per call.
@@ -78,6 +100,8 @@ pub mod probe {
         pub h: f64,
         /// max(1, |p|, |p_T|).
         pub zero_scale: f64,
+        /// Where the roots were expected to cluster (τ).
+        pub hint: f64,
     }
 
     thread_local! {
@@ -100,26 +124,21 @@ pub mod probe {
     }
 
     #[inline]
-    pub(super) fn see(c: &[f64], h: f64, zero_scale: f64) {
+    pub(super) fn see(c: &[f64], h: f64, zero_scale: f64, hint: f64) {
         CALLS.with(|calls| {
             if let Some(v) = calls.borrow_mut().as_mut() {
                 v.push(Call {
                     c: c.to_vec(),
                     h,
                     zero_scale,
+                    hint,
                 });
             }
         });
     }
 }
 
-fn cluster_rule(
-    c: &[f64],
-    h: f64,
-    zero_scale: f64,
-    s: &mut RootScratch,
-    roots: fn(&[f64], &mut Vec<Complex<f64>>),
-) -> AxisRoot {
+fn cluster_rule(c: &[f64], h: f64, zero_scale: f64, s: &mut RootScratch, roots: Roots) -> AxisRoot {
     if c.iter().any(|v| !v.is_finite()) || !(h > 0.0) {
         return AxisRoot::None;
     }
@@ -144,7 +163,10 @@ fn cluster_rule(
             break;
         }
     }
-    roots(&s.scaled, &mut s.roots);
+    match roots {
+        Roots::Plain(f) => f(&s.scaled, &mut s.roots),
+        Roots::Near(hint) => complex_roots_near(&s.scaled, hint, &mut s.roots),
+    }
     let n = s.roots.len();
     if n == 0 {
         return AxisRoot::None;
@@ -282,10 +304,12 @@ impl RootRule {
     /// The axis ETA (absolute time) from the position model `p` of one axis
     /// at `tk`, against a target at `target_p` moving at `target_v`; `None`
     /// when the axis gives no estimate (identically zero, no kept root, or
-    /// beyond t_max). `p0` is the agent's position at t_k.
+    /// beyond t_max). `p0` is the agent's position at t_k; `tf` its
+    /// current final time, where the roots are looked for first.
     pub fn axis_eta(
         &mut self,
         tk: f64,
+        tf: f64,
         p: &Poly,
         p0: f64,
         target_p: f64,
@@ -293,7 +317,14 @@ impl RootRule {
     ) -> Option<f64> {
         let r = p.sub(&Poly::new(&[target_p, target_v]));
         let zero_scale = 1f64.max(p0.abs()).max(target_p.abs());
-        match largest_real_cluster(r.coeffs(), self.horizon, zero_scale, &mut self.scratch) {
+        let found = largest_real_cluster_near(
+            r.coeffs(),
+            self.horizon,
+            zero_scale,
+            tf - tk,
+            &mut self.scratch,
+        );
+        match found {
             AxisRoot::At(tau) => {
                 let eta = tk + tau;
                 (eta <= self.t_max).then_some(eta)

@@ -80,7 +80,19 @@ fn balance(sub: &mut [f64], last: &mut [f64], n: usize) {
 /// iteration that does not converge, take [`complex_roots_reference`].
 /// Non-finite or degenerate input yields no roots.
 pub fn complex_roots(c: &[f64], out: &mut Vec<Complex<f64>>) {
-    roots_of_companion(c, out, true, Solver::Hessenberg);
+    roots_of_companion(c, out, true, Solver::Hessenberg(None));
+}
+
+/// [`complex_roots`] for a polynomial expected to have a cluster of roots
+/// near the real `hint`: the first two QR sweeps shift at the hint
+/// (instead of at the trailing 2×2 block's eigenvalues), which decouples
+/// the cluster from the other roots at once. The roots are the same up to
+/// rounding; only the work differs. A cluster of nearly multiple roots is
+/// where the QR iteration is slow: with its own shifts it converges to a
+/// cluster member only linearly, about 0.3 a sweep.
+pub fn complex_roots_near(c: &[f64], hint: f64, out: &mut Vec<Complex<f64>>) {
+    let hint = hint.is_finite().then_some(hint);
+    roots_of_companion(c, out, true, Solver::Hessenberg(hint));
 }
 
 /// [`complex_roots`] by nalgebra's general Schur decomposition of the same
@@ -98,7 +110,8 @@ pub fn complex_roots_unbalanced(c: &[f64], out: &mut Vec<Complex<f64>>) {
 
 #[derive(Clone, Copy, PartialEq)]
 enum Solver {
-    Hessenberg,
+    /// The specialised iteration, with an optional cluster hint.
+    Hessenberg(Option<f64>),
     Schur,
 }
 
@@ -133,7 +146,7 @@ fn roots_of_companion(c: &[f64], out: &mut Vec<Complex<f64>>, balanced: bool, so
     if balanced {
         balance(sub, last, d);
     }
-    if solver == Solver::Hessenberg && d <= HQR_MAX {
+    if let (Solver::Hessenberg(hint), true) = (solver, d <= HQR_MAX) {
         let mut h = [[0.0f64; HQR_MAX]; HQR_MAX];
         for i in 1..d {
             h[i][i - 1] = sub[i];
@@ -141,7 +154,10 @@ fn roots_of_companion(c: &[f64], out: &mut Vec<Complex<f64>>, balanced: bool, so
         for (i, row) in h.iter_mut().enumerate().take(d) {
             row[d - 1] = last[i];
         }
-        if hessenberg_eigenvalues(&mut h, d, out) {
+        if let Some(split) = hessenberg_eigenvalues(&mut h, d, hint, out) {
+            if let Some(k0) = split {
+                correct_cluster_mean(c, out, k0);
+            }
             return;
         }
         out.clear();
@@ -178,17 +194,24 @@ fn roots_of_companion(c: &[f64], out: &mut Vec<Complex<f64>>, balanced: bool, so
 }
 
 /// Eigenvalues of the upper Hessenberg matrix `h[..n][..n]` (destroyed),
-/// appended to `out` in the order they deflate: the Francis double-shift
-/// QR iteration with the classical small-subdiagonal deflation test,
-/// exceptional shifts after 10 and 20 iterations without deflation, and
-/// updates restricted to the active block (eigenvalues only). `false` when
-/// an eigenvalue takes more than 30 iterations or a value is not finite.
+/// appended to `out`: the Francis double-shift QR iteration with the
+/// classical small-subdiagonal deflation test, exceptional shifts after 10
+/// and 20 iterations without deflation, and updates restricted to the
+/// active block (eigenvalues only). A deflated 2×2 or 3×3 block is solved
+/// in closed form (the 3×3 one about its trace, so a cluster's mean is
+/// exact to rounding). `hint` is a shift for the first two sweeps (see
+/// [`complex_roots_near`]). `None` when an eigenvalue takes more than 30
+/// iterations or a value is not finite; else where in `out` the three
+/// eigenvalues of a cluster block split off early start, if one was.
 fn hessenberg_eigenvalues<const N: usize>(
     h: &mut [[f64; N]; N],
     n: usize,
+    hint: Option<f64>,
     out: &mut Vec<Complex<f64>>,
-) -> bool {
+) -> Option<Option<usize>> {
     const EPS: f64 = f64::EPSILON;
+    // A trailing cluster block is split off below this subdiagonal (·‖H‖).
+    const CLUSTER_SPLIT: f64 = 1e-12;
     let mut norm = 0.0;
     for (i, row) in h.iter().enumerate().take(n) {
         norm += row[i.saturating_sub(1)..n]
@@ -196,13 +219,14 @@ fn hessenberg_eigenvalues<const N: usize>(
             .fold(0.0, |a, v| a + v.abs());
     }
     if !norm.is_finite() {
-        return false;
+        return None;
     }
     let mut found = [Complex::new(0.0, 0.0); N];
     // The active block is rows and columns l..=nn with nn = hi − 1.
     let mut hi = n;
     // Accumulated exceptional shifts.
     let mut shift = 0.0;
+    let mut split = None;
     let mut its = 0;
     while hi > 0 {
         let nn = hi - 1;
@@ -219,6 +243,27 @@ fn hessenberg_eigenvalues<const N: usize>(
                 break;
             }
             l -= 1;
+        }
+        // Whether the trailing 3×3 block holds a cluster the hinted shifts
+        // have turned there: its own subdiagonals already small.
+        let clustered = hint.is_some()
+            && hi == n
+            && nn >= 3
+            && its >= 1
+            && h[nn][nn - 1].abs() + h[nn - 1][nn - 2].abs() <= 1e-2 * norm;
+        // The trailing 3×3 block's mean eigenvalue (trace / 3).
+        let mean3 = if nn >= 2 {
+            (h[nn - 2][nn - 2] + h[nn - 1][nn - 1] + h[nn][nn]) / 3.0
+        } else {
+            0.0
+        };
+        if clustered && l + 3 < nn && h[nn - 2][nn - 3].abs() <= CLUSTER_SPLIT * norm {
+            // The cluster is decoupled from the other roots as far as
+            // rounding lets it be (a nearly defective block stalls there):
+            // split it off and solve it in closed form.
+            h[nn - 2][nn - 3] = 0.0;
+            l = nn - 2;
+            split = Some(l);
         }
         let mut x = h[nn][nn];
         if l == nn {
@@ -248,8 +293,23 @@ fn hessenberg_eigenvalues<const N: usize>(
             its = 0;
             continue;
         }
+        if l + 2 == nn {
+            // A 3×3 block deflates.
+            let b = [
+                [h[l][l], h[l][l + 1], h[l][l + 2]],
+                [h[l + 1][l], h[l + 1][l + 1], h[l + 1][l + 2]],
+                [0.0, h[l + 2][l + 1], h[l + 2][l + 2]],
+            ];
+            let z = eigenvalues_3x3(&b);
+            for (k, v) in z.into_iter().enumerate() {
+                found[l + k] = v + shift;
+            }
+            hi -= 3;
+            its = 0;
+            continue;
+        }
         if its == 30 {
-            return false;
+            return None;
         }
         if its == 10 || its == 20 {
             // Exceptional shift.
@@ -261,6 +321,20 @@ fn hessenberg_eigenvalues<const N: usize>(
             x = 0.75 * s;
             y = x;
             w = -0.4375 * s * s;
+        }
+        if let Some(c0) = hint.filter(|_| hi == n && its == 0 && nn >= 3) {
+            // Both shifts at the expected cluster.
+            x = c0 - shift;
+            y = x;
+            w = 0.0;
+        } else if clustered && its < 6 {
+            // Both shifts at the trailing block's mean (trace / 3): a
+            // cluster decouples from the other roots at a rate
+            // (spread / distance)² a sweep, where the trailing 2×2 block's
+            // own shifts chase single members of it only linearly.
+            x = mean3;
+            y = x;
+            w = 0.0;
         }
         its += 1;
         // The double shift's first column, started at the highest m ≥ l
@@ -323,26 +397,44 @@ fn hessenberg_eigenvalues<const N: usize>(
             let (vx, vy, vz) = (p / s, q / s, r / s);
             q /= p;
             r /= p;
-            let three = k + 1 != nn;
-            // Rows k, k+1, k+2 change together: indexed, not iterated.
-            #[allow(clippy::needless_range_loop)]
-            for j in k..=nn {
-                let mut t = h[k][j] + q * h[k + 1][j];
-                if three {
-                    t += r * h[k + 2][j];
-                    h[k + 2][j] -= t * vz;
+            if k + 1 != nn {
+                // Rows k, k+1, k+2 over columns k..=nn, then columns k,
+                // k+1, k+2 over rows l..=min(k+3, nn).
+                let (upper, lower) = h.split_at_mut(k + 1);
+                let (mid, low) = lower.split_at_mut(1);
+                let (r0, r1, r2) = (
+                    &mut upper[k][k..=nn],
+                    &mut mid[0][k..=nn],
+                    &mut low[0][k..=nn],
+                );
+                for ((a, b), c) in r0.iter_mut().zip(r1.iter_mut()).zip(r2.iter_mut()) {
+                    let t = *a + q * *b + r * *c;
+                    *c -= t * vz;
+                    *b -= t * vy;
+                    *a -= t * vx;
                 }
-                h[k + 1][j] -= t * vy;
-                h[k][j] -= t * vx;
-            }
-            for row in h.iter_mut().take(nn.min(k + 3) + 1).skip(l) {
-                let mut t = vx * row[k] + vy * row[k + 1];
-                if three {
-                    t += vz * row[k + 2];
-                    row[k + 2] -= t * r;
+                for row in h.iter_mut().take(nn.min(k + 3) + 1).skip(l) {
+                    let w3 = &mut row[k..k + 3];
+                    let t = vx * w3[0] + vy * w3[1] + vz * w3[2];
+                    w3[2] -= t * r;
+                    w3[1] -= t * q;
+                    w3[0] -= t;
                 }
-                row[k + 1] -= t * q;
-                row[k] -= t;
+            } else {
+                // The last reflection acts on two rows and columns.
+                let (upper, lower) = h.split_at_mut(k + 1);
+                let (r0, r1) = (&mut upper[k][k..=nn], &mut lower[0][k..=nn]);
+                for (a, b) in r0.iter_mut().zip(r1.iter_mut()) {
+                    let t = *a + q * *b;
+                    *b -= t * vy;
+                    *a -= t * vx;
+                }
+                for row in h.iter_mut().take(nn + 1).skip(l) {
+                    let w2 = &mut row[k..k + 2];
+                    let t = vx * w2[0] + vy * w2[1];
+                    w2[1] -= t * q;
+                    w2[0] -= t;
+                }
             }
         }
     }
@@ -350,10 +442,101 @@ fn hessenberg_eigenvalues<const N: usize>(
         .iter()
         .any(|z| !(z.re.is_finite() && z.im.is_finite()))
     {
-        return false;
+        return None;
     }
     out.extend_from_slice(&found[..n]);
-    true
+    Some(split)
+}
+
+/// After a cluster block was split off early (its coupling to the other
+/// roots dropped at 10⁻¹²‖H‖, which moves the block's eigenvalues to first
+/// order), puts the cluster's mean back where the polynomial says it is:
+/// the other roots are simple and well separated, so Newton steps on the
+/// polynomial make them accurate to rounding, and the sum of all roots is
+/// −c_{d−1}/c_d; the cluster's three members move together by the
+/// difference. Left as it is if any Newton step is not a small refinement.
+fn correct_cluster_mean(c: &[f64], roots: &mut [Complex<f64>], k0: usize) {
+    let d = c.len() - 1;
+    let mut others = Complex::new(0.0, 0.0);
+    let mut polished = [Complex::new(0.0, 0.0); HQR_MAX];
+    for (i, z) in roots.iter().enumerate() {
+        if (k0..k0 + 3).contains(&i) {
+            continue;
+        }
+        let mut x = *z;
+        for _ in 0..2 {
+            let (mut p, mut dp) = (Complex::new(c[d], 0.0), Complex::new(0.0, 0.0));
+            for &ck in c[..d].iter().rev() {
+                dp = dp * x + p;
+                p = p * x + ck;
+            }
+            let step = p / dp;
+            if !(step.re.is_finite() && step.im.is_finite()) {
+                return;
+            }
+            if step.norm_sqr() > 1e-12 * x.norm_sqr().max(1.0) {
+                return;
+            }
+            x -= step;
+        }
+        polished[i] = x;
+        others += x;
+    }
+    let total = -c[d - 1] / c[d];
+    let mean = (total - others.re) / 3.0;
+    let old = (roots[k0].re + roots[k0 + 1].re + roots[k0 + 2].re) / 3.0;
+    for (i, z) in roots.iter_mut().enumerate() {
+        if (k0..k0 + 3).contains(&i) {
+            z.re += mean - old;
+        } else {
+            *z = polished[i];
+        }
+    }
+}
+
+/// Eigenvalues of a real 3×3 matrix from its characteristic polynomial
+/// about the mean μ = trace/3: λ = μ + y with y³ + p y + q = 0 (the
+/// depressed cubic, solved by Cardano's formula in its cancellation-free
+/// form when it has one real root, by the trigonometric form when three).
+/// The roots' sum is 3μ to rounding however tight they cluster.
+fn eigenvalues_3x3(b: &[[f64; 3]; 3]) -> [Complex<f64>; 3] {
+    let mu = (b[0][0] + b[1][1] + b[2][2]) / 3.0;
+    let (a0, a1, a2) = (b[0][0] - mu, b[1][1] - mu, b[2][2] - mu);
+    // p: the sum of the principal 2×2 minors of B − μI; q: −det(B − μI).
+    let p = a0 * a1 - b[0][1] * b[1][0] + a0 * a2 - b[0][2] * b[2][0] + a1 * a2 - b[1][2] * b[2][1];
+    let det = a0 * (a1 * a2 - b[1][2] * b[2][1]) - b[0][1] * (b[1][0] * a2 - b[1][2] * b[2][0])
+        + b[0][2] * (b[1][0] * b[2][1] - a1 * b[2][0]);
+    let q = -det;
+    let real = |y: f64| Complex::new(mu + y, 0.0);
+    let half_q = 0.5 * q;
+    let third_p = p / 3.0;
+    let disc = half_q * half_q + third_p * third_p * third_p;
+    if disc > 0.0 {
+        // One real root and a complex pair.
+        let a = -(half_q.abs() + disc.sqrt()).cbrt().copysign(half_q);
+        let bb = if a != 0.0 { -third_p / a } else { 0.0 };
+        let re = -0.5 * (a + bb);
+        let im = 0.5 * 3f64.sqrt() * (a - bb);
+        [
+            real(a + bb),
+            Complex::new(mu + re, im),
+            Complex::new(mu + re, -im),
+        ]
+    } else if third_p < 0.0 {
+        // Three real roots.
+        let r = 2.0 * (-third_p).sqrt();
+        let cos3 = (half_q / (third_p * (-third_p).sqrt())).clamp(-1.0, 1.0);
+        let phi = cos3.acos() / 3.0;
+        let step = 2.0 * std::f64::consts::PI / 3.0;
+        [
+            real(r * phi.cos()),
+            real(r * (phi - step).cos()),
+            real(r * (phi + step).cos()),
+        ]
+    } else {
+        // p = q = 0 (to rounding): a triple root at μ.
+        [real(0.0), real(0.0), real(0.0)]
+    }
 }
 
 /// Coefficients (lowest first) of Π (x − r_i) for real roots (tests).

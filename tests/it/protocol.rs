@@ -255,7 +255,9 @@ fn logged_etas_match_the_history_fit_of_the_traced_velocities() {
                 continue;
             };
             let model = est.position_model(&window, now.p);
-            if let Some(eta) = rule.axis_eta(r.t, &model, now.p, sc.target_at(0, r.t), 0.0) {
+            if let Some(eta) =
+                rule.axis_eta(r.t, f64::NAN, &model, now.p, sc.target_at(0, r.t), 0.0)
+            {
                 let logged = r.eta.unwrap();
                 assert!(
                     (eta - logged).abs() < 1e-9 * logged,
@@ -383,7 +385,19 @@ fn held_input_uses_the_left_limit_at_the_round_instant() {
                 .map(|e| e.eta)
                 .collect()
         };
-        assert_eq!(round2(&a), round2(&b), "run {run_index}");
+        // Equal to rounding: the root step starts from each agent's t_f,
+        // which the replanning at t_2 moved in one of the two.
+        let (ea, eb) = (round2(&a), round2(&b));
+        assert_eq!(ea.len(), eb.len(), "run {run_index}");
+        for (x, y) in ea.iter().zip(&eb) {
+            match (x, y) {
+                (Some(x), Some(y)) => assert!(
+                    (x - y).abs() <= 1e-12 * x.abs(),
+                    "run {run_index}: {ea:?} vs {eb:?}"
+                ),
+                _ => assert_eq!(x, y, "run {run_index}"),
+            }
+        }
     }
     assert!(replanned >= 20, "only {replanned} runs replanned at t_2");
 }
