@@ -93,8 +93,13 @@ impl Chain {
     /// Exact state after `tau` under input `u` (polynomial in local time).
     pub fn flow(&self, x: &AxisState, u: &Poly, tau: f64) -> AxisState {
         let mut out = self.free_flow(x, tau);
-        for (i, o) in out.iter_mut().enumerate().take(self.n) {
-            *o += self.forced_component(u, i).eval(tau);
+        // Component n − j gains the j-fold integral of u (each integral
+        // built from the previous one, the same polynomials as
+        // `forced_component`).
+        let mut p = *u;
+        for j in 1..=self.n {
+            p = p.integral(0.0);
+            out[self.n - j] += p.eval(tau);
         }
         out
     }
