@@ -96,18 +96,28 @@ pub fn owned() -> Vec<&'static str> {
 /// 1e-5 ≤ |x| < 1e15 (integers without a fraction), scientific outside;
 /// undefined or non-finite → empty.
 pub fn num(v: Option<f64>) -> String {
-    match v {
+    let mut s = String::new();
+    num_into(&mut s, v);
+    s
+}
+
+/// [`num`] written into `out` (cleared first), reusing its allocation.
+pub fn num_into(out: &mut String, v: Option<f64>) {
+    use std::fmt::Write;
+    out.clear();
+    // Writing into a String cannot fail.
+    let _ = match v {
         Some(x) if x.is_finite() => {
             if x == x.trunc() && x.abs() < 1e15 {
-                format!("{}", x as i64)
+                write!(out, "{}", x as i64)
             } else if x.abs() >= 1e-5 && x.abs() < 1e15 {
-                format!("{x}")
+                write!(out, "{x}")
             } else {
-                format!("{x:e}")
+                write!(out, "{x:e}")
             }
         }
-        _ => String::new(),
-    }
+        _ => Ok(()),
+    };
 }
 
 /// Writes `bytes` to `path` through a temp file and a rename.

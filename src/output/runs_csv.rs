@@ -2,7 +2,7 @@
 //! files that appear only when the batch finishes; and the reader `merge`
 //! uses to load shards' metrics.csv back.
 
-use super::{Context, Exporter, Finished, num, tmp_path};
+use super::{Context, Exporter, Finished, num_into, tmp_path};
 use crate::metrics::{RUNS_CSV_METRICS, RunMetrics};
 use std::fs::{self, File};
 use std::io::{self, BufWriter};
@@ -18,6 +18,8 @@ struct Open {
     seed: u64,
     /// Per point, the swept values (runs.csv's last columns).
     params: Vec<Vec<String>>,
+    /// The key and metric cells of the current row, reused across rows.
+    cells: Vec<String>,
 }
 
 /// A swept value as a CSV cell: strings (and labels) as they are, other
@@ -72,6 +74,7 @@ impl Exporter for RunsCsv {
                 .iter()
                 .map(|p| p.params.iter().map(|(_, v)| param_cell(v)).collect())
                 .collect(),
+            cells: vec![String::new(); KEY_COLUMNS.len() + RunMetrics::NAMES.len()],
         });
         Ok(())
     }
@@ -80,19 +83,24 @@ impl Exporter for RunsCsv {
         let Some(o) = &mut self.open else {
             return Ok(());
         };
-        let mut row = vec![
-            point.to_string(),
-            run.to_string(),
-            o.seed.to_string(),
-            m.success.to_string(),
-        ];
-        row.extend(m.values().iter().map(|v| num(*v)));
-        o.metrics.write_record(&row)?;
-        row.truncate(KEY_COLUMNS.len() + RUNS_CSV_METRICS);
-        if let Some(params) = o.params.get(point) {
-            row.extend(params.iter().cloned());
+        use std::fmt::Write;
+        let c = &mut o.cells;
+        for (cell, key) in c.iter_mut().zip([point as u64, run, o.seed]) {
+            cell.clear();
+            let _ = write!(cell, "{key}");
         }
-        o.runs.write_record(&row)?;
+        c[3].clear();
+        c[3].push_str(if m.success { "true" } else { "false" });
+        for (cell, v) in c[KEY_COLUMNS.len()..].iter_mut().zip(m.values()) {
+            num_into(cell, v);
+        }
+        o.metrics.write_record(c.iter())?;
+        let params = o.params.get(point).into_iter().flatten();
+        o.runs.write_record(
+            c[..KEY_COLUMNS.len() + RUNS_CSV_METRICS]
+                .iter()
+                .chain(params),
+        )?;
         Ok(())
     }
 
