@@ -22,13 +22,16 @@ pub type AxisState = [f64; MAX_ORDER];
 /// constant trip counts).
 #[inline(always)]
 fn free_flow(x: &AxisState, tau: f64, n: usize) -> AxisState {
+    // pw[m] = τ^m/m!, by the recursion pw[m] = pw[m−1]·(τ/m).
+    let mut pw = [1.0; MAX_ORDER];
+    for m in 1..n {
+        pw[m] = pw[m - 1] * (tau / m as f64);
+    }
     let mut out = [0.0; MAX_ORDER];
     for (i, o) in out.iter_mut().enumerate().take(n) {
         let mut s = 0.0;
-        let mut pw = 1.0; // τ^(j−i)/(j−i)!
-        for (k, xj) in x.iter().enumerate().take(n).skip(i) {
-            s += xj * pw;
-            pw *= tau / (k - i + 1) as f64;
+        for (xj, p) in x[i..n].iter().zip(&pw) {
+            s += xj * p;
         }
         *o = s;
     }
