@@ -3,7 +3,7 @@
 //! Used by the ETA root rule ([`crate::estimate`]) and by exact peak
 //! detection of high-degree inputs ([`super::Poly::max_abs_on`]).
 
-use nalgebra::{Complex, SMatrix};
+use nalgebra::{Complex, SMatrix, Schur};
 
 /// Balances the n×n companion matrix with subdiagonal `sub` (`sub[i]` is
 /// entry (i, i−1); `sub[0]` unused) and last column `last` in place, by a
@@ -75,21 +75,26 @@ fn balance(sub: &mut [f64], last: &mut [f64], n: usize) {
 /// as eigenvalues of the balanced companion matrix (backward stable), by a
 /// Francis double-shift QR iteration specialised for it: the companion
 /// matrix is already upper Hessenberg, only eigenvalues are wanted, and
-/// d ≤ 7 fits a fixed 8×8 array, so no reduction, no Schur vectors and no
-/// allocation. Degree 1 is solved directly. Degrees beyond 7, or an
-/// iteration that does not converge, take [`complex_roots_reference`].
+/// d ≤ 8 fits a fixed 8×8 array, so no reduction, no Schur vectors and no
+/// allocation; deflated 2×2 and 3×3 blocks are solved in closed form.
+/// Degree 1 is solved directly. Degrees beyond 8, or an iteration that does
+/// not converge, take [`complex_roots_reference`].
 /// Non-finite or degenerate input yields no roots.
 pub fn complex_roots(c: &[f64], out: &mut Vec<Complex<f64>>) {
     roots_of_companion(c, out, true, Solver::Hessenberg(None));
 }
 
 /// [`complex_roots`] for a polynomial expected to have a cluster of roots
-/// near the real `hint`: the first two QR sweeps shift at the hint
-/// (instead of at the trailing 2×2 block's eigenvalues), which decouples
-/// the cluster from the other roots at once. The roots are the same up to
-/// rounding; only the work differs. A cluster of nearly multiple roots is
-/// where the QR iteration is slow: with its own shifts it converges to a
-/// cluster member only linearly, about 0.3 a sweep.
+/// near the real `hint`. A cluster of nearly multiple roots is where the QR
+/// iteration is slow: with its own shifts (the trailing 2×2 block's
+/// eigenvalues) it converges to a cluster member only linearly, about 0.3
+/// a sweep. Here the first sweep shifts at the hint and the next ones at
+/// the trailing 3×3 block's mean, which decouples a cluster from the other
+/// roots at (spread / distance)² a sweep; once rounding stalls the
+/// decoupling (below 10⁻¹²‖H‖) the cluster block is split off, solved in
+/// closed form, and its mean put back from the polynomial (see
+/// `correct_cluster_mean`). The roots agree with [`complex_roots`] to
+/// rounding; a cluster's mean is at least as accurate.
 pub fn complex_roots_near(c: &[f64], hint: f64, out: &mut Vec<Complex<f64>>) {
     let hint = hint.is_finite().then_some(hint);
     roots_of_companion(c, out, true, Solver::Hessenberg(hint));
@@ -117,6 +122,13 @@ enum Solver {
 
 /// Largest companion matrix the specialised iteration handles.
 const HQR_MAX: usize = 8;
+
+/// Iteration cap of the Schur path. nalgebra's `complex_eigenvalues` has
+/// none and loops forever on some matrices (a random degree-7 polynomial
+/// with coefficients over twelve orders of magnitude found one); capped,
+/// a non-converging decomposition yields no roots (the root rule then has
+/// no estimate), with the same eigenvalues whenever it converges.
+const SCHUR_MAX_ITER: usize = 10_000;
 
 fn roots_of_companion(c: &[f64], out: &mut Vec<Complex<f64>>, balanced: bool, solver: Solver) {
     out.clear();
@@ -173,7 +185,9 @@ fn roots_of_companion(c: &[f64], out: &mut Vec<Complex<f64>>, balanced: bool, so
                     for i in 0..$deg {
                         m[(i, $deg - 1)] = last[i];
                     }
-                    out.extend(m.complex_eigenvalues().iter().copied());
+                    if let Some(s) = Schur::try_new(m, f64::EPSILON, SCHUR_MAX_ITER) {
+                        out.extend(s.complex_eigenvalues().iter().copied());
+                    }
                 })*
                 _ => {
                     let mut m = nalgebra::DMatrix::<f64>::zeros(d, d);
@@ -183,7 +197,9 @@ fn roots_of_companion(c: &[f64], out: &mut Vec<Complex<f64>>, balanced: bool, so
                     for i in 0..d {
                         m[(i, d - 1)] = last[i];
                     }
-                    out.extend(m.complex_eigenvalues().iter().copied());
+                    if let Some(s) = Schur::try_new(m, f64::EPSILON, SCHUR_MAX_ITER) {
+                        out.extend(s.complex_eigenvalues().iter().copied());
+                    }
                 }
             }
         };

@@ -229,3 +229,59 @@ fn split_multiple_roots_are_found_at_least_as_accurately_as_by_the_reference() {
         }
     }
 }
+
+#[test]
+fn random_polynomials_give_the_reference_roots() {
+    // Degrees 2–8, coefficients of random sign over twelve orders of
+    // magnitude: every root of the specialised step must be within 1e-8
+    // (relative to the root's size and the polynomial's root scale) of
+    // one of the reference's, as a multiset, with or without a hint.
+    use rendezvous::poly::roots::{complex_roots, complex_roots_near, complex_roots_reference};
+    let mut rng = ChaCha8Rng::seed_from_u64(61);
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    let mut compared = 0;
+    for case in 0..100_000 {
+        let d = 2 + case % 7;
+        let c: Vec<f64> = (0..=d)
+            .map(|_| {
+                let m = 10f64.powf(rng.random_range(-6.0..6.0));
+                if rng.random_bool(0.5) { m } else { -m }
+            })
+            .collect();
+        complex_roots_reference(&c, &mut b);
+        if b.len() != d {
+            continue;
+        }
+        let scale = b.iter().fold(0.0f64, |m, z| m.max(z.norm()));
+        for hinted in [false, true] {
+            if hinted {
+                complex_roots_near(&c, rng.random_range(-2.0..2.0) * scale, &mut a);
+            } else {
+                complex_roots(&c, &mut a);
+            }
+            assert_eq!(a.len(), d, "{c:?}");
+            let mut left = b.clone();
+            for z in &a {
+                let (k, dist) = left
+                    .iter()
+                    .enumerate()
+                    .map(|(k, w)| (k, (z - w).norm()))
+                    .min_by(|x, y| x.1.total_cmp(&y.1))
+                    .unwrap();
+                // Simple roots agree to rounding; the tolerance admits
+                // clusters that random coefficients produce now and then.
+                let tol = 1e-8 * z.norm().max(1e-3 * scale);
+                if dist > tol {
+                    // Nearly multiple roots: both steps are only accurate to
+                    // ε^(1/m); accept when a close neighbour exists in the
+                    // reference (a cluster), never for an isolated root.
+                    let near = b.iter().filter(|w| (z - *w).norm() < 1e-3 * scale).count();
+                    assert!(near >= 2, "{c:?}: root {z} vs reference {b:?}");
+                }
+                left.swap_remove(k);
+            }
+            compared += 1;
+        }
+    }
+    assert!(compared > 150_000, "{compared}");
+}
