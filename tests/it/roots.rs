@@ -1,7 +1,8 @@
 //! The specialised root step (Francis QR on the balanced companion matrix)
 //! against the general Schur decomposition it replaced (issue 16): the same
 //! root-rule decisions and ETAs on the polynomials real runs produce, and
-//! at least the same accuracy on split multiple roots.
+//! at least the same accuracy on split multiple roots; and every root of
+//! random polynomials.
 
 use crate::common::{all_shipped, points};
 use rand::{RngExt, SeedableRng};
@@ -15,7 +16,7 @@ use rendezvous::protocol::{RunId, Runner};
 /// Polynomials to replay (SPEC §6 root rule inputs recorded from runs).
 const RECORDED: usize = 1_000_000;
 
-/// Agreement: the same outcome, and kept roots within 1e-9 relative.
+/// Agreement: the same outcome, and kept roots within `tol` relative.
 fn same(a: AxisRoot, b: AxisRoot, tol: f64) -> bool {
     match (a, b) {
         (AxisRoot::At(x), AxisRoot::At(y)) => (x - y).abs() <= tol * x.abs().max(1.0),
