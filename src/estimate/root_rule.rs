@@ -86,7 +86,7 @@ enum Roots {
 /// Test support: records the inputs of every [`largest_real_cluster_near`] call
 /// made on this thread while recording is on, so that a test can replay
 /// the polynomials real runs produce through another root step. Off, it
-/// costs one thread-local flag read per call.
+/// costs one thread-local `RefCell` borrow per call.
 #[doc(hidden)]
 pub mod probe {
     use super::RefCell;

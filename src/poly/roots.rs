@@ -113,7 +113,7 @@ pub fn complex_roots_unbalanced(c: &[f64], out: &mut Vec<Complex<f64>>) {
     roots_of_companion(c, out, false, Solver::Schur);
 }
 
-#[derive(Clone, Copy, PartialEq)]
+#[derive(Clone, Copy)]
 enum Solver {
     /// The specialised iteration, with an optional cluster hint.
     Hessenberg(Option<f64>),
@@ -172,7 +172,6 @@ fn roots_of_companion(c: &[f64], out: &mut Vec<Complex<f64>>, balanced: bool, so
             }
             return;
         }
-        out.clear();
     }
     macro_rules! companion {
         ($($deg:literal)*) => {
@@ -215,10 +214,11 @@ fn roots_of_companion(c: &[f64], out: &mut Vec<Complex<f64>>, balanced: bool, so
 /// and 20 iterations without deflation, and updates restricted to the
 /// active block (eigenvalues only). A deflated 2×2 or 3×3 block is solved
 /// in closed form (the 3×3 one about its trace, so a cluster's mean is
-/// exact to rounding). `hint` is a shift for the first two sweeps (see
-/// [`complex_roots_near`]). `None` when an eigenvalue takes more than 30
-/// iterations or a value is not finite; else where in `out` the three
-/// eigenvalues of a cluster block split off early start, if one was.
+/// exact to rounding). `hint` is the shift of the first sweep, and turns on
+/// the cluster shifts and split of [`complex_roots_near`]. `None` (and
+/// nothing appended) when an eigenvalue takes more than 30 iterations or a
+/// value is not finite; else where in `out` the three eigenvalues of a
+/// cluster block split off early start, if one was.
 fn hessenberg_eigenvalues<const N: usize>(
     h: &mut [[f64; N]; N],
     n: usize,
@@ -267,12 +267,6 @@ fn hessenberg_eigenvalues<const N: usize>(
             && nn >= 3
             && its >= 1
             && h[nn][nn - 1].abs() + h[nn - 1][nn - 2].abs() <= 1e-2 * norm;
-        // The trailing 3×3 block's mean eigenvalue (trace / 3).
-        let mean3 = if nn >= 2 {
-            (h[nn - 2][nn - 2] + h[nn - 1][nn - 1] + h[nn][nn]) / 3.0
-        } else {
-            0.0
-        };
         if clustered && l + 3 < nn && h[nn - 2][nn - 3].abs() <= CLUSTER_SPLIT * norm {
             // The cluster is decoupled from the other roots as far as
             // rounding lets it be (a nearly defective block stalls there):
@@ -348,7 +342,7 @@ fn hessenberg_eigenvalues<const N: usize>(
             // cluster decouples from the other roots at a rate
             // (spread / distance)² a sweep, where the trailing 2×2 block's
             // own shifts chase single members of it only linearly.
-            x = mean3;
+            x = (h[nn - 2][nn - 2] + h[nn - 1][nn - 1] + h[nn][nn]) / 3.0;
             y = x;
             w = 0.0;
         }
