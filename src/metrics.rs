@@ -9,7 +9,6 @@
 
 use crate::experiment::Scenario;
 use crate::network::Counters;
-use crate::plant::Plant;
 use crate::protocol::agent::Agent;
 use crate::topology::TopologyKind;
 use serde::{Deserialize, Serialize};
@@ -142,6 +141,9 @@ run_metrics! {
     /// Late messages that entered a table (`protocol.delayed.late: accept`,
     /// SPEC §17; also counted in messages_late).
     messages_late_applied: Option<u64>,
+    /// Plans whose Gramian did not factorise (LTI plants, SPEC §13); a run
+    /// with one fails.
+    numerical_failures: Option<u64>,
 }
 
 /// A value that must be finite: a NaN or infinity fails loudly in debug
@@ -196,7 +198,7 @@ impl RunMetrics {
                 .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))))
         };
         let terminal = arrived_max(|a| a.terminal_error);
-        let speed = if sc.plant.has_velocity() {
+        let speed = if sc.has_velocity() {
             arrived_max(|a| a.terminal_speed_error)
         } else {
             None
@@ -226,8 +228,12 @@ impl RunMetrics {
                 .is_some()
                 .then_some(c.downlinks_lost),
             messages_late_applied: sc.delayed.late_accept.then_some(c.late_applied),
+            numerical_failures: sc
+                .has_lti()
+                .then(|| agents.iter().map(|a| a.failures).sum()),
         };
         m.success = finite
+            && m.numerical_failures.is_none_or(|f| f == 0)
             && all_arrived
             && m.arrival_spread.is_some_and(|s| s <= sc.max_spread)
             && m.max_miss.is_some_and(|x| x <= sc.max_miss);
@@ -260,6 +266,7 @@ mod tests {
             downlinks_stale: Some(2),
             downlinks_lost: None,
             messages_late_applied: Some(3),
+            numerical_failures: None,
         };
         let cells: Vec<String> = m
             .values()

@@ -1,18 +1,32 @@
 //! `held-input`: p̂ is the exact position from the true state at t_k under
 //! the input that was being applied just before t_k (disturbance factor
-//! included), continued as that polynomial beyond its interval; then the
-//! root rule. No fitting error. Needs a plant with polynomial motion.
+//! included), continued beyond its interval. No fitting error.
+//!
+//! * Plants with polynomial motion (chains): the root rule of SPEC §6.
+//! * Other plants (LTI, SPEC §13): if ‖p̂(t_f − t_k) − g(t_f − t_k)‖ ≤
+//!   10⁻⁹·max(1, ‖g‖) the ETA is t_f; otherwise t_k + the local minimiser
+//!   of ‖p̂ − g‖ nearest t_f − t_k within (0, min(t_max − t_k, 2(t_f − t_k))]:
+//!   a grid of step Δu/8 (ties to the earliest), then bisection on the sign
+//!   change of (p̂ − g)·(p̂' − g') to ε_tf/2. With no grid minimiser (the
+//!   distance grows from t_k on) the ETA is t_k + Δu/8, which the change
+//!   rule clamps to t_k + T_min.
 
 use super::root_rule::RootRule;
 use super::{AgentView, Estimate, Setup};
 use crate::experiment::InputError;
 use crate::experiment::check::Check;
-use crate::plant::Plant;
+use crate::plant::{AnySignal, AnyState, MAX_AXES, Plant};
 
 /// The held-input estimator.
 #[derive(Clone, Debug)]
 pub struct HeldInput {
     rule: RootRule,
+    /// Grid step Δu/8 of the distance rule.
+    step: f64,
+    /// t_max (s).
+    t_max: f64,
+    /// Distances and φ on the grid (scratch).
+    grid: Vec<(f64, f64)>,
 }
 
 impl Estimate for HeldInput {
@@ -23,6 +37,9 @@ impl Estimate for HeldInput {
     fn new(setup: &Setup) -> Self {
         HeldInput {
             rule: RootRule::new(setup.t0, setup.t_max),
+            step: setup.du / 8.0,
+            t_max: setup.t_max,
+            grid: Vec::new(),
         }
     }
 
@@ -34,7 +51,7 @@ impl Estimate for HeldInput {
         let mut best: Option<f64> = None;
         for ax in 0..plant.axes() {
             let Some(p) = plant.position_poly(view.x, applied, ax) else {
-                continue;
+                return self.nearest_minimiser(view, applied);
             };
             let p0 = plant.position(view.x, ax);
             if let Some(e) =
@@ -45,5 +62,103 @@ impl Estimate for HeldInput {
             }
         }
         best.unwrap_or(view.tf)
+    }
+}
+
+impl HeldInput {
+    /// The distance rule for plants without polynomial motion (module doc).
+    fn nearest_minimiser(&mut self, view: &AgentView, applied: &AnySignal) -> f64 {
+        let plant = view.plant;
+        let d = plant.axes();
+        let (tk, tf) = (view.t, view.tf);
+        let goal = |tau: f64, ax: usize| view.target_p[ax] + view.target_v[ax] * tau;
+        // ‖p̂ − g‖ and φ = (p̂ − g)·(p̂' − g') at τ.
+        let measure = |tau: f64, p: &[f64; MAX_AXES], r: &[f64; MAX_AXES]| {
+            let (mut d2, mut phi) = (0.0, 0.0);
+            for ax in 0..d {
+                let e = p[ax] - goal(tau, ax);
+                d2 += e * e;
+                phi += e * (r[ax] - view.target_v[ax]);
+            }
+            (d2.sqrt(), phi)
+        };
+        let tau_f = tf - tk;
+        let (p, r) = plant.position_rate(view.x, applied, tau_f);
+        let g_norm = (0..d).map(|ax| goal(tau_f, ax).powi(2)).sum::<f64>().sqrt();
+        let (dist_f, _) = measure(tau_f, &p, &r);
+        if dist_f <= 1e-9 * g_norm.max(1.0) {
+            return tf;
+        }
+        let horizon = (self.t_max - tk).min(2.0 * tau_f);
+        let h = self.step;
+        if !(horizon > 0.0 && h > 0.0) {
+            return tf;
+        }
+        let count = ((horizon / h) * (1.0 + 1e-12)).floor() as usize;
+        self.grid.clear();
+        let (p0, r0) = plant.position_rate(view.x, applied, 0.0);
+        self.grid.push(measure(0.0, &p0, &r0));
+        let grid = &mut self.grid;
+        plant.sample_path(view.x, applied, h, count, &mut |j, p, r| {
+            let m = measure(j as f64 * h, p, r);
+            let ok = m.0.is_finite() && m.1.is_finite();
+            if ok {
+                grid.push(m);
+            }
+            ok
+        });
+        // Grid local minimisers, the nearest to τ_f (ties to the earliest).
+        let g = &self.grid;
+        let mut best: Option<usize> = None;
+        for j in 1..g.len() {
+            let left = g[j].0 <= g[j - 1].0;
+            let right = j + 1 == g.len() || g[j].0 <= g[j + 1].0;
+            if left && right {
+                let off = |k: usize| (k as f64 * h - tau_f).abs();
+                if best.is_none_or(|b| off(j) < off(b)) {
+                    best = Some(j);
+                }
+            }
+        }
+        let Some(j) = best else {
+            return tk + h;
+        };
+        let tj = j as f64 * h;
+        let phi_j = g[j].1;
+        let (mut lo, mut hi) = if phi_j < 0.0 && j + 1 < g.len() {
+            (tj, tj + h)
+        } else if phi_j > 0.0 {
+            (tj - h, tj)
+        } else {
+            return tk + tj;
+        };
+        let phi_at = |x: &AnyState, u: &AnySignal, from: f64, dt: f64| {
+            let (p, r) = plant.position_rate(x, u, dt);
+            measure(from + dt, &p, &r).1
+        };
+        // The state at `lo`, moved forward as `lo` moves: every step is a
+        // halving of the grid step, so the plant's exact flows repeat.
+        let mut xl = plant.flow(view.x, applied, lo);
+        let mut ul = plant.shift(applied, lo);
+        if !(phi_at(&xl, &ul, lo, 0.0) <= 0.0 && phi_at(&xl, &ul, lo, hi - lo) >= 0.0) {
+            return tk + tj;
+        }
+        let eps = 0.5 * crate::protocol::tf_tolerance(tf);
+        let mut width = hi - lo;
+        while width > eps {
+            width *= 0.5;
+            let mid = lo + width;
+            if !(mid > lo && mid < hi) {
+                break;
+            }
+            if phi_at(&xl, &ul, lo, width) < 0.0 {
+                xl = plant.flow(&xl, &ul, width);
+                ul = plant.shift(&ul, width);
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        tk + 0.5 * (lo + hi)
     }
 }

@@ -2,8 +2,8 @@
 //! documented defaults, validated by exactly the rules a file goes through.
 
 use super::model::{
-    AgentInit, DynamicsModel, ExperimentDoc, FusionCfg, PlantKind, ProtocolCfg, SuccessCfg,
-    TargetModel, TraceCfg,
+    AgentInit, DynamicsModel, ExperimentDoc, FusionCfg, ProtocolCfg, SuccessCfg, TargetModel,
+    TraceCfg,
 };
 use super::{Batch, Document, InputError, Scenario};
 use crate::actuation::Disturbance;
@@ -42,12 +42,7 @@ impl ScenarioBuilder {
                 description: String::new(),
                 seed: 0,
                 runs: 1,
-                dynamics: DynamicsModel {
-                    description: String::new(),
-                    model: PlantKind::Chain,
-                    order: 2,
-                    axes: 1,
-                },
+                dynamics: DynamicsModel::chain(2, 1),
                 target: TargetModel::default(),
                 network: NetworkModel {
                     topology: TopologyKind::None,
@@ -79,8 +74,7 @@ impl ScenarioBuilder {
 
     /// Chains of `order` integrators (1…4) on `axes` axes (1…3).
     pub fn chain(mut self, order: usize, axes: usize) -> Self {
-        self.doc.dynamics.order = order;
-        self.doc.dynamics.axes = axes;
+        self.doc.dynamics = DynamicsModel::chain(order, axes);
         self
     }
 
@@ -131,6 +125,8 @@ impl ScenarioBuilder {
             .agents
             .get_or_insert_with(Vec::new)
             .push(AgentInit {
+                dynamics: None,
+                state: None,
                 position: position.to_vec(),
                 velocity: None,
                 acceleration: None,

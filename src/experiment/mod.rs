@@ -20,6 +20,7 @@
 pub mod builder;
 pub mod check;
 pub mod defaults;
+mod dynamics;
 mod error;
 pub mod model;
 pub mod scenario;
@@ -126,25 +127,27 @@ impl Document {
     /// trace delay files.
     fn compose(&mut self) -> Result<(), InputError> {
         for key in MODEL_KEYS {
-            let Some(Value::String(rel)) = self.root.get(key) else {
-                continue;
-            };
-            let rel = rel.clone();
-            let path = self.base.join(&rel);
-            let shown = path.display().to_string();
-            let model = read_json(&path, &shown).map_err(|mut e| {
-                e.msg = format!("{} (model file named at `{key}` in {})", e.msg, self.file);
-                e
-            })?;
-            if !model.is_object() {
-                return Err(InputError::new(
-                    &shown,
-                    "",
-                    "a model file holds a JSON object",
-                ));
+            if let Some(slot) = self.root.get_mut(key) {
+                let mut v = slot.take();
+                let r = self.include(key, &mut v);
+                self.root[key] = v;
+                r?;
             }
-            self.root[key] = model;
-            self.sources.insert(key.to_string(), shown);
+        }
+        // Per-agent dynamics (heterogeneous fleets, SPEC §13).
+        let agents = self
+            .root
+            .get("agents")
+            .and_then(Value::as_array)
+            .map_or(0, Vec::len);
+        for i in 0..agents {
+            let key = format!("agents.{i}.dynamics");
+            if let Some(slot) = self.root["agents"][i].get_mut("dynamics") {
+                let mut v = slot.take();
+                let r = self.include(&key, &mut v);
+                self.root["agents"][i]["dynamics"] = v;
+                r?;
+            }
         }
         // A `"$schema"` key (editor support) is not part of the document.
         if let Some(o) = self.root.as_object_mut() {
@@ -153,6 +156,13 @@ impl Document {
         for key in MODEL_KEYS {
             if let Some(o) = self.root.get_mut(key).and_then(Value::as_object_mut) {
                 o.remove("$schema");
+            }
+        }
+        if let Some(list) = self.root.get_mut("agents").and_then(Value::as_array_mut) {
+            for a in list {
+                if let Some(o) = a.get_mut("dynamics").and_then(Value::as_object_mut) {
+                    o.remove("$schema");
+                }
             }
         }
         // Trace delays given by file: read them into `rounds`.
@@ -189,6 +199,30 @@ impl Document {
         Ok(())
     }
 
+    /// Replaces `v`, the value at `key`, by the model file it names (when it
+    /// is a path), recording the source.
+    fn include(&mut self, key: &str, v: &mut Value) -> Result<(), InputError> {
+        let Value::String(rel) = &*v else {
+            return Ok(());
+        };
+        let path = self.base.join(rel);
+        let shown = path.display().to_string();
+        let model = read_json(&path, &shown).map_err(|mut e| {
+            e.msg = format!("{} (model file named at `{key}` in {})", e.msg, self.file);
+            e
+        })?;
+        if !model.is_object() {
+            return Err(InputError::new(
+                &shown,
+                "",
+                "a model file holds a JSON object",
+            ));
+        }
+        *v = model;
+        self.sources.insert(key.to_string(), shown);
+        Ok(())
+    }
+
     /// The file a JSON path's value came from, for error messages.
     pub fn file_of(&self, path: &str) -> String {
         // A value set by a patch is the patch's fault, not the file's.
@@ -196,10 +230,12 @@ impl Document {
         if let Some((_, origin)) = self.patched.iter().rev().find(|(p, _)| under(p)) {
             return origin.clone();
         }
-        let top = path.split('.').next().unwrap_or("");
+        // The most specific included model file holding the path.
         self.sources
-            .get(top)
-            .map(|f| format!("{f} (included by {})", self.file))
+            .iter()
+            .filter(|(k, _)| under(k))
+            .max_by_key(|(k, _)| k.len())
+            .map(|(_, f)| format!("{f} (included by {})", self.file))
             .unwrap_or_else(|| self.file.clone())
     }
 

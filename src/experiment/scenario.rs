@@ -25,9 +25,13 @@ pub struct Batch {
 /// A validated, resolved scenario: everything one run needs.
 #[derive(Clone, Debug)]
 pub struct Scenario {
-    /// The agents' plant.
-    pub plant: AnyPlant,
-    /// Chain length n (chain plants).
+    /// The distinct plants of the fleet; `plants[0]` is the experiment's
+    /// `dynamics`.
+    pub plants: Vec<AnyPlant>,
+    /// Agent i's plant is `plants[plant_of[i]]` (empty: every agent has
+    /// `plants[0]`).
+    pub plant_of: Vec<u32>,
+    /// Chain length n, when every agent is a chain of that order.
     pub order: Option<usize>,
     /// Initial state per agent.
     pub initial: Vec<AnyState>,
@@ -73,9 +77,28 @@ impl Scenario {
         self.initial.len()
     }
 
-    /// Number of axes D.
+    /// Number of axes D (shared by every agent).
     pub fn axes(&self) -> usize {
-        self.plant.axes()
+        self.plants[0].axes()
+    }
+
+    /// Agent `i`'s plant.
+    #[inline]
+    pub fn plant(&self, i: usize) -> &AnyPlant {
+        match self.plant_of.get(i) {
+            Some(&k) => &self.plants[k as usize],
+            None => &self.plants[0],
+        }
+    }
+
+    /// Whether every agent's plant has a velocity.
+    pub fn has_velocity(&self) -> bool {
+        self.plants.iter().all(Plant::has_velocity)
+    }
+
+    /// Whether some agent has a general LTI plant.
+    pub fn has_lti(&self) -> bool {
+        self.plants.iter().any(|p| matches!(p, AnyPlant::Lti(_)))
     }
 
     /// Target position on `axis` at time `t`.

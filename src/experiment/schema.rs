@@ -43,6 +43,14 @@ pub fn experiment_schema() -> Value {
             ]});
         }
     }
+    // An agent's own dynamics may be a model file too (SPEC §13).
+    if let Some(p) = s.pointer_mut("/$defs/AgentInit/properties/dynamics") {
+        let inner = p.take();
+        *p = json!({"anyOf": [
+            {"type": "string", "description": "path of a model file, relative to this file"},
+            inner
+        ]});
+    }
     allow_schema_key(&mut s);
     for def in MODEL_ROOTS {
         if let Some(d) = s.pointer_mut(&format!("/$defs/{def}")) {

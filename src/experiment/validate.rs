@@ -4,13 +4,14 @@
 //! traits), called from here with the model's JSON path.
 
 use super::check::Check;
-use super::model::{ExperimentDoc, PlantKind};
+use super::dynamics::{self, Horizons};
+use super::model::ExperimentDoc;
 use super::scenario::{Batch, Scenario};
 use super::{Document, InputError, defaults};
 use crate::estimate::Setup;
 use crate::network::delay::LinkShape;
-use crate::plant::chain::{ChainPlant, MAX_ORDER};
-use crate::plant::{AnyPlant, AnyState, MAX_AXES};
+use crate::plant::chain::MAX_ORDER;
+use crate::plant::{AnyPlant, AnyState, MAX_AXES, Plant};
 use crate::protocol::delayed::Delayed;
 use crate::time::Clock;
 
@@ -43,22 +44,6 @@ pub fn batch(e: &ExperimentDoc, doc: &Document) -> Result<Batch, InputError> {
 pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputError> {
     let c = Check::new(doc);
     batch(e, doc)?;
-    let PlantKind::Chain = e.dynamics.model;
-    let n = e.dynamics.order;
-    if !(1..=MAX_ORDER).contains(&n) {
-        return Err(c.err(
-            "dynamics.order",
-            format!("expected a chain length from 1 to {MAX_ORDER}, got {n}"),
-        ));
-    }
-    let d = e.dynamics.axes;
-    if !(1..=MAX_AXES).contains(&d) {
-        return Err(c.err(
-            "dynamics.axes",
-            format!("expected 1 to {MAX_AXES} axes, got {d}"),
-        ));
-    }
-
     // Protocol timing.
     let p = &e.protocol;
     let t0 = c.finite("protocol.t0", p.t0)?;
@@ -105,6 +90,53 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
         return Err(c.err("protocol.t_freeze", "expected T_freeze ≤ tf0 − t0"));
     }
 
+    // Plants: the experiment's, then each agent's own.
+    let horizons = Horizons {
+        t_min,
+        span: t_max - t0,
+    };
+    let mut plants = vec![dynamics::plant(&e.dynamics, &c, "dynamics", horizons)?];
+    let mut models = vec![&e.dynamics];
+    let mut plant_of = Vec::new();
+    if let Some(list) = &e.agents
+        && list.iter().any(|a| a.dynamics.is_some())
+    {
+        for (i, a) in list.iter().enumerate() {
+            let k = match &a.dynamics {
+                None => 0,
+                Some(dm) => match models.iter().position(|m| *m == dm) {
+                    Some(k) => k,
+                    None => {
+                        let path = format!("agents.{i}.dynamics");
+                        plants.push(dynamics::plant(dm, &c, &path, horizons)?);
+                        models.push(dm);
+                        plants.len() - 1
+                    }
+                },
+            };
+            plant_of.push(k as u32);
+        }
+    }
+    let d = plants[0].axes();
+    for (i, &k) in plant_of.iter().enumerate() {
+        let dk = plants[k as usize].axes();
+        if dk != d {
+            return Err(c.err(
+                &format!("agents.{i}.dynamics"),
+                format!("{dk} axes, but the experiment's dynamics has {d}: every agent shares D"),
+            ));
+        }
+    }
+    let mut orders = plants
+        .iter()
+        .map(|p| p.as_chain().map(|ch| ch.chain().order()));
+    let first = orders.next().flatten();
+    let order = if orders.all(|o| o == first) {
+        first
+    } else {
+        None
+    };
+
     // Network and communication period.
     let net = &e.network;
     let m = if !net.topology.has_rounds() {
@@ -130,7 +162,7 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
         Some(m as u64)
     };
     let setup = Setup {
-        order: Some(n),
+        order,
         du,
         m,
         t0,
@@ -160,7 +192,7 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
     }
 
     // Agents.
-    let initial = agents(e, &c, n, d)?;
+    let initial = agents(e, &c, &plants, &plant_of, d)?;
     let count = initial.len();
     net.topology.validate(net, &c, count)?;
 
@@ -194,8 +226,9 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
     }
 
     Ok(Scenario {
-        plant: AnyPlant::Chain(ChainPlant::new(n, d)),
-        order: Some(n),
+        plants,
+        plant_of,
+        order,
         initial,
         target_p0,
         target_v,
@@ -218,8 +251,13 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
 }
 
 /// The initial states: an explicit `agents` list or a generated `fleet`.
-fn agents(e: &ExperimentDoc, c: &Check, n: usize, d: usize) -> Result<Vec<AnyState>, InputError> {
-    let chain = |s: [[f64; MAX_ORDER]; MAX_AXES]| AnyState::Chain(s);
+fn agents(
+    e: &ExperimentDoc,
+    c: &Check,
+    plants: &[AnyPlant],
+    plant_of: &[u32],
+    d: usize,
+) -> Result<Vec<AnyState>, InputError> {
     match (&e.agents, &e.fleet) {
         (Some(_), Some(_)) => Err(c.err("fleet", "give either `agents` or `fleet`, not both")),
         (None, None) => Err(c.err("agents", "missing: give `agents` (a list) or `fleet`")),
@@ -232,25 +270,8 @@ fn agents(e: &ExperimentDoc, c: &Check, n: usize, d: usize) -> Result<Vec<AnySta
             }
             let mut out = Vec::with_capacity(list.len());
             for (i, a) in list.iter().enumerate() {
-                let mut s = [[0.0; MAX_ORDER]; MAX_AXES];
-                c.vector(&format!("agents.{i}.position"), &a.position, d)?;
-                for (k, comp) in [(1, &a.velocity), (2, &a.acceleration)] {
-                    if let Some(v) = comp {
-                        let name = if k == 1 { "velocity" } else { "acceleration" };
-                        let path = format!("agents.{i}.{name}");
-                        if n <= k {
-                            return Err(c.err(&path, format!("a chain of order {n} has no {name}")));
-                        }
-                        c.vector(&path, v, d)?;
-                        for (axis, value) in s.iter_mut().zip(v) {
-                            axis[k] = *value;
-                        }
-                    }
-                }
-                for (axis, value) in s.iter_mut().zip(&a.position) {
-                    axis[0] = *value;
-                }
-                out.push(chain(s));
+                let k = plant_of.get(i).map_or(0, |k| *k as usize);
+                out.push(dynamics::initial_state(c, i, a, &plants[k], d)?);
             }
             Ok(out)
         }
@@ -267,11 +288,20 @@ fn agents(e: &ExperimentDoc, c: &Check, n: usize, d: usize) -> Result<Vec<AnySta
                     } else {
                         i as f64 / (f.count - 1) as f64
                     };
-                    let mut s = [[0.0; MAX_ORDER]; MAX_AXES];
-                    for (axis, (from, to)) in s.iter_mut().zip(f.from.iter().zip(&f.to)) {
-                        axis[0] = from + a * (to - from);
+                    let mut p = [0.0; MAX_AXES];
+                    for (p, (from, to)) in p.iter_mut().zip(f.from.iter().zip(&f.to)) {
+                        *p = from + a * (to - from);
                     }
-                    chain(s)
+                    match &plants[0] {
+                        AnyPlant::Chain(_) => {
+                            let mut s = [[0.0; MAX_ORDER]; MAX_AXES];
+                            for (axis, v) in s.iter_mut().zip(p) {
+                                axis[0] = v;
+                            }
+                            AnyState::Chain(s)
+                        }
+                        AnyPlant::Lti(l) => AnyState::Lti(l.state_from(&p[..d], None)),
+                    }
                 })
                 .collect())
         }

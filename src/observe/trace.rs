@@ -107,8 +107,8 @@ impl Observer for Recorder {
             self.groups_at_last = 1;
         }
         self.last_t = Some(t);
-        let plant = &sc.plant;
         for (i, a) in agents.iter().enumerate() {
+            let plant = sc.plant(i);
             let x = a.state_at(plant, t);
             let applied = a.applied(plant);
             for ax in 0..d {

@@ -218,6 +218,9 @@ impl Plant for ChainPlant {
     fn axes(&self) -> usize {
         self.d
     }
+    fn inputs(&self) -> usize {
+        self.d
+    }
     fn has_velocity(&self) -> bool {
         self.chain.n >= 2
     }

@@ -4,6 +4,7 @@
 //! | plant | file |
 //! |---|---|
 //! | `chain` — D independent chains of n integrators, closed form (the fast path) | [`chain`] |
+//! | `lti` — any controllable x' = Ax + Bu, Van Loan Gramian, exact block-exponential flow | [`lti`] |
 //!
 //! A plant implements [`Plant`] over the whole agent (every axis at once),
 //! with its own state and input-signal types. The kernel, the network and
@@ -27,8 +28,15 @@ pub struct Goal {
     pub velocity: [f64; MAX_AXES],
 }
 
+/// Largest number of input components k.
+pub const MAX_INPUTS: usize = 4;
+
 /// Disturbance factors (1 + w), one per input component.
-pub type Factors = [f64; MAX_AXES];
+pub type Factors = [f64; MAX_INPUTS];
+
+/// A visitor of sampled positions and rates: `(j, position, rate)` →
+/// whether to go on ([`Plant::sample_path`]).
+pub type Visit<'a> = dyn FnMut(usize, &[f64; MAX_AXES], &[f64; MAX_AXES]) -> bool + 'a;
 
 /// What an input spent over a segment: ½∫‖u‖² and max |u|.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -48,12 +56,19 @@ pub trait Plant: Clone + Debug {
 
     /// Number of position axes D.
     fn axes(&self) -> usize;
+    /// Number of input components k (one disturbance factor each).
+    fn inputs(&self) -> usize;
     /// Whether the state has a velocity (goal velocity, terminal speed error).
     fn has_velocity(&self) -> bool;
     /// The zero input.
     fn zero_signal(&self) -> Self::Signal;
     /// The minimum-energy input from `x` to `goal` over `horizon` > 0.
     fn plan(&self, x: &Self::State, goal: &Goal, horizon: f64) -> Self::Signal;
+    /// Whether `u` is a plan that could not be computed (a run-time
+    /// factorisation failure; the run fails, SPEC §13).
+    fn failed(&self, _u: &Self::Signal) -> bool {
+        false
+    }
     /// The input actually applied: `u` with component k scaled by `factors[k]`.
     fn applied(&self, u: &Self::Signal, factors: &Factors) -> Self::Signal;
     /// The exact state after `tau` under `u`.
@@ -102,6 +117,41 @@ pub trait Plant: Clone + Debug {
     /// Position on `axis` as a polynomial in τ from `x` under `u`, when the
     /// plant's motion is polynomial (the polynomial ETA estimators).
     fn position_poly(&self, x: &Self::State, u: &Self::Signal, axis: usize) -> Option<Poly>;
+    /// Position and its time derivative per axis at local time `tau` from
+    /// `x` under `u` (continued beyond its segment).
+    fn position_rate(
+        &self,
+        x: &Self::State,
+        u: &Self::Signal,
+        tau: f64,
+    ) -> ([f64; MAX_AXES], [f64; MAX_AXES]) {
+        let at = self.flow(x, u, tau);
+        let mut p = [0.0; MAX_AXES];
+        let mut r = [0.0; MAX_AXES];
+        for ax in 0..self.axes() {
+            let [pa, ra, _] = self.kinematics(&at, u, ax, tau);
+            p[ax] = pa;
+            r[ax] = ra;
+        }
+        (p, r)
+    }
+    /// Calls `visit(j, position, rate)` at τ = j·h for j = 1..=count (see
+    /// [`Plant::position_rate`]) until it returns false.
+    fn sample_path(
+        &self,
+        x: &Self::State,
+        u: &Self::Signal,
+        h: f64,
+        count: usize,
+        visit: &mut Visit,
+    ) {
+        for j in 1..=count {
+            let (p, r) = self.position_rate(x, u, j as f64 * h);
+            if !visit(j, &p, &r) {
+                return;
+            }
+        }
+    }
 }
 
 /// Generates the plant registry: [`AnyPlant`], its state and signal types,
@@ -114,8 +164,10 @@ macro_rules! plants {
         plants!(@gen $($name($module::$tyname)),*);
     };
     (@gen $($name:ident($ty:ty)),*) => {
-        /// Every plant, by value (enum dispatch keeps the hot path monomorphic).
+        /// Every plant, by value (enum dispatch keeps the hot path monomorphic;
+        /// a scenario holds one per distinct plant, so sizes do not matter).
         #[derive(Clone, Debug)]
+        #[allow(clippy::large_enum_variant)]
         pub enum AnyPlant { $(#[doc = stringify!($ty)] $name($ty)),* }
         /// The state of an [`AnyPlant`].
         #[derive(Clone, Copy, Debug, PartialEq)]
@@ -131,6 +183,14 @@ macro_rules! plants {
             type State = AnyState;
             type Signal = AnySignal;
             fn axes(&self) -> usize { match self { $(Self::$name(p) => p.axes()),* } }
+            fn inputs(&self) -> usize { match self { $(Self::$name(p) => p.inputs()),* } }
+            fn failed(&self, u: &AnySignal) -> bool {
+                #[allow(unreachable_patterns)]
+                match (self, u) {
+                    $((Self::$name(p), AnySignal::$name(u)) => p.failed(u),)*
+                    _ => true,
+                }
+            }
             fn has_velocity(&self) -> bool { match self { $(Self::$name(p) => p.has_velocity()),* } }
             fn zero_signal(&self) -> AnySignal {
                 match self { $(Self::$name(p) => AnySignal::$name(p.zero_signal())),* }
@@ -213,6 +273,27 @@ macro_rules! plants {
                     _ => None,
                 }
             }
+            fn position_rate(&self, x: &AnyState, u: &AnySignal, tau: f64) -> ([f64; MAX_AXES], [f64; MAX_AXES]) {
+                #[allow(unreachable_patterns)]
+                match (self, x, u) {
+                    $((Self::$name(p), AnyState::$name(x), AnySignal::$name(u)) => p.position_rate(x, u, tau),)*
+                    _ => ([0.0; MAX_AXES], [0.0; MAX_AXES]),
+                }
+            }
+            fn sample_path(
+                &self,
+                x: &AnyState,
+                u: &AnySignal,
+                h: f64,
+                count: usize,
+                visit: &mut Visit,
+            ) {
+                #[allow(unreachable_patterns)]
+                match (self, x, u) {
+                    $((Self::$name(p), AnyState::$name(x), AnySignal::$name(u)) => p.sample_path(x, u, h, count, visit),)*
+                    _ => {}
+                }
+            }
         }
     };
     (@default $t:ident $first:ident $($rest:ident)*) => {
@@ -224,6 +305,7 @@ macro_rules! plants {
 
 plants! {
     Chain(chain::ChainPlant),
+    Lti(lti::LtiPlant),
 }
 
 impl AnyPlant {
@@ -238,6 +320,15 @@ impl AnyPlant {
 }
 
 impl AnyState {
+    /// The LTI state, when this is one.
+    pub fn as_lti(&self) -> Option<&lti::LtiState> {
+        #[allow(unreachable_patterns)]
+        match self {
+            AnyState::Lti(s) => Some(s),
+            _ => None,
+        }
+    }
+
     /// The chain state, when this is one.
     pub fn as_chain(&self) -> Option<&chain::ChainState> {
         #[allow(unreachable_patterns)]

@@ -2,7 +2,7 @@
 //! current segment, its nominal plan and disturbance factors, its final
 //! time, and what it has spent. Advancing is exact (the plant's flow).
 
-use crate::plant::{AnyPlant, AnySignal, AnyState, Factors, Goal, MAX_AXES, Plant, Spend};
+use crate::plant::{AnyPlant, AnySignal, AnyState, Factors, Goal, MAX_INPUTS, Plant, Spend};
 
 /// An agent.
 #[derive(Clone, Debug, Default)]
@@ -36,6 +36,8 @@ pub struct Agent {
     left: AnySignal,
     /// When `left` was kept (NaN: never).
     left_at: f64,
+    /// Plans that could not be computed (SPEC §13: the run fails).
+    pub(crate) failures: u64,
 }
 
 impl Agent {
@@ -46,7 +48,7 @@ impl Agent {
             seg_start: t0,
             x,
             plan: plant.zero_signal(),
-            factor: [1.0; MAX_AXES],
+            factor: [1.0; MAX_INPUTS],
             left_at: f64::NAN,
             ..Agent::default()
         }
@@ -139,5 +141,6 @@ impl Agent {
     /// current t_f.
     pub(crate) fn replan(&mut self, plant: &AnyPlant, goal: &Goal) {
         self.plan = plant.plan(&self.x, goal, self.tf - self.seg_start);
+        self.failures += u64::from(plant.failed(&self.plan));
     }
 }

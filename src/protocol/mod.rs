@@ -12,6 +12,7 @@ pub mod delayed;
 pub mod fuse;
 pub mod runner;
 
+pub(crate) use runner::tf_tolerance;
 pub use runner::{RunId, Runner};
 
 use crate::kernel::Queue;

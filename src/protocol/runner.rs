@@ -12,7 +12,7 @@ use crate::experiment::Scenario;
 use crate::kernel::{Queue, Slot};
 use crate::metrics::RunMetrics;
 use crate::observe::Observer;
-use crate::plant::{Goal, MAX_AXES, Plant};
+use crate::plant::{Factors, Goal, MAX_AXES, MAX_INPUTS, Plant};
 use crate::rng::{Purpose, Stream, stream};
 use crate::time::Time;
 use crate::topology::{AnyTopology, Fleet};
@@ -35,7 +35,7 @@ pub struct Runner<'a> {
     topology: AnyTopology,
     estimator: AnyEstimator,
     dist_rngs: Vec<Stream>,
-    factors: [f64; MAX_AXES],
+    factors: Factors,
     first_arrival: Option<f64>,
     miss: Vec<f64>,
 }
@@ -78,16 +78,17 @@ impl<O: Observer> Fleet for FleetView<'_, O> {
     fn eta(&mut self, i: usize, _round: u32, t: Time) -> f64 {
         let sc = self.sc;
         let a = &mut self.agents[i];
-        a.advance(&sc.plant, t.0);
+        let plant = sc.plant(i);
+        a.advance(plant, t.0);
         // The input applied just before t_k (SPEC §6), even when a message
         // at t_k replanned first.
-        let applied = a.held_input(&sc.plant, t.0);
+        let applied = a.held_input(plant, t.0);
         let mut target_p = [0.0; MAX_AXES];
         for (ax, p) in target_p.iter_mut().enumerate().take(sc.axes()) {
             *p = sc.target_at(ax, t.0);
         }
         let view = AgentView {
-            plant: &sc.plant,
+            plant,
             x: &a.x,
             applied: Some(&applied),
             t: t.0,
@@ -148,9 +149,10 @@ fn propose<O: Observer>(
     let old = a.tf;
     a.tf = v;
     a.tf_updates += 1;
-    a.advance(&sc.plant, t);
-    a.keep_left_limit(&sc.plant, t);
-    a.replan(&sc.plant, &goal(sc, v));
+    let plant = sc.plant(i);
+    a.advance(plant, t);
+    a.keep_left_limit(plant, t);
+    a.replan(plant, &goal(sc, v));
     queue.schedule(Slot::Arrival(i as u32), Time(v), i as u32);
     obs.tf_change(t, i, old, v, clamped);
 }
@@ -166,7 +168,7 @@ impl<'a> Runner<'a> {
             topology: AnyTopology::new(&sc.network, &sc.topology_setup()),
             estimator: AnyEstimator::new(sc.estimator, &sc.estimator_setup()),
             dist_rngs: Vec::new(),
-            factors: [1.0; MAX_AXES],
+            factors: [1.0; MAX_INPUTS],
             first_arrival: None,
             miss: Vec::new(),
         }
@@ -190,7 +192,6 @@ impl<'a> Runner<'a> {
     /// Runs run `id` of the scenario, reporting to `obs` (`&mut ()` for none).
     pub fn run<O: Observer>(&mut self, id: RunId, obs: &mut O) -> RunMetrics {
         let sc = self.sc;
-        let plant = &sc.plant;
         let n_agents = sc.agents();
         let d = sc.axes();
         self.queue.clear();
@@ -201,7 +202,7 @@ impl<'a> Runner<'a> {
         let draws = sc.disturbance.get().draws();
         for (i, x) in sc.initial.iter().enumerate() {
             self.agents
-                .push(Agent::start(plant, *x, sc.tf0, sc.clock.t0));
+                .push(Agent::start(sc.plant(i), *x, sc.tf0, sc.clock.t0));
             if draws {
                 self.dist_rngs
                     .push(stream(id.seed, id.run, Purpose::Disturbance, i as u64));
@@ -281,6 +282,7 @@ impl<'a> Runner<'a> {
                         if a.arrived || !(t.0 < a.tf) {
                             continue;
                         }
+                        let plant = sc.plant(i);
                         a.advance(plant, t.0);
                         let view = AgentView {
                             plant,
@@ -296,8 +298,9 @@ impl<'a> Runner<'a> {
                             a.replan(plant, &goal(sc, a.tf));
                         }
                         if let Some(rng) = self.dist_rngs.get_mut(i) {
-                            sc.disturbance.get().draw(rng, &mut self.factors[..d]);
-                            a.factor[..d].copy_from_slice(&self.factors[..d]);
+                            let k = plant.inputs();
+                            sc.disturbance.get().draw(rng, &mut self.factors[..k]);
+                            a.factor[..k].copy_from_slice(&self.factors[..k]);
                             fleet.obs.draw(i, control_j, a.factor);
                         }
                     }
@@ -310,6 +313,7 @@ impl<'a> Runner<'a> {
                 Slot::Arrival(i) => {
                     let i = i as usize;
                     let a = &mut fleet.agents[i];
+                    let plant = sc.plant(i);
                     a.advance(plant, t.0);
                     let (mut e2, mut s2) = (0.0, 0.0);
                     for ax in 0..d {
@@ -326,6 +330,7 @@ impl<'a> Runner<'a> {
                     if self.first_arrival.is_none() {
                         self.first_arrival = Some(t.0);
                         for (j, b) in fleet.agents.iter().enumerate() {
+                            let plant = sc.plant(j);
                             let x = b.state_at(plant, t.0);
                             let mut m2 = 0.0;
                             for ax in 0..d {
@@ -352,8 +357,10 @@ impl<'a> Runner<'a> {
             }
         }
         // Agents that never arrived spend input up to t_max.
-        for a in self.agents.iter_mut().filter(|a| !a.arrived) {
-            a.advance(plant, sc.t_max);
+        for (i, a) in self.agents.iter_mut().enumerate() {
+            if !a.arrived {
+                a.advance(sc.plant(i), sc.t_max);
+            }
         }
         if O::ACTIVE && arrived < n_agents {
             obs.sample(sc, &self.agents, sc.t_max);

@@ -123,5 +123,12 @@ pub fn relocatable(path: &str) -> serde_json::Value {
             doc[key] = serde_json::json!(dir.join(rel).to_string_lossy());
         }
     }
+    if let Some(agents) = doc["agents"].as_array_mut() {
+        for a in agents {
+            if let Some(rel) = a["dynamics"].as_str() {
+                a["dynamics"] = serde_json::json!(dir.join(rel).to_string_lossy());
+            }
+        }
+    }
     doc
 }

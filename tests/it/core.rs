@@ -115,8 +115,8 @@ fn moving_target_is_intercepted_with_its_velocity() {
             for ax in 0..sc.axes() {
                 let target = sc.target_at(ax, a.arrival_time());
                 let (p, v) = (
-                    sc.plant.position(a.state(), ax),
-                    sc.plant.velocity(a.state(), ax).unwrap(),
+                    sc.plant(0).position(a.state(), ax),
+                    sc.plant(0).velocity(a.state(), ax).unwrap(),
                 );
                 assert!((p - target).abs() < 1e-9, "{file}");
                 assert!((v - sc.target_v[ax]).abs() < 1e-9, "{file}");

@@ -6,6 +6,7 @@ mod common;
 mod core;
 mod delayed;
 mod golden;
+mod lti;
 mod montecarlo;
 mod network;
 mod protocol;

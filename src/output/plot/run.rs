@@ -141,7 +141,8 @@ pub fn run_figures(
         Ok(())
     };
     let agent_label = |i: usize| format!("vehicle {}", i + 1);
-    let order = sc.order.unwrap_or(1);
+    // Plants other than one chain order give every derivative (LTI: ṗ, p̈).
+    let order = sc.order.unwrap_or(3);
     let chart = |what: &str, xdesc: &str, ydesc: String, lines: Vec<Line>| Chart {
         title: format!("{title}: {what}"),
         xdesc: xdesc.into(),
@@ -224,7 +225,10 @@ pub fn run_figures(
         };
         lines.push(Line::new(agent_label(i), pts, i, Glyph::Line));
     }
-    let unit = format!("{LEN}/s^{order}");
+    let unit = match sc.order {
+        Some(n) => format!("{LEN}/s^{n}"),
+        None => "plant units".to_string(),
+    };
     let ydesc = if sc.axes() == 1 {
         format!("input u ({unit})")
     } else {

@@ -1,0 +1,693 @@
+//! General linear time-invariant plants (SPEC §13): x' = A x + B u with one
+//! state vector x ∈ Rᵐ for the whole agent (axes may be coupled) and an
+//! input u ∈ Rᵏ.
+//!
+//! * **Gramian** W(T) = ∫₀ᵀ e^{Aσ} B Bᵀ e^{Aᵀσ} dσ by the Van Loan block
+//!   exponential at T/2^s with ‖A‖₁·T/2^s ≤ ½, then s doublings
+//!   W(2t) = W(t) + e^{At} W(t) e^{Aᵀt} (the undoubled block exponential
+//!   overflows for stiff or fast modes).
+//! * **Plan** u(τ) = Bᵀ e^{Aᵀ(T−τ)} λ, λ = W(T)⁻¹ (x_g − e^{AT} x), by a
+//!   Cholesky solve of the diagonally scaled Gramian D⁻¹ W D⁻¹; never an
+//!   explicit inverse. The signal keeps λ and the time to go T: μ(τ) =
+//!   e^{Aᵀ(T−τ)} λ is evaluated from the plan's end, never propagated
+//!   forward by e^{−Aᵀτ} (which for a stiff mode multiplies rounding by
+//!   e^{|λ|τ}: the costate's decaying part is a tiny difference of large
+//!   terms), and u(τ) = F Bᵀ μ(τ) with F the disturbance factors.
+//! * **Flow** of z = [x; μ] under z' = [[A, B F Bᵀ], [0, −Aᵀ]] z over a
+//!   segment of length τ: x(τ) = e^{Aτ} x(0) + Σ_k f_k W_k(τ) μ(τ), with
+//!   W_k the Gramian of input column k over τ (the off-diagonal block of
+//!   the block exponential, times its transposed diagonal block), so the
+//!   disturbance factors enter linearly.
+//! * **Energy** ½ Σ_k f_k² μ(τ)ᵀ W_k(τ) μ(τ) (exact); **peak** sampled at
+//!   both segment ends and [`SAMPLES`] interior points.
+//!
+//! Dense linear algebra is nalgebra's (dynamic size, m ≤ [`MAX_STATES`]).
+//! The exponentials of a segment length and the factorised Gramian of a
+//! horizon are pure functions of (A, B, τ): a thread-local cache keyed by
+//! the plant and the bits of τ keeps them (segments repeat Δu, horizons
+//! repeat across agents and runs). A cached value is bit-identical to a
+//! fresh one, so results do not depend on thread count or run order.
+
+use super::{Factors, Goal, MAX_AXES, MAX_INPUTS, Plant, Spend, Visit};
+use crate::poly::Poly;
+use nalgebra::{DMatrix, SymmetricEigen};
+use std::cell::RefCell;
+use std::collections::HashMap;
+use std::rc::Rc;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// Largest state dimension m.
+pub const MAX_STATES: usize = 12;
+/// Interior sample points per segment for the sampled peak input.
+pub const SAMPLES: usize = 32;
+/// Smallest reciprocal condition number of the scaled Gramian accepted at
+/// validation (SPEC §13).
+pub const RCOND_MIN: f64 = 1e-12;
+/// Entries kept per thread in each cache before it is emptied.
+const CACHE_LIMIT: usize = 1024;
+
+/// An LTI agent's state.
+pub type LtiState = [f64; MAX_STATES];
+
+/// An LTI input signal: u(τ) = F Bᵀ e^{Aᵀ(T−τ)} λ.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LtiSignal {
+    /// λ: the costate at the plan's end.
+    lambda: [f64; MAX_STATES],
+    /// T: the time from local time 0 to the plan's end.
+    togo: f64,
+    /// Factor per input column (1 in a nominal plan, 0 in the zero input).
+    f: [f64; MAX_INPUTS],
+    /// The plan could not be computed (the Gramian did not factorise).
+    failed: bool,
+}
+
+impl LtiSignal {
+    fn is_zero(&self) -> bool {
+        self.f.iter().all(|f| *f == 0.0) || self.lambda.iter().all(|m| *m == 0.0)
+    }
+}
+
+/// A general LTI plant (cheap to clone: the matrices are shared).
+#[derive(Clone, Debug)]
+pub struct LtiPlant {
+    inner: Arc<Inner>,
+}
+
+#[derive(Debug)]
+struct Inner {
+    /// Cache key (unique per constructed plant).
+    id: u64,
+    m: usize,
+    k: usize,
+    d: usize,
+    a: DMatrix<f64>,
+    b: DMatrix<f64>,
+    position: [usize; MAX_AXES],
+    velocity: Option<[usize; MAX_AXES]>,
+    goal_rest: [f64; MAX_STATES],
+    /// ‖A‖₁ (scaling of the Gramian).
+    norm1: f64,
+}
+
+static NEXT_ID: AtomicU64 = AtomicU64::new(1);
+
+/// A dense row-major matrix, for the allocation-free hot path.
+#[derive(Debug, Clone)]
+struct Dense {
+    rows: usize,
+    cols: usize,
+    v: Vec<f64>,
+}
+
+impl Dense {
+    fn from(m: &DMatrix<f64>) -> Dense {
+        let (rows, cols) = m.shape();
+        Dense {
+            rows,
+            cols,
+            v: (0..rows * cols).map(|i| m[(i / cols, i % cols)]).collect(),
+        }
+    }
+    /// out = self · x (the first `cols` entries of x, `rows` of out).
+    #[inline]
+    fn mul(&self, x: &[f64; MAX_STATES]) -> [f64; MAX_STATES] {
+        let mut out = [0.0; MAX_STATES];
+        for (o, row) in out.iter_mut().zip(self.v.chunks_exact(self.cols)) {
+            *o = row.iter().zip(x).map(|(a, b)| a * b).sum();
+        }
+        out
+    }
+    /// out += c · self · x.
+    #[inline]
+    fn mul_add(&self, x: &[f64; MAX_STATES], c: f64, out: &mut [f64; MAX_STATES]) {
+        for (o, row) in out.iter_mut().zip(self.v.chunks_exact(self.cols)) {
+            *o += c * row.iter().zip(x).map(|(a, b)| a * b).sum::<f64>();
+        }
+    }
+    /// selfᵀ · x (square matrices).
+    #[inline]
+    fn mul_t(&self, x: &[f64; MAX_STATES]) -> [f64; MAX_STATES] {
+        let mut out = [0.0; MAX_STATES];
+        for (row, xi) in self.v.chunks_exact(self.cols).zip(x) {
+            for (o, a) in out.iter_mut().zip(row) {
+                *o += a * xi;
+            }
+        }
+        out
+    }
+    /// xᵀ · self · x.
+    #[inline]
+    fn quad(&self, x: &[f64; MAX_STATES]) -> f64 {
+        self.mul(x).iter().zip(x).take(self.rows).map(|(a, b)| a * b).sum()
+    }
+}
+
+/// The matrices of one segment length τ.
+#[derive(Debug)]
+struct Step {
+    /// e^{Aτ}.
+    phi: Dense,
+    /// W_k(τ) = ∫₀^τ e^{Aσ} b_k b_kᵀ e^{Aᵀσ} dσ per input column.
+    w: Vec<Dense>,
+    /// Row (j·k + c): b_cᵀ e^{Aᵀ(τ − s_j)} at the peak's sample points
+    /// s_j = jτ/(SAMPLES+1), j = 0…SAMPLES+1, so u_c(s_j) = f_c·row·μ(τ).
+    peak: Dense,
+}
+
+/// The factorised Gramian of one horizon T.
+#[derive(Debug)]
+struct Horizon {
+    /// e^{AT}.
+    phi: Dense,
+    /// 1/√W_ii.
+    dinv: [f64; MAX_STATES],
+    /// Lower Cholesky factor L of D⁻¹ W D⁻¹, row-major (None: not
+    /// positive definite).
+    chol: Option<Dense>,
+}
+
+/// A per-thread cache keyed by (plant id, bits of a time).
+type Cache<T> = RefCell<HashMap<(u64, u64), Rc<T>>>;
+
+thread_local! {
+    static STEPS: Cache<Step> = RefCell::new(HashMap::new());
+    static FREE: Cache<Dense> = RefCell::new(HashMap::new());
+    static HORIZONS: Cache<Horizon> = RefCell::new(HashMap::new());
+}
+
+fn cached<T>(
+    map: &'static std::thread::LocalKey<Cache<T>>,
+    key: (u64, u64),
+    make: impl FnOnce() -> T,
+) -> Rc<T> {
+    if let Some(v) = map.with(|m| m.borrow().get(&key).cloned()) {
+        return v;
+    }
+    let v = Rc::new(make());
+    map.with(|m| {
+        let mut m = m.borrow_mut();
+        if m.len() >= CACHE_LIMIT {
+            m.clear();
+        }
+        m.insert(key, v.clone());
+    });
+    v
+}
+
+/// e^M, or a matrix of NaN when M is not finite (nalgebra's exponential
+/// is only defined for finite input).
+fn expm(m: &DMatrix<f64>) -> DMatrix<f64> {
+    if m.iter().all(|v| v.is_finite()) {
+        m.exp()
+    } else {
+        DMatrix::from_element(m.nrows(), m.ncols(), f64::NAN)
+    }
+}
+
+fn symmetrise(w: &mut DMatrix<f64>) {
+    let n = w.nrows();
+    for i in 0..n {
+        for j in 0..i {
+            let s = 0.5 * (w[(i, j)] + w[(j, i)]);
+            w[(i, j)] = s;
+            w[(j, i)] = s;
+        }
+    }
+}
+
+impl LtiPlant {
+    /// A plant from A (m×m), B (m×k), the position indices (one per axis),
+    /// optional velocity indices and the rest values of every other state
+    /// component at the goal. Shapes and ranges are validated upstream
+    /// ([`crate::experiment::validate`]); out-of-range values are clamped
+    /// so no input can make this panic.
+    pub fn new(
+        a: DMatrix<f64>,
+        b: DMatrix<f64>,
+        position: &[usize],
+        velocity: Option<&[usize]>,
+        goal_rest: Option<&[f64]>,
+    ) -> LtiPlant {
+        let m = a.nrows().clamp(1, MAX_STATES);
+        let k = b.ncols().clamp(1, MAX_INPUTS);
+        let a = DMatrix::from_fn(m, m, |i, j| a.get((i, j)).copied().unwrap_or(0.0));
+        let b = DMatrix::from_fn(m, k, |i, j| b.get((i, j)).copied().unwrap_or(0.0));
+        let d = position.len().clamp(1, MAX_AXES);
+        let idx = |v: &[usize]| {
+            let mut out = [0; MAX_AXES];
+            for (o, i) in out.iter_mut().zip(v) {
+                *o = (*i).min(m - 1);
+            }
+            out
+        };
+        let mut rest = [0.0; MAX_STATES];
+        if let Some(g) = goal_rest {
+            for (r, v) in rest.iter_mut().zip(g).take(m) {
+                *r = *v;
+            }
+        }
+        let norm1 = (0..m)
+            .map(|j| (0..m).map(|i| a[(i, j)].abs()).sum::<f64>())
+            .fold(0.0, f64::max);
+        LtiPlant {
+            inner: Arc::new(Inner {
+                id: NEXT_ID.fetch_add(1, Ordering::Relaxed),
+                m,
+                k,
+                d,
+                a,
+                b,
+                position: idx(position),
+                velocity: velocity.map(idx),
+                goal_rest: rest,
+                norm1,
+            }),
+        }
+    }
+
+    /// State dimension m.
+    pub fn states(&self) -> usize {
+        self.inner.m
+    }
+
+    /// The state with the given positions and velocities per axis and every
+    /// other component 0 (SPEC §13's initial state).
+    pub fn state_from(&self, position: &[f64], velocity: Option<&[f64]>) -> LtiState {
+        let p = &self.inner;
+        let mut x = [0.0; MAX_STATES];
+        for (ax, v) in position.iter().enumerate().take(p.d) {
+            x[p.position[ax]] = *v;
+        }
+        if let (Some(vi), Some(v)) = (p.velocity, velocity) {
+            for (ax, v) in v.iter().enumerate().take(p.d) {
+                x[vi[ax]] = *v;
+            }
+        }
+        x
+    }
+
+    /// The goal state x_g of SPEC §13.
+    fn goal_state(&self, goal: &Goal) -> [f64; MAX_STATES] {
+        let p = &self.inner;
+        let mut g = p.goal_rest;
+        for ax in 0..p.d {
+            g[p.position[ax]] = goal.position[ax];
+            if let Some(v) = p.velocity {
+                g[v[ax]] = goal.velocity[ax];
+            }
+        }
+        g
+    }
+
+    /// The reachability Gramian W(T) and e^{AT} by scaling and doubling.
+    pub fn gramian(&self, t: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+        self.gramian_of(&self.inner.b, t)
+    }
+
+    /// The Gramian of (A, `b`) over `t` and e^{At}.
+    fn gramian_of(&self, b: &DMatrix<f64>, t: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+        let p = &self.inner;
+        let m = p.m;
+        let mut s = 0u32;
+        while s < 60 && p.norm1 * t / 2f64.powi(s as i32) > 0.5 {
+            s += 1;
+        }
+        let h = t / 2f64.powi(s as i32);
+        let bbt = b * b.transpose();
+        let mut big = DMatrix::zeros(2 * m, 2 * m);
+        big.view_mut((0, 0), (m, m)).copy_from(&(&p.a * h));
+        big.view_mut((0, m), (m, m)).copy_from(&(&bbt * h));
+        big.view_mut((m, m), (m, m))
+            .copy_from(&(-p.a.transpose() * h));
+        let e = expm(&big);
+        let mut phi = e.view((0, 0), (m, m)).into_owned();
+        let mut w = e.view((0, m), (m, m)) * phi.transpose();
+        for _ in 0..s {
+            w = &w + &phi * &w * phi.transpose();
+            phi = &phi * &phi;
+        }
+        symmetrise(&mut w);
+        (w, phi)
+    }
+
+    /// The reciprocal condition number of the scaled Gramian D⁻¹ W(T) D⁻¹
+    /// (2-norm; 0 when W has a non-positive or non-finite diagonal).
+    pub fn rcond(&self, t: f64) -> f64 {
+        let (w, _) = self.gramian(t);
+        let m = w.nrows();
+        let diag: Vec<f64> = (0..m).map(|i| w[(i, i)]).collect();
+        if diag.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+            return 0.0;
+        }
+        let ws = DMatrix::from_fn(m, m, |i, j| w[(i, j)] / (diag[i] * diag[j]).sqrt());
+        let eig = SymmetricEigen::new(ws).eigenvalues;
+        let (lo, hi) = eig.iter().fold((f64::INFINITY, 0.0f64), |(l, h), v| {
+            (l.min(*v), h.max(v.abs()))
+        });
+        if hi > 0.0 && lo.is_finite() {
+            (lo / hi).max(0.0)
+        } else {
+            0.0
+        }
+    }
+
+    /// Whether (A, B) is controllable: rank [B, AB, …, A^{m−1}B] = m
+    /// (relative SVD tolerance 10⁻¹⁰ after scaling each block column).
+    pub fn controllable(&self) -> bool {
+        let p = &self.inner;
+        let (m, k) = (p.m, p.k);
+        let mut ctrb = DMatrix::zeros(m, m * k);
+        let mut blk = p.b.clone();
+        for j in 0..m {
+            let n = blk.norm();
+            let scaled = if n > 0.0 { &blk / n } else { blk.clone() };
+            ctrb.view_mut((0, j * k), (m, k)).copy_from(&scaled);
+            blk = &p.a * blk;
+        }
+        let sv = ctrb.singular_values();
+        let max = sv.iter().copied().fold(0.0, f64::max);
+        sv.iter().filter(|s| **s > 1e-10 * max).count() == m
+    }
+
+    fn horizon(&self, t: f64) -> Rc<Horizon> {
+        cached(&HORIZONS, (self.inner.id, t.to_bits()), || {
+            let (w, phi) = self.gramian(t);
+            let m = w.nrows();
+            let mut dinv = [0.0; MAX_STATES];
+            for (i, d) in dinv.iter_mut().enumerate().take(m) {
+                *d = 1.0 / w[(i, i)].sqrt();
+            }
+            let ws = DMatrix::from_fn(m, m, |i, j| w[(i, j)] * dinv[i] * dinv[j]);
+            let ok = dinv.iter().all(|v| v.is_finite()) && ws.iter().all(|v| v.is_finite());
+            let chol = if ok { ws.cholesky() } else { None };
+            Horizon {
+                phi: Dense::from(&phi),
+                chol: chol.map(|c| Dense::from(&c.l())),
+                dinv,
+            }
+        })
+    }
+
+    /// The matrices of segment length τ (uncached).
+    fn make_step(&self, tau: f64) -> Step {
+        let p = &self.inner;
+        let (m, k) = (p.m, p.k);
+        let mut w = Vec::with_capacity(k);
+        let mut phi = DMatrix::identity(m, m);
+        for c in 0..k {
+            let b = p.b.columns(c, 1).into_owned();
+            let (wc, ph) = self.gramian_of(&b, tau);
+            w.push(Dense::from(&wc));
+            phi = ph;
+        }
+        // e^{Aᵀ(τ − s_j)} = E^{SAMPLES+1−j}, E = e^{Aᵀτ/(SAMPLES+1)}.
+        let e = expm(&(p.a.transpose() * (tau / (SAMPLES + 1) as f64)));
+        let bt = p.b.transpose();
+        let mut rows = DMatrix::zeros((SAMPLES + 2) * k, m);
+        let mut pow = DMatrix::identity(m, m);
+        for j in (0..SAMPLES + 2).rev() {
+            rows.view_mut((j * k, 0), (k, m)).copy_from(&(&bt * &pow));
+            pow = &e * pow;
+        }
+        Step {
+            phi: Dense::from(&phi),
+            w,
+            peak: Dense::from(&rows),
+        }
+    }
+
+    fn step(&self, tau: f64) -> Rc<Step> {
+        cached(&STEPS, (self.inner.id, tau.to_bits()), || self.make_step(tau))
+    }
+
+    /// e^{Aτ} (the free flow).
+    fn free(&self, tau: f64) -> Rc<Dense> {
+        cached(&FREE, (self.inner.id, tau.to_bits()), || {
+            Dense::from(&expm(&(&self.inner.a * tau)))
+        })
+    }
+
+    /// μ(τ) = e^{Aᵀ(T−τ)} λ of signal `u`.
+    #[inline]
+    fn mu_at(&self, u: &LtiSignal, tau: f64) -> LtiState {
+        self.free(u.togo - tau).mul_t(&u.lambda)
+    }
+
+    /// x(τ) = e^{Aτ}x + Σ_c f_c W_c(τ) μ(τ), with μ(τ) = `mu_end`.
+    #[inline]
+    fn flow_with(&self, s: &Step, x: &LtiState, mu_end: &LtiState, f: &[f64]) -> LtiState {
+        let mut nx = s.phi.mul(x);
+        for (wc, fc) in s.w.iter().zip(f) {
+            if *fc != 0.0 {
+                wc.mul_add(mu_end, *fc, &mut nx);
+            }
+        }
+        nx
+    }
+
+    /// The applied input components at μ: F Bᵀ μ.
+    fn inputs_at(&self, mu: &LtiState, f: &[f64]) -> [f64; MAX_INPUTS] {
+        let p = &self.inner;
+        let mut u = [0.0; MAX_INPUTS];
+        for (c, uc) in u.iter_mut().enumerate().take(p.k) {
+            *uc = f[c] * (0..p.m).map(|i| p.b[(i, c)] * mu[i]).sum::<f64>();
+        }
+        u
+    }
+
+    /// ẋ = Ax + BFBᵀμ.
+    fn rate(&self, x: &LtiState, mu: &LtiState, f: &[f64]) -> LtiState {
+        let p = &self.inner;
+        let u = self.inputs_at(mu, f);
+        let mut out = [0.0; MAX_STATES];
+        for (i, o) in out.iter_mut().enumerate().take(p.m) {
+            *o = (0..p.m).map(|j| p.a[(i, j)] * x[j]).sum::<f64>()
+                + (0..p.k).map(|c| p.b[(i, c)] * u[c]).sum::<f64>();
+        }
+        out
+    }
+
+    /// Position and its rate per axis for state `x` under μ and factors `f`.
+    fn position_rate_at(
+        &self,
+        x: &LtiState,
+        mu: &LtiState,
+        f: &[f64],
+    ) -> ([f64; MAX_AXES], [f64; MAX_AXES]) {
+        let p = &self.inner;
+        let xdot = self.rate(x, mu, f);
+        let mut pos = [0.0; MAX_AXES];
+        let mut rate = [0.0; MAX_AXES];
+        for ax in 0..p.d {
+            pos[ax] = x[p.position[ax]];
+            rate[ax] = xdot[p.position[ax]];
+        }
+        (pos, rate)
+    }
+
+    /// Energy and sampled peak of `u` over the step `s`, μ(τ) = `mu_end`.
+    fn spend_with(&self, s: &Step, u: &LtiSignal, mu_end: &LtiState, spend: &mut Spend) {
+        let k = self.inner.k;
+        for (wc, fc) in s.w.iter().zip(&u.f[..k]) {
+            spend.energy += 0.5 * fc * fc * wc.quad(mu_end);
+        }
+        let mut peak = spend.peak;
+        for (r, row) in s.peak.v.chunks_exact(s.peak.cols).enumerate() {
+            let v: f64 = row.iter().zip(mu_end).map(|(a, b)| a * b).sum();
+            peak = peak.max((u.f[r % k] * v).abs());
+        }
+        spend.peak = peak;
+    }
+}
+
+impl Plant for LtiPlant {
+    type State = LtiState;
+    type Signal = LtiSignal;
+
+    fn axes(&self) -> usize {
+        self.inner.d
+    }
+    fn inputs(&self) -> usize {
+        self.inner.k
+    }
+    fn has_velocity(&self) -> bool {
+        self.inner.velocity.is_some()
+    }
+    fn zero_signal(&self) -> LtiSignal {
+        LtiSignal::default()
+    }
+    fn plan(&self, x: &LtiState, goal: &Goal, horizon: f64) -> LtiSignal {
+        let m = self.inner.m;
+        let h = self.horizon(horizon);
+        let failed = LtiSignal {
+            failed: true,
+            ..LtiSignal::default()
+        };
+        let Some(l) = &h.chol else {
+            return failed;
+        };
+        // λ = D⁻¹ (L Lᵀ)⁻¹ D⁻¹ (x_g − e^{AT} x), by two triangular solves.
+        let free = h.phi.mul(x);
+        let g = self.goal_state(goal);
+        let mut y = [0.0; MAX_STATES];
+        for i in 0..m {
+            let row = &l.v[i * m..i * m + m];
+            let s: f64 = (0..i).map(|j| row[j] * y[j]).sum();
+            y[i] = ((g[i] - free[i]) * h.dinv[i] - s) / row[i];
+        }
+        let mut lambda = [0.0; MAX_STATES];
+        for i in (0..m).rev() {
+            let s: f64 = (i + 1..m).map(|j| l.v[j * m + i] * lambda[j]).sum();
+            lambda[i] = (y[i] - s) / l.v[i * m + i];
+        }
+        for (l, d) in lambda.iter_mut().zip(&h.dinv) {
+            *l *= d;
+        }
+        if lambda.iter().any(|v| !v.is_finite()) {
+            return failed;
+        }
+        let mut f = [0.0; MAX_INPUTS];
+        f[..self.inner.k].fill(1.0);
+        LtiSignal {
+            lambda,
+            togo: horizon,
+            f,
+            failed: false,
+        }
+    }
+    fn failed(&self, u: &LtiSignal) -> bool {
+        u.failed
+    }
+    fn applied(&self, u: &LtiSignal, factors: &Factors) -> LtiSignal {
+        let mut out = *u;
+        for (o, f) in out.f.iter_mut().zip(factors).take(self.inner.k) {
+            *o *= f;
+        }
+        out
+    }
+    fn flow(&self, x: &LtiState, u: &LtiSignal, tau: f64) -> LtiState {
+        if !(tau > 0.0) {
+            return *x;
+        }
+        if u.is_zero() {
+            return self.free(tau).mul(x);
+        }
+        let mu = self.mu_at(u, tau);
+        self.flow_with(&self.step(tau), x, &mu, &u.f[..self.inner.k])
+    }
+    fn spend(&self, u: &LtiSignal, tau: f64, spend: &mut Spend) {
+        if tau > 0.0 && !u.is_zero() {
+            let mu = self.mu_at(u, tau);
+            self.spend_with(&self.step(tau), u, &mu, spend);
+        }
+    }
+    fn advance(
+        &self,
+        x: &mut LtiState,
+        plan: &mut LtiSignal,
+        factors: &Factors,
+        coasting: bool,
+        tau: f64,
+        spend: &mut Spend,
+    ) {
+        if coasting || plan.lambda.iter().all(|m| *m == 0.0) {
+            *x = self.free(tau).mul(x);
+            plan.togo -= tau;
+            return;
+        }
+        let u = self.applied(plan, factors);
+        // One lookup of each cache for the flow and the spend.
+        let s = self.step(tau);
+        let mu = self.mu_at(&u, tau);
+        self.spend_with(&s, &u, &mu, spend);
+        *x = self.flow_with(&s, x, &mu, &u.f[..self.inner.k]);
+        plan.togo -= tau;
+    }
+    fn shift(&self, u: &LtiSignal, tau: f64) -> LtiSignal {
+        LtiSignal {
+            togo: u.togo - tau,
+            ..*u
+        }
+    }
+    fn position(&self, x: &LtiState, axis: usize) -> f64 {
+        x[self.inner.position[axis.min(MAX_AXES - 1)]]
+    }
+    fn velocity(&self, x: &LtiState, axis: usize) -> Option<f64> {
+        self.inner
+            .velocity
+            .map(|v| x[v[axis.min(MAX_AXES - 1)]])
+    }
+    fn input(&self, u: &LtiSignal, axis: usize, tau: f64) -> f64 {
+        // Input component `axis` (0 beyond the input's width).
+        if axis >= self.inner.k || u.is_zero() {
+            return 0.0;
+        }
+        self.inputs_at(&self.mu_at(u, tau), &u.f[..self.inner.k])[axis]
+    }
+    fn kinematics(&self, x: &LtiState, u: &LtiSignal, axis: usize, tau: f64) -> [f64; 3] {
+        let p = &self.inner;
+        let f = &u.f[..p.k];
+        let mu = if u.is_zero() {
+            [0.0; MAX_STATES]
+        } else {
+            self.mu_at(u, tau)
+        };
+        let i = p.position[axis.min(MAX_AXES - 1)];
+        // ẋ = Ax + BFBᵀμ, ẍ = Aẋ + BFBᵀ(−Aᵀμ).
+        let xdot = self.rate(x, &mu, f);
+        let mut mudot = [0.0; MAX_STATES];
+        for (j, o) in mudot.iter_mut().enumerate().take(p.m) {
+            *o = -(0..p.m).map(|r| p.a[(r, j)] * mu[r]).sum::<f64>();
+        }
+        let xddot = self.rate(&xdot, &mudot, f);
+        [x[i], xdot[i], xddot[i]]
+    }
+    fn position_poly(&self, _x: &LtiState, _u: &LtiSignal, _axis: usize) -> Option<Poly> {
+        None
+    }
+    fn position_rate(
+        &self,
+        x: &LtiState,
+        u: &LtiSignal,
+        tau: f64,
+    ) -> ([f64; MAX_AXES], [f64; MAX_AXES]) {
+        let xt = self.flow(x, u, tau);
+        let mu = if u.is_zero() {
+            [0.0; MAX_STATES]
+        } else {
+            self.mu_at(u, tau)
+        };
+        self.position_rate_at(&xt, &mu, &u.f[..self.inner.k])
+    }
+    fn sample_path(
+        &self,
+        x: &LtiState,
+        u: &LtiSignal,
+        h: f64,
+        count: usize,
+        visit: &mut Visit,
+    ) {
+        let f = &u.f[..self.inner.k];
+        let step = self.step(h);
+        // μ at every grid point, from the last one back with e^{Aᵀh}
+        // (the stable direction: the costate is anchored at the plan's end).
+        let mut mus = vec![[0.0; MAX_STATES]; count + 1];
+        if !u.is_zero() && count > 0 {
+            let back = self.free(h);
+            mus[count] = self.mu_at(u, count as f64 * h);
+            for j in (1..count).rev() {
+                mus[j] = back.mul_t(&mus[j + 1]);
+            }
+        }
+        let mut xv = *x;
+        for (j, mu) in mus.iter().enumerate().skip(1) {
+            xv = self.flow_with(&step, &xv, mu, f);
+            let (p, r) = self.position_rate_at(&xv, mu, f);
+            if !visit(j, &p, &r) {
+                return;
+            }
+        }
+    }
+}
