@@ -144,6 +144,10 @@ run_metrics! {
     /// Plans whose Gramian did not factorise (LTI plants, SPEC §13); a run
     /// with one fails.
     numerical_failures: Option<u64>,
+    /// Smallest distance between any two agents from t0 to the last
+    /// arrival or t_max (SPEC §15; defined with offsets or
+    /// `success.min_separation`).
+    min_separation: Option<f64>,
 }
 
 /// A value that must be finite: a NaN or infinity fails loudly in debug
@@ -180,6 +184,7 @@ impl RunMetrics {
         first_arrival: Option<f64>,
         c: &Counters,
         events: u64,
+        min_separation: Option<f64>,
     ) -> RunMetrics {
         let all_arrived = agents.iter().all(|a| a.arrived);
         let arrivals = agents.iter().filter(|a| a.arrived).map(|a| a.arrival_time);
@@ -231,9 +236,13 @@ impl RunMetrics {
             numerical_failures: sc
                 .has_lti()
                 .then(|| agents.iter().map(|a| a.failures).sum()),
+            min_separation: checked("min_separation", min_separation, &mut finite),
         };
         m.success = finite
             && m.numerical_failures.is_none_or(|f| f == 0)
+            && sc
+                .min_separation
+                .is_none_or(|s| m.min_separation.is_some_and(|v| v >= s))
             && all_arrived
             && m.arrival_spread.is_some_and(|s| s <= sc.max_spread)
             && m.max_miss.is_some_and(|x| x <= sc.max_miss);
@@ -267,6 +276,7 @@ mod tests {
             downlinks_lost: None,
             messages_late_applied: Some(3),
             numerical_failures: None,
+            min_separation: Some(0.5),
         };
         let cells: Vec<String> = m
             .values()

@@ -127,6 +127,7 @@ impl ScenarioBuilder {
             .push(AgentInit {
                 dynamics: None,
                 state: None,
+                offset: None,
                 position: position.to_vec(),
                 velocity: None,
                 acceleration: None,

@@ -166,6 +166,10 @@ pub struct AgentInit {
     /// Position (D values).
     #[serde(default)]
     pub position: Vec<f64>,
+    /// Formation offset (D values, default 0): the agent's goal is the
+    /// target's position plus this (SPEC §15).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub offset: Option<Vec<f64>>,
     /// Velocity (D values; needs n ≥ 2).
     #[serde(default)]
     pub velocity: Option<Vec<f64>>,
@@ -196,6 +200,10 @@ pub struct SuccessCfg {
     /// Largest miss distance (length units), default 0.1.
     #[serde(default = "defaults::max_miss")]
     pub max_miss: f64,
+    /// Smallest allowed distance between two agents (length units,
+    /// SPEC §15); a run whose min_separation falls below it fails.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_separation: Option<f64>,
 }
 
 impl Default for SuccessCfg {
@@ -203,6 +211,7 @@ impl Default for SuccessCfg {
         SuccessCfg {
             max_spread: defaults::max_spread(),
             max_miss: defaults::max_miss(),
+            min_separation: None,
         }
     }
 }

@@ -35,6 +35,13 @@ pub struct Scenario {
     pub order: Option<usize>,
     /// Initial state per agent.
     pub initial: Vec<AnyState>,
+    /// Formation offset per agent (SPEC §15; empty: none).
+    pub offsets: Vec<[f64; MAX_AXES]>,
+    /// Whether min_separation is computed (some offset or
+    /// `success.min_separation` given).
+    pub separation: bool,
+    /// Success: smallest distance between two agents.
+    pub min_separation: Option<f64>,
     /// Target position at t0.
     pub target_p0: [f64; MAX_AXES],
     /// Target velocity.
@@ -105,6 +112,17 @@ impl Scenario {
     #[inline]
     pub fn target_at(&self, axis: usize, t: f64) -> f64 {
         self.target_p0[axis] + self.target_v[axis] * (t - self.clock.t0)
+    }
+
+    /// Agent `i`'s goal position on `axis` at time `t`: the target's plus
+    /// its formation offset.
+    #[inline]
+    pub fn goal_at(&self, i: usize, axis: usize, t: f64) -> f64 {
+        let p = self.target_at(axis, t);
+        match self.offsets.get(i) {
+            Some(o) => p + o[axis],
+            None => p,
+        }
     }
 
     /// What the topology is built with.

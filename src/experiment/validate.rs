@@ -17,6 +17,8 @@ use crate::time::Clock;
 
 /// Largest fleet.
 pub const MAX_AGENTS: usize = 1_000_000;
+/// Largest fleet for which min_separation (every pair) is computed.
+pub const MAX_SEPARATION_AGENTS: usize = 1000;
 /// Largest number of control instants in one run.
 pub const MAX_CONTROL_INSTANTS: f64 = 1e7;
 
@@ -217,6 +219,31 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
     e.disturbance.get().validate(&c, "disturbance")?;
     let max_spread = c.nonneg("success.max_spread", e.success.max_spread)?;
     let max_miss = c.nonneg("success.max_miss", e.success.max_miss)?;
+    let min_separation = match e.success.min_separation {
+        Some(v) => Some(c.nonneg("success.min_separation", v)?),
+        None => None,
+    };
+    // Formation offsets (SPEC §15).
+    let mut offsets = Vec::new();
+    if let Some(list) = &e.agents
+        && list.iter().any(|a| a.offset.is_some())
+    {
+        for (i, a) in list.iter().enumerate() {
+            let mut o = [0.0; MAX_AXES];
+            if let Some(v) = &a.offset {
+                c.vector(&format!("agents.{i}.offset"), v, d)?;
+                o[..d].copy_from_slice(v);
+            }
+            offsets.push(o);
+        }
+    }
+    let separation = !offsets.is_empty() || min_separation.is_some();
+    if separation && count > MAX_SEPARATION_AGENTS {
+        return Err(c.err(
+            if min_separation.is_some() { "success.min_separation" } else { "agents" },
+            format!("min_separation compares every pair of agents: at most {MAX_SEPARATION_AGENTS} agents (this fleet has {count})"),
+        ));
+    }
     let trace_dt = match e.trace.dt {
         Some(v) => c.positive("trace.dt", v)?,
         None => defaults::trace_dt(du),
@@ -229,6 +256,9 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
         plants,
         plant_of,
         order,
+        offsets,
+        separation,
+        min_separation,
         initial,
         target_p0,
         target_v,

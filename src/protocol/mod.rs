@@ -11,6 +11,7 @@ pub mod agent;
 pub mod delayed;
 pub mod fuse;
 pub mod runner;
+pub mod separation;
 
 pub(crate) use runner::tf_tolerance;
 pub use runner::{RunId, Runner};

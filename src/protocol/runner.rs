@@ -6,6 +6,7 @@
 //! after the first run.
 
 use super::agent::Agent;
+use super::separation::Separation;
 use super::{NetEvent, NetState, network_event};
 use crate::estimate::{AgentView, AnyEstimator};
 use crate::experiment::Scenario;
@@ -38,6 +39,7 @@ pub struct Runner<'a> {
     factors: Factors,
     first_arrival: Option<f64>,
     miss: Vec<f64>,
+    sep: Separation,
 }
 
 /// The agents as the topology sees them during one handler.
@@ -49,15 +51,16 @@ struct FleetView<'a, O> {
     obs: &'a mut O,
 }
 
-/// The goal at t_f: the target's position then and its velocity.
+/// Agent `i`'s goal at t_f: the target's position then plus the agent's
+/// formation offset (SPEC §15), and the target's velocity.
 #[inline]
-fn goal(sc: &Scenario, tf: f64) -> Goal {
+fn goal(sc: &Scenario, i: usize, tf: f64) -> Goal {
     let mut g = Goal {
         position: [0.0; MAX_AXES],
         velocity: sc.target_v,
     };
     for (ax, p) in g.position.iter_mut().enumerate() {
-        *p = sc.target_at(ax, tf);
+        *p = sc.goal_at(i, ax, tf);
     }
     g
 }
@@ -85,7 +88,7 @@ impl<O: Observer> Fleet for FleetView<'_, O> {
         let applied = a.held_input(plant, t.0);
         let mut target_p = [0.0; MAX_AXES];
         for (ax, p) in target_p.iter_mut().enumerate().take(sc.axes()) {
-            *p = sc.target_at(ax, t.0);
+            *p = sc.goal_at(i, ax, t.0);
         }
         let view = AgentView {
             plant,
@@ -152,7 +155,7 @@ fn propose<O: Observer>(
     let plant = sc.plant(i);
     a.advance(plant, t);
     a.keep_left_limit(plant, t);
-    a.replan(plant, &goal(sc, v));
+    a.replan(plant, &goal(sc, i, v));
     queue.schedule(Slot::Arrival(i as u32), Time(v), i as u32);
     obs.tf_change(t, i, old, v, clamped);
 }
@@ -171,6 +174,7 @@ impl<'a> Runner<'a> {
             factors: [1.0; MAX_INPUTS],
             first_arrival: None,
             miss: Vec::new(),
+            sep: Separation::default(),
         }
     }
 
@@ -215,6 +219,7 @@ impl<'a> Runner<'a> {
         self.miss.clear();
         self.miss.resize(n_agents, 0.0);
         obs.clear();
+        self.sep.reset(sc.separation, sc.clock.t0, &self.agents, sc);
 
         let t_max = Time(sc.t_max);
         let clock = sc.clock;
@@ -248,6 +253,8 @@ impl<'a> Runner<'a> {
             }
             if slot != Slot::Trace {
                 events += 1;
+                // Every input is unchanged since the last event.
+                self.sep.close(t.0, sc);
             }
             let mut net = self.net.net(&sc.network.delay, sc.h_max);
             let mut fleet = FleetView {
@@ -295,7 +302,7 @@ impl<'a> Runner<'a> {
                         };
                         fleet.est.on_control(i, &view);
                         if a.tf - t.0 >= sc.t_min {
-                            a.replan(plant, &goal(sc, a.tf));
+                            a.replan(plant, &goal(sc, i, a.tf));
                         }
                         if let Some(rng) = self.dist_rngs.get_mut(i) {
                             let k = plant.inputs();
@@ -317,7 +324,7 @@ impl<'a> Runner<'a> {
                     a.advance(plant, t.0);
                     let (mut e2, mut s2) = (0.0, 0.0);
                     for ax in 0..d {
-                        e2 += (plant.position(&a.x, ax) - sc.target_at(ax, t.0)).powi(2);
+                        e2 += (plant.position(&a.x, ax) - sc.goal_at(i, ax, t.0)).powi(2);
                         if let Some(v) = plant.velocity(&a.x, ax) {
                             s2 += (v - sc.target_v[ax]).powi(2);
                         }
@@ -334,7 +341,7 @@ impl<'a> Runner<'a> {
                             let x = b.state_at(plant, t.0);
                             let mut m2 = 0.0;
                             for ax in 0..d {
-                                m2 += (plant.position(&x, ax) - sc.target_at(ax, t.0)).powi(2);
+                                m2 += (plant.position(&x, ax) - sc.goal_at(j, ax, t.0)).powi(2);
                             }
                             self.miss[j] = m2.sqrt();
                         }
@@ -349,6 +356,9 @@ impl<'a> Runner<'a> {
                 }
             }
             self.net.settle(&mut self.queue);
+            if slot != Slot::Trace {
+                self.sep.open(t.0, &self.agents, sc);
+            }
             if O::ACTIVE {
                 obs.sample(sc, &self.agents, t.0);
             }
@@ -362,6 +372,9 @@ impl<'a> Runner<'a> {
                 a.advance(sc.plant(i), sc.t_max);
             }
         }
+        if arrived < n_agents {
+            self.sep.close(sc.t_max, sc);
+        }
         if O::ACTIVE && arrived < n_agents {
             obs.sample(sc, &self.agents, sc.t_max);
         }
@@ -372,6 +385,7 @@ impl<'a> Runner<'a> {
             self.first_arrival,
             &self.net.counters,
             events,
+            self.sep.value(),
         )
     }
 }

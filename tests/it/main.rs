@@ -5,6 +5,7 @@ mod cluster;
 mod common;
 mod core;
 mod delayed;
+mod formation;
 mod golden;
 mod lti;
 mod montecarlo;

@@ -1,0 +1,211 @@
+//! min_separation (SPEC §15): the smallest distance between any two agents
+//! from t0 to the last arrival (or t_max).
+//!
+//! Between two consecutive events no agent changes its applied input, so
+//! every pair's relative position is one exact flow over the interval.
+//! For two chains it is a polynomial: the squared distance is a polynomial
+//! whose minimum over [0, τ] is at an end or at a real root of its
+//! derivative (exact). A pair with another plant is sampled at both ends and
+//! [`SAMPLES`] interior points. The cost is one pass over the N(N−1)/2
+//! pairs per event, so validation limits the feature to 1 000 agents.
+
+use super::agent::Agent;
+use crate::experiment::Scenario;
+use crate::plant::{AnySignal, AnyState, MAX_AXES, Plant};
+use crate::poly::Poly;
+use crate::poly::roots::complex_roots_reference;
+use nalgebra::Complex;
+
+/// Interior sample points per interval for pairs without polynomial motion.
+pub const SAMPLES: usize = 32;
+
+/// The smallest squared distance over τ ∈ [0, t] between two agents whose
+/// per-axis position difference is the polynomial `e[axis]` (axes 0..d):
+/// the squared distance at both ends and at every real root of its
+/// derivative inside (a root's imaginary part up to 10⁻³·t is taken as
+/// rounding; evaluating at a spurious point only adds a candidate).
+pub fn min_sq_distance(e: &[Poly], t: f64, roots: &mut Vec<Complex<f64>>) -> f64 {
+    let mut d2: Vec<f64> = Vec::new();
+    for p in e {
+        let c = p.coeffs();
+        if d2.len() < 2 * c.len() {
+            d2.resize(2 * c.len(), 0.0);
+        }
+        for (i, a) in c.iter().enumerate() {
+            for (j, b) in c.iter().enumerate() {
+                d2[i + j] += a * b;
+            }
+        }
+    }
+    let eval = |tau: f64| d2.iter().rev().fold(0.0, |acc, c| acc * tau + c);
+    let mut best = eval(0.0).min(eval(t));
+    let deriv: Vec<f64> = d2
+        .iter()
+        .enumerate()
+        .skip(1)
+        .map(|(k, c)| k as f64 * c)
+        .collect();
+    // Trim exact-zero leading coefficients (the root finder needs a
+    // non-zero leading one).
+    let len = deriv.iter().rposition(|c| *c != 0.0).map_or(0, |i| i + 1);
+    // |D(τ) − D(0)| ≤ Σ_{k≥1} |d_k| τ^k: when that cannot reach |D(0)| the
+    // derivative keeps its sign on [0, t] and the minimum is at an end (a
+    // rigorous test that spares the roots of most short intervals).
+    let reach: f64 = deriv
+        .iter()
+        .enumerate()
+        .skip(1)
+        .map(|(k, c)| c.abs() * t.powi(k as i32))
+        .sum();
+    let d0 = deriv.first().copied().unwrap_or(0.0);
+    if len >= 2 && !(d0.abs() > reach * (1.0 + 1e-12)) {
+        roots.clear();
+        complex_roots_reference(&deriv[..len], roots);
+        for r in roots.iter() {
+            if r.im.abs() <= 1e-3 * t.max(f64::MIN_POSITIVE) && r.re > 0.0 && r.re < t {
+                best = best.min(eval(r.re));
+            }
+        }
+    }
+    best.max(0.0)
+}
+
+/// The running minimum of one run.
+#[derive(Debug, Default)]
+pub(crate) struct Separation {
+    on: bool,
+    /// Start of the open interval.
+    t_a: f64,
+    /// Per agent: state at `t_a` and applied input from `t_a`.
+    snaps: Vec<(AnyState, AnySignal)>,
+    /// Per agent: position polynomials of the open interval (chains).
+    polys: Vec<Option<[Poly; MAX_AXES]>>,
+    min_d2: f64,
+    roots: Vec<Complex<f64>>,
+}
+
+impl Separation {
+    /// Starts a run at `t0` (`on`: the metric is defined).
+    pub(crate) fn reset(&mut self, on: bool, t0: f64, agents: &[Agent], sc: &Scenario) {
+        self.on = on;
+        self.min_d2 = f64::INFINITY;
+        if on {
+            self.open(t0, agents, sc);
+        }
+    }
+
+    /// Opens an interval at `t` from the agents' current inputs.
+    pub(crate) fn open(&mut self, t: f64, agents: &[Agent], sc: &Scenario) {
+        if !self.on {
+            return;
+        }
+        self.t_a = t;
+        self.snaps.clear();
+        self.polys.clear();
+        let d = sc.axes();
+        for (i, a) in agents.iter().enumerate() {
+            let plant = sc.plant(i);
+            let x = a.state_at(plant, t);
+            let u = plant.shift(&a.applied(plant), (t - a.seg_start).max(0.0));
+            let mut polys = [Poly::zero(); MAX_AXES];
+            let mut poly = true;
+            for (ax, p) in polys.iter_mut().enumerate().take(d) {
+                match plant.position_poly(&x, &u, ax) {
+                    Some(q) => *p = q,
+                    None => poly = false,
+                }
+            }
+            self.polys.push(poly.then_some(polys));
+            self.snaps.push((x, u));
+        }
+    }
+
+    /// Closes the open interval at `t`, folding every pair's minimum in.
+    pub(crate) fn close(&mut self, t: f64, sc: &Scenario) {
+        if !self.on || !(t > self.t_a) {
+            return;
+        }
+        let tau = t - self.t_a;
+        let d = sc.axes();
+        let n = self.snaps.len();
+        // Sampled positions for agents without polynomial motion.
+        let sampled: Vec<Option<Vec<[f64; MAX_AXES]>>> = (0..n)
+            .map(|i| {
+                if self.polys[i].is_some() {
+                    return None;
+                }
+                let plant = sc.plant(i);
+                let (x, u) = &self.snaps[i];
+                Some(
+                    (0..SAMPLES + 2)
+                        .map(|j| {
+                            let s = tau * j as f64 / (SAMPLES + 1) as f64;
+                            let xs = plant.flow(x, u, s);
+                            let mut p = [0.0; MAX_AXES];
+                            for (ax, v) in p.iter_mut().enumerate().take(d) {
+                                *v = plant.position(&xs, ax);
+                            }
+                            p
+                        })
+                        .collect(),
+                )
+            })
+            .collect();
+        let position = |i: usize, j: usize, ax: usize| match (&sampled[i], &self.polys[i]) {
+            (Some(s), _) => s[j][ax],
+            (None, Some(p)) => p[ax].eval(tau * j as f64 / (SAMPLES + 1) as f64),
+            (None, None) => 0.0,
+        };
+        for i in 0..n {
+            for k in i + 1..n {
+                let m = match (&self.polys[i], &self.polys[k]) {
+                    (Some(p), Some(q)) => {
+                        let e: [Poly; MAX_AXES] = std::array::from_fn(|ax| {
+                            if ax < d {
+                                p[ax].sub(&q[ax])
+                            } else {
+                                Poly::zero()
+                            }
+                        });
+                        // |e(τ) − e(0)| ≤ Σ_{k≥1} |c_k| τ^k per axis: a pair
+                        // that cannot come closer than the minimum so far
+                        // needs no roots (a rigorous bound, so the result
+                        // is the same).
+                        let (mut start, mut reach) = (0.0, 0.0);
+                        for p in &e[..d] {
+                            let c = p.coeffs();
+                            let c0 = c.first().copied().unwrap_or(0.0);
+                            let moved: f64 = c
+                                .iter()
+                                .enumerate()
+                                .skip(1)
+                                .map(|(k, ck)| ck.abs() * tau.powi(k as i32))
+                                .sum();
+                            start += c0 * c0;
+                            reach += moved * moved;
+                        }
+                        let lower = start.sqrt() - reach.sqrt() * (1.0 + 1e-12);
+                        if lower > 0.0 && lower * lower > self.min_d2 {
+                            continue;
+                        }
+                        min_sq_distance(&e[..d], tau, &mut self.roots)
+                    }
+                    _ => (0..SAMPLES + 2)
+                        .map(|j| {
+                            (0..d)
+                                .map(|ax| (position(i, j, ax) - position(k, j, ax)).powi(2))
+                                .sum::<f64>()
+                        })
+                        .fold(f64::INFINITY, f64::min),
+                };
+                self.min_d2 = self.min_d2.min(m);
+            }
+        }
+        self.t_a = t;
+    }
+
+    /// The run's min_separation (None when off; a single agent has none).
+    pub(crate) fn value(&self) -> Option<f64> {
+        (self.on && self.min_d2.is_finite()).then(|| self.min_d2.sqrt())
+    }
+}
