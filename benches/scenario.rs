@@ -1,5 +1,8 @@
 //! One run of thesis-3.1.2-all-to-all and of thesis-3.2.3b (reused runner),
-//! and a 10 000-run batch on 1 and 2 threads (runs per second).
+//! a 10 000-run batch on 1 and 2 threads (runs per second), and one run of
+//! the thesis-3.2.2 protocol with its triple integrators as a 6-state LTI
+//! plant (SPEC §13) under the `plan` and `held-input` estimators, beside
+//! the chain fast path with the same estimators.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use rendezvous::batch::{Options, Shard, execute};
@@ -61,5 +64,36 @@ fn batch(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, one_run, batch);
+fn lti(c: &mut Criterion) {
+    let mut g = c.benchmark_group("lti-thesis-3.2.2");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/thesis-3.2.2.json");
+    for plant in ["chain", "lti"] {
+        for est in ["plan", "held-input"] {
+            let mut doc = Document::load(&path).unwrap();
+            doc.patch("protocol.estimator", serde_json::json!(est), "bench")
+                .unwrap();
+            if plant == "lti" {
+                let m = Path::new(env!("CARGO_MANIFEST_DIR"))
+                    .join("models/dynamics/triple-integrator-2d-lti.json");
+                let model: serde_json::Value =
+                    serde_json::from_str(&std::fs::read_to_string(m).unwrap()).unwrap();
+                doc.patch("dynamics", model, "bench").unwrap();
+            }
+            let p = doc.points().unwrap();
+            let sc = &p[0].scenario;
+            let seed = p[0].seed;
+            let mut r = Runner::new(sc);
+            let mut i = 0u64;
+            g.bench_function(format!("{plant}-{est}"), |b| {
+                b.iter(|| {
+                    i += 1;
+                    black_box(r.run(RunId { seed, run: i }, &mut ()))
+                })
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, one_run, batch, lti);
 criterion_main!(benches);

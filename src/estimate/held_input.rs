@@ -25,8 +25,9 @@ pub struct HeldInput {
     step: f64,
     /// t_max (s).
     t_max: f64,
-    /// Distances and φ on the grid (scratch).
+    /// Distances and φ on the grid from index `grid_base` (scratch).
     grid: Vec<(f64, f64)>,
+    grid_base: usize,
 }
 
 impl Estimate for HeldInput {
@@ -40,6 +41,7 @@ impl Estimate for HeldInput {
             step: setup.du / 8.0,
             t_max: setup.t_max,
             grid: Vec::new(),
+            grid_base: 0,
         }
     }
 
@@ -95,37 +97,33 @@ impl HeldInput {
             return tf;
         }
         let count = ((horizon / h) * (1.0 + 1e-12)).floor() as usize;
-        self.grid.clear();
-        let (p0, r0) = plant.position_rate(view.x, applied, 0.0);
-        self.grid.push(measure(0.0, &p0, &r0));
-        let grid = &mut self.grid;
-        plant.sample_path(view.x, applied, h, count, &mut |j, p, r| {
-            let m = measure(j as f64 * h, p, r);
-            let ok = m.0.is_finite() && m.1.is_finite();
-            if ok {
-                grid.push(m);
-            }
-            ok
-        });
-        // Grid local minimisers, the nearest to τ_f (ties to the earliest).
-        let g = &self.grid;
-        let mut best: Option<usize> = None;
-        for j in 1..g.len() {
-            let left = g[j].0 <= g[j - 1].0;
-            let right = j + 1 == g.len() || g[j].0 <= g[j + 1].0;
-            if left && right {
-                let off = |k: usize| (k as f64 * h - tau_f).abs();
-                if best.is_none_or(|b| off(j) < off(b)) {
-                    best = Some(j);
-                }
+        // First a window of grid points around τ_f: its nearest local
+        // minimiser is the grid's when every point at most as far from τ_f
+        // was testable; otherwise the whole grid.
+        let jf = ((tau_f / h).round() as usize).min(count);
+        let first = jf.saturating_sub(WINDOW);
+        let last = (jf + WINDOW).min(count);
+        let mut found = self.grid_minimiser(view, applied, h, first, last, count, tau_f, &measure);
+        if let Some(j) = found {
+            let off = |k: usize| (k as f64 * h - tau_f).abs();
+            let lo_open = if first > 0 { off(first) } else { f64::INFINITY };
+            let hi_open = if last < count { off(last) } else { f64::INFINITY };
+            if !(off(j) + h < lo_open.min(hi_open)) {
+                found = None;
             }
         }
-        let Some(j) = best else {
+        if found.is_none() && (first > 0 || last < count) {
+            found = self.grid_minimiser(view, applied, h, 0, count, count, tau_f, &measure);
+        }
+        let Some(j) = found else {
             return tk + h;
         };
+        let (g, base) = (&self.grid, self.grid_base);
+        let at = |k: usize| g[k - base];
+        let has = |k: usize| k >= base && k - base < g.len();
         let tj = j as f64 * h;
-        let phi_j = g[j].1;
-        let (mut lo, mut hi) = if phi_j < 0.0 && j + 1 < g.len() {
+        let phi_j = at(j).1;
+        let (mut lo, mut hi) = if phi_j < 0.0 && has(j + 1) {
             (tj, tj + h)
         } else if phi_j > 0.0 {
             (tj - h, tj)
@@ -161,4 +159,64 @@ impl HeldInput {
         }
         tk + 0.5 * (lo + hi)
     }
+
+    /// Samples grid points `first..=last` (of `0..=count`) into the scratch
+    /// grid and returns the local minimiser of the distance nearest τ_f
+    /// (ties to the earliest), among the points whose neighbours were
+    /// sampled (or that end the grid). A non-finite sample ends it.
+    #[allow(clippy::too_many_arguments)]
+    fn grid_minimiser(
+        &mut self,
+        view: &AgentView,
+        applied: &AnySignal,
+        h: f64,
+        first: usize,
+        last: usize,
+        count: usize,
+        tau_f: f64,
+        measure: &Measure,
+    ) -> Option<usize> {
+        self.grid.clear();
+        self.grid_base = first;
+        let grid = &mut self.grid;
+        view.plant
+            .sample_path(view.x, applied, h, first, last, &mut |j, p, r| {
+                let m = measure(j as f64 * h, p, r);
+                let ok = m.0.is_finite() && m.1.is_finite();
+                if ok {
+                    grid.push(m);
+                }
+                ok
+            });
+        let g = &self.grid;
+        // The grid ends early at a non-finite sample: that is its end.
+        let end = if g.len() < last - first + 1 {
+            first + g.len() - 1
+        } else {
+            count
+        };
+        let mut best: Option<usize> = None;
+        for i in 1..g.len() {
+            let j = first + i;
+            let left = g[i].0 <= g[i - 1].0;
+            let right = if i + 1 < g.len() {
+                g[i].0 <= g[i + 1].0
+            } else {
+                j == end
+            };
+            if left && right {
+                let off = |k: usize| (k as f64 * h - tau_f).abs();
+                if best.is_none_or(|b| off(j) < off(b)) {
+                    best = Some(j);
+                }
+            }
+        }
+        best
+    }
 }
+
+/// ‖p̂ − g‖ and (p̂ − g)·(p̂' − g') at τ from the position and its rate.
+type Measure<'a> = dyn Fn(f64, &[f64; MAX_AXES], &[f64; MAX_AXES]) -> (f64, f64) + 'a;
+
+/// Half-width of the first grid window around τ_f (grid points).
+const WINDOW: usize = 24;

@@ -152,8 +152,11 @@ struct Step {
     /// W_k(τ) = ∫₀^τ e^{Aσ} b_k b_kᵀ e^{Aᵀσ} dσ per input column.
     w: Vec<Dense>,
     /// Row (j·k + c): b_cᵀ e^{Aᵀ(τ − s_j)} at the peak's sample points
-    /// s_j = jτ/(SAMPLES+1), j = 0…SAMPLES+1, so u_c(s_j) = f_c·row·μ(τ).
-    peak: Dense,
+    /// s_j = jτ/(SAMPLES+1), j = 0…SAMPLES+1, so u_c(s_j) = f_c·row·μ(τ);
+    /// built on first use (flows for estimators never need it).
+    peak: std::cell::OnceCell<Dense>,
+    /// τ.
+    tau: f64,
 }
 
 /// The factorised Gramian of one horizon T.
@@ -402,20 +405,30 @@ impl LtiPlant {
             w.push(Dense::from(&wc));
             phi = ph;
         }
-        // e^{Aᵀ(τ − s_j)} = E^{SAMPLES+1−j}, E = e^{Aᵀτ/(SAMPLES+1)}.
-        let e = expm(&(p.a.transpose() * (tau / (SAMPLES + 1) as f64)));
-        let bt = p.b.transpose();
-        let mut rows = DMatrix::zeros((SAMPLES + 2) * k, m);
-        let mut pow = DMatrix::identity(m, m);
-        for j in (0..SAMPLES + 2).rev() {
-            rows.view_mut((j * k, 0), (k, m)).copy_from(&(&bt * &pow));
-            pow = &e * pow;
-        }
         Step {
             phi: Dense::from(&phi),
             w,
-            peak: Dense::from(&rows),
+            peak: std::cell::OnceCell::new(),
+            tau,
         }
+    }
+
+    /// The peak's sample rows of step `s` (see [`Step::peak`]).
+    fn peak_rows<'s>(&self, s: &'s Step) -> &'s Dense {
+        s.peak.get_or_init(|| {
+            let p = &self.inner;
+            let (m, k) = (p.m, p.k);
+            // e^{Aᵀ(τ − s_j)} = E^{SAMPLES+1−j}, E = e^{Aᵀτ/(SAMPLES+1)}.
+            let e = expm(&(p.a.transpose() * (s.tau / (SAMPLES + 1) as f64)));
+            let bt = p.b.transpose();
+            let mut rows = DMatrix::zeros((SAMPLES + 2) * k, m);
+            let mut pow = DMatrix::identity(m, m);
+            for j in (0..SAMPLES + 2).rev() {
+                rows.view_mut((j * k, 0), (k, m)).copy_from(&(&bt * &pow));
+                pow = &e * pow;
+            }
+            Dense::from(&rows)
+        })
     }
 
     fn step(&self, tau: f64) -> Rc<Step> {
@@ -494,7 +507,8 @@ impl LtiPlant {
             spend.energy += 0.5 * fc * fc * wc.quad(mu_end);
         }
         let mut peak = spend.peak;
-        for (r, row) in s.peak.v.chunks_exact(s.peak.cols).enumerate() {
+        let rows = self.peak_rows(s);
+        for (r, row) in rows.v.chunks_exact(rows.cols).enumerate() {
             let v: f64 = row.iter().zip(mu_end).map(|(a, b)| a * b).sum();
             peak = peak.max((u.f[r % k] * v).abs());
         }
@@ -666,26 +680,35 @@ impl Plant for LtiPlant {
         x: &LtiState,
         u: &LtiSignal,
         h: f64,
-        count: usize,
+        first: usize,
+        last: usize,
         visit: &mut Visit,
     ) {
+        if last < first {
+            return;
+        }
         let f = &u.f[..self.inner.k];
+        let t0 = first as f64 * h;
+        let x0 = self.flow(x, u, t0);
         let step = self.step(h);
         // μ at every grid point, from the last one back with e^{Aᵀh}
         // (the stable direction: the costate is anchored at the plan's end).
-        let mut mus = vec![[0.0; MAX_STATES]; count + 1];
-        if !u.is_zero() && count > 0 {
+        let n = last - first;
+        let mut mus = vec![[0.0; MAX_STATES]; n + 1];
+        if !u.is_zero() {
             let back = self.free(h);
-            mus[count] = self.mu_at(u, count as f64 * h);
-            for j in (1..count).rev() {
-                mus[j] = back.mul_t(&mus[j + 1]);
+            mus[n] = self.mu_at(u, last as f64 * h);
+            for i in (0..n).rev() {
+                mus[i] = back.mul_t(&mus[i + 1]);
             }
         }
-        let mut xv = *x;
-        for (j, mu) in mus.iter().enumerate().skip(1) {
-            xv = self.flow_with(&step, &xv, mu, f);
+        let mut xv = x0;
+        for (i, mu) in mus.iter().enumerate() {
+            if i > 0 {
+                xv = self.flow_with(&step, &xv, mu, f);
+            }
             let (p, r) = self.position_rate_at(&xv, mu, f);
-            if !visit(j, &p, &r) {
+            if !visit(first + i, &p, &r) {
                 return;
             }
         }

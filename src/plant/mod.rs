@@ -135,17 +135,18 @@ pub trait Plant: Clone + Debug {
         }
         (p, r)
     }
-    /// Calls `visit(j, position, rate)` at τ = j·h for j = 1..=count (see
-    /// [`Plant::position_rate`]) until it returns false.
+    /// Calls `visit(j, position, rate)` at τ = j·h for j = first..=last
+    /// (see [`Plant::position_rate`]) until it returns false.
     fn sample_path(
         &self,
         x: &Self::State,
         u: &Self::Signal,
         h: f64,
-        count: usize,
+        first: usize,
+        last: usize,
         visit: &mut Visit,
     ) {
-        for j in 1..=count {
+        for j in first..=last {
             let (p, r) = self.position_rate(x, u, j as f64 * h);
             if !visit(j, &p, &r) {
                 return;
@@ -285,12 +286,13 @@ macro_rules! plants {
                 x: &AnyState,
                 u: &AnySignal,
                 h: f64,
-                count: usize,
+                first: usize,
+                last: usize,
                 visit: &mut Visit,
             ) {
                 #[allow(unreachable_patterns)]
                 match (self, x, u) {
-                    $((Self::$name(p), AnyState::$name(x), AnySignal::$name(u)) => p.sample_path(x, u, h, count, visit),)*
+                    $((Self::$name(p), AnyState::$name(x), AnySignal::$name(u)) => p.sample_path(x, u, h, first, last, visit),)*
                     _ => {}
                 }
             }
