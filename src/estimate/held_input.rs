@@ -15,7 +15,7 @@ use super::root_rule::RootRule;
 use super::{AgentView, Estimate, Setup};
 use crate::experiment::InputError;
 use crate::experiment::check::Check;
-use crate::plant::{AnySignal, AnyState, MAX_AXES, Plant};
+use crate::plant::{AnySignal, MAX_AXES, Plant};
 
 /// The held-input estimator.
 #[derive(Clone, Debug)]
@@ -123,40 +123,18 @@ impl HeldInput {
         let has = |k: usize| k >= base && k - base < g.len();
         let tj = j as f64 * h;
         let phi_j = at(j).1;
-        let (mut lo, mut hi) = if phi_j < 0.0 && has(j + 1) {
+        let (lo, hi) = if phi_j < 0.0 && has(j + 1) {
             (tj, tj + h)
         } else if phi_j > 0.0 {
             (tj - h, tj)
         } else {
             return tk + tj;
         };
-        let phi_at = |x: &AnyState, u: &AnySignal, from: f64, dt: f64| {
-            let (p, r) = plant.position_rate(x, u, dt);
-            measure(from + dt, &p, &r).1
-        };
-        // The state at `lo`, moved forward as `lo` moves: every step is a
-        // halving of the grid step, so the plant's exact flows repeat.
-        let mut xl = plant.flow(view.x, applied, lo);
-        let mut ul = plant.shift(applied, lo);
-        if !(phi_at(&xl, &ul, lo, 0.0) <= 0.0 && phi_at(&xl, &ul, lo, hi - lo) >= 0.0) {
-            return tk + tj;
-        }
         let eps = 0.5 * crate::protocol::tf_tolerance(tf);
-        let mut width = hi - lo;
-        while width > eps {
-            width *= 0.5;
-            let mid = lo + width;
-            if !(mid > lo && mid < hi) {
-                break;
-            }
-            if phi_at(&xl, &ul, lo, width) < 0.0 {
-                xl = plant.flow(&xl, &ul, width);
-                ul = plant.shift(&ul, width);
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
+        let mut sign = |tau: f64, p: &[f64; MAX_AXES], r: &[f64; MAX_AXES]| measure(tau, p, r).1;
+        let Some((lo, hi)) = plant.bisect_path(view.x, applied, lo, hi, eps, &mut sign) else {
+            return tk + tj;
+        };
         tk + 0.5 * (lo + hi)
     }
 

@@ -28,7 +28,7 @@
 //! repeat across agents and runs). A cached value is bit-identical to a
 //! fresh one, so results do not depend on thread count or run order.
 
-use super::{Factors, Goal, MAX_AXES, MAX_INPUTS, Plant, Spend, Visit};
+use super::{Factors, Goal, MAX_AXES, MAX_INPUTS, Plant, Sign, Spend, Visit};
 use crate::poly::Poly;
 use nalgebra::{DMatrix, SymmetricEigen};
 use std::cell::RefCell;
@@ -674,6 +674,65 @@ impl Plant for LtiPlant {
             self.mu_at(u, tau)
         };
         self.position_rate_at(&xt, &mu, &u.f[..self.inner.k])
+    }
+    fn bisect_path(
+        &self,
+        x: &LtiState,
+        u: &LtiSignal,
+        lo: f64,
+        hi: f64,
+        eps: f64,
+        sign: &mut Sign,
+    ) -> Option<(f64, f64)> {
+        // μ is kept at both ends and the midpoint's is moved back from the
+        // upper end by e^{Aᵀ·width} (the stable direction, and a cached
+        // exponential: every width is the last one halved).
+        let f = &u.f[..self.inner.k];
+        let (mut lo, mut hi) = (lo, hi);
+        let zero = u.is_zero();
+        let mu = |tau: f64| {
+            if zero {
+                [0.0; MAX_STATES]
+            } else {
+                self.mu_at(u, tau)
+            }
+        };
+        let mut xl = self.flow(x, u, lo);
+        let mut mul = mu(lo);
+        let mut muh = mu(hi);
+        let (p, r) = self.position_rate_at(&xl, &mul, f);
+        if !(sign(lo, &p, &r) <= 0.0) {
+            return None;
+        }
+        let xh = self.flow(&xl, &LtiSignal { togo: u.togo - lo, ..*u }, hi - lo);
+        let (p, r) = self.position_rate_at(&xh, &muh, f);
+        if !(sign(hi, &p, &r) >= 0.0) {
+            return None;
+        }
+        let mut width = hi - lo;
+        while width > eps {
+            width *= 0.5;
+            let mid = lo + width;
+            if !(mid > lo && mid < hi) {
+                break;
+            }
+            let mum = if zero {
+                mul
+            } else {
+                self.free(width).mul_t(&muh)
+            };
+            let xm = self.flow_with(&self.step(width), &xl, &mum, f);
+            let (p, r) = self.position_rate_at(&xm, &mum, f);
+            if sign(mid, &p, &r) < 0.0 {
+                xl = xm;
+                mul = mum;
+                lo = mid;
+            } else {
+                muh = mum;
+                hi = mid;
+            }
+        }
+        Some((lo, hi))
     }
     fn sample_path(
         &self,

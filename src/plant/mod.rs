@@ -38,6 +38,10 @@ pub type Factors = [f64; MAX_INPUTS];
 /// whether to go on ([`Plant::sample_path`]).
 pub type Visit<'a> = dyn FnMut(usize, &[f64; MAX_AXES], &[f64; MAX_AXES]) -> bool + 'a;
 
+/// A sign function of a bisection: `(τ, position, rate)` → its value
+/// ([`Plant::bisect_path`]).
+pub type Sign<'a> = dyn FnMut(f64, &[f64; MAX_AXES], &[f64; MAX_AXES]) -> f64 + 'a;
+
 /// What an input spent over a segment: ½∫‖u‖² and max |u|.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Spend {
@@ -152,6 +156,47 @@ pub trait Plant: Clone + Debug {
                 return;
             }
         }
+    }
+    /// Bisection on a sign change along the path from `x` under `u`
+    /// (continued): when `sign` is ≤ 0 at local time `lo` and ≥ 0 at `hi`,
+    /// halves the bracket (each step half the last, so the flows repeat)
+    /// until it is at most `eps` wide and returns it; `None` when the ends
+    /// do not bracket a sign change.
+    fn bisect_path(
+        &self,
+        x: &Self::State,
+        u: &Self::Signal,
+        lo: f64,
+        hi: f64,
+        eps: f64,
+        sign: &mut Sign,
+    ) -> Option<(f64, f64)> {
+        let (mut lo, mut hi) = (lo, hi);
+        let mut xl = self.flow(x, u, lo);
+        let mut ul = self.shift(u, lo);
+        let mut at = |xl: &Self::State, ul: &Self::Signal, from: f64, dt: f64| {
+            let (p, r) = self.position_rate(xl, ul, dt);
+            sign(from + dt, &p, &r)
+        };
+        if !(at(&xl, &ul, lo, 0.0) <= 0.0 && at(&xl, &ul, lo, hi - lo) >= 0.0) {
+            return None;
+        }
+        let mut width = hi - lo;
+        while width > eps {
+            width *= 0.5;
+            let mid = lo + width;
+            if !(mid > lo && mid < hi) {
+                break;
+            }
+            if at(&xl, &ul, lo, width) < 0.0 {
+                xl = self.flow(&xl, &ul, width);
+                ul = self.shift(&ul, width);
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        Some((lo, hi))
     }
 }
 
@@ -279,6 +324,21 @@ macro_rules! plants {
                 match (self, x, u) {
                     $((Self::$name(p), AnyState::$name(x), AnySignal::$name(u)) => p.position_rate(x, u, tau),)*
                     _ => ([0.0; MAX_AXES], [0.0; MAX_AXES]),
+                }
+            }
+            fn bisect_path(
+                &self,
+                x: &AnyState,
+                u: &AnySignal,
+                lo: f64,
+                hi: f64,
+                eps: f64,
+                sign: &mut Sign,
+            ) -> Option<(f64, f64)> {
+                #[allow(unreachable_patterns)]
+                match (self, x, u) {
+                    $((Self::$name(p), AnyState::$name(x), AnySignal::$name(u)) => p.bisect_path(x, u, lo, hi, eps, sign),)*
+                    _ => None,
                 }
             }
             fn sample_path(
