@@ -197,6 +197,19 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
     let initial = agents(e, &c, &plants, &plant_of, d)?;
     let count = initial.len();
     net.topology.validate(net, &c, count)?;
+    // Position-dependent graphs become edge lists from the initial positions.
+    let mut network = net.clone();
+    if let Some(spec) = &net.graph {
+        let positions: Vec<Vec<f64>> = initial
+            .iter()
+            .enumerate()
+            .map(|(i, x)| {
+                let p = plant_for(&plants, &plant_of, i);
+                (0..d).map(|ax| p.position(x, ax)).collect()
+            })
+            .collect();
+        network.graph = Some(spec.resolve(&positions));
+    }
 
     // Target.
     let mut target_p0 = [0.0; MAX_AXES];
@@ -270,7 +283,7 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
         estimator: p.estimator,
         rule: p.fusion.rule,
         fallback: p.fusion.fallback,
-        network: net.clone(),
+        network,
         h_max,
         delayed,
         disturbance: e.disturbance.clone(),
@@ -278,6 +291,11 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
         max_miss,
         trace_dt,
     })
+}
+
+/// Agent `i`'s plant (`plant_of` empty: every agent has `plants[0]`).
+fn plant_for<'p>(plants: &'p [AnyPlant], plant_of: &[u32], i: usize) -> &'p AnyPlant {
+    &plants[plant_of.get(i).map_or(0, |k| *k as usize)]
 }
 
 /// The initial states: an explicit `agents` list or a generated `fleet`.

@@ -5,10 +5,13 @@
 //! timeouts are those of all-to-all, which a complete graph reproduces
 //! exactly (same sends in the same order, so the same streams).
 //!
-//! Graph kinds here: `ring` and explicit `edges` (directed or not). Per-agent
-//! state is O(degree): adjacency in compressed rows, one table per agent.
-//! Relaying, the position-dependent kinds (k-nearest, geometric) and
-//! Erdős–Rényi graphs are not implemented yet and are refused at validation.
+//! Graph kinds here: `ring`, explicit `edges` (directed or not), and the
+//! static position-dependent kinds `k-nearest` and `geometric`, which
+//! validation resolves into an edge list from the initial positions
+//! ([`GraphSpec::resolve`]). Per-agent state is O(degree): adjacency in
+//! compressed rows, one table per agent. Relaying, dynamic geometric graphs
+//! and Erdős–Rényi graphs are not implemented yet and are refused at
+//! validation.
 
 use super::peers::Peers;
 use super::{Fleet, Setup, Topology, reject_foreign_settings};
@@ -25,6 +28,22 @@ use serde::{Deserialize, Serialize};
 pub enum GraphSpec {
     /// Agent i talks to i − 1 and i + 1 (mod N).
     Ring,
+    /// Each agent's K nearest others by initial position (ties to the
+    /// lower index), symmetrised: an edge when either is among the other's
+    /// K nearest.
+    KNearest {
+        /// K ≥ 1.
+        k: usize,
+    },
+    /// An edge when two agents' initial distance is at most `range`.
+    Geometric {
+        /// The range r > 0 (length units).
+        range: f64,
+        /// Re-evaluate from the current positions at every round (not
+        /// implemented yet: refused).
+        #[serde(default)]
+        dynamic: bool,
+    },
     /// An explicit edge list.
     Edges {
         /// Pairs [i, j] of agent indices, i ≠ j.
@@ -35,7 +54,61 @@ pub enum GraphSpec {
     },
 }
 
+/// Largest fleet for the position-dependent graph kinds (their edges are
+/// found by comparing every pair once, at validation).
+pub const MAX_POSITIONAL_AGENTS: usize = 20_000;
+
 impl GraphSpec {
+    /// The graph as an explicit undirected edge list when it depends on
+    /// positions (`positions[i]`: agent i's initial position, D axes);
+    /// other kinds unchanged.
+    pub fn resolve(&self, positions: &[Vec<f64>]) -> GraphSpec {
+        let n = positions.len();
+        let dist2 = |i: usize, j: usize| -> f64 {
+            positions[i]
+                .iter()
+                .zip(&positions[j])
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum()
+        };
+        let mut edges = Vec::new();
+        match self {
+            GraphSpec::KNearest { k } => {
+                let mut others: Vec<(f64, usize)> = Vec::with_capacity(n);
+                for i in 0..n {
+                    others.clear();
+                    others.extend((0..n).filter(|&j| j != i).map(|j| (dist2(i, j), j)));
+                    let k = (*k).min(others.len());
+                    if k == 0 {
+                        continue;
+                    }
+                    // Ties to the lower index: order by (distance, index).
+                    let by = |a: &(f64, usize), b: &(f64, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+                    others.select_nth_unstable_by(k - 1, by);
+                    for &(_, j) in &others[..k] {
+                        edges.push([i.min(j), i.max(j)]);
+                    }
+                }
+            }
+            GraphSpec::Geometric { range, .. } => {
+                for i in 0..n {
+                    for j in i + 1..n {
+                        if dist2(i, j) <= range * range {
+                            edges.push([i, j]);
+                        }
+                    }
+                }
+            }
+            other => return other.clone(),
+        }
+        edges.sort_unstable();
+        edges.dedup();
+        GraphSpec::Edges {
+            edges,
+            directed: false,
+        }
+    }
+
     /// Directed edges (sender, receiver), sorted and without duplicates.
     fn arcs(&self, n: usize) -> Vec<(usize, usize)> {
         let mut arcs = Vec::new();
@@ -57,6 +130,8 @@ impl GraphSpec {
                     }
                 }
             }
+            // Resolved into edges at validation.
+            GraphSpec::KNearest { .. } | GraphSpec::Geometric { .. } => {}
         }
         arcs.sort_unstable();
         arcs.dedup();
@@ -122,6 +197,17 @@ impl Graph {
     }
 }
 
+/// The fleet-size limit of the position-dependent kinds.
+fn positional(c: &Check, agents: usize) -> Result<(), InputError> {
+    if agents > MAX_POSITIONAL_AGENTS {
+        return Err(c.err(
+            "network.graph",
+            format!("position-dependent graphs are built by comparing every pair: at most {MAX_POSITIONAL_AGENTS} agents (this fleet has {agents})"),
+        ));
+    }
+    Ok(())
+}
+
 impl Topology for Graph {
     const PER_LINK_DELAYS: bool = true;
 
@@ -133,6 +219,22 @@ impl Topology for Graph {
                 "missing: topology \"graph\" needs a graph, e.g. {\"kind\": \"ring\"}",
             )),
             Some(GraphSpec::Ring) => Ok(()),
+            Some(GraphSpec::KNearest { k }) => {
+                if *k == 0 {
+                    return Err(c.err("network.graph.k", "expected k ≥ 1"));
+                }
+                positional(c, agents)
+            }
+            Some(GraphSpec::Geometric { range, dynamic }) => {
+                c.positive("network.graph.range", *range)?;
+                if *dynamic {
+                    return Err(c.err(
+                        "network.graph.dynamic",
+                        "dynamic geometric graphs (edges from the current positions at every round) are not implemented yet; use a static one",
+                    ));
+                }
+                positional(c, agents)
+            }
             Some(GraphSpec::Edges { edges, .. }) => {
                 for (k, &[i, j]) in edges.iter().enumerate() {
                     let path = format!("network.graph.edges.{k}");

@@ -5,7 +5,7 @@
 //! | `none` — no communication at all (no rounds) | [`none`] |
 //! | `all-to-all` — every agent fuses what reached it | [`all_to_all`] |
 //! | `central-unit` — one unit fuses and broadcasts | [`central_unit`] |
-//! | `graph` — neighbours in a communication graph (ring, edge list) | [`graph`] |
+//! | `graph` — neighbours in a communication graph (ring, edge list, k-nearest, geometric) | [`graph`] |
 //!
 //! `peers` is the protocol of the topologies whose agents fuse for
 //! themselves (all-to-all, graph).

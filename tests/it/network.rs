@@ -468,3 +468,74 @@ fn shifted_exponential_delays_are_at_least_their_offset() {
         assert_eq!(m.get("messages_late"), Some(0.0));
     }
 }
+
+/// The position-dependent graph kinds (SPEC §16, static): k-nearest with
+/// k ≥ N − 1 and a geometric graph whose range covers the fleet are the
+/// complete graph, so they reproduce all-to-all exactly; a geometric range
+/// below every distance leaves each agent alone (every message a no-op:
+/// none is sent), and k-nearest edges are each agent's k nearest,
+/// symmetrised.
+#[test]
+fn k_nearest_and_geometric_graphs_are_built_from_initial_positions() {
+    let a2a = points(
+        "experiments/thesis-3.1.2-all-to-all.json",
+        &[("network.loss", r#"{"model": "bernoulli", "p": 0.1}"#)],
+    );
+    let ra = run(&a2a[0], 40);
+    for graph in [
+        r#"{"kind": "k-nearest", "k": 2}"#,
+        r#"{"kind": "k-nearest", "k": 50}"#,
+        r#"{"kind": "geometric", "range": 1000}"#,
+    ] {
+        let g = points(
+            "experiments/thesis-3.1.2-all-to-all.json",
+            &[
+                ("network.loss", r#"{"model": "bernoulli", "p": 0.1}"#),
+                ("network.topology", "\"graph\""),
+                ("network.graph", graph),
+            ],
+        );
+        assert_eq!(ra, run(&g[0], 40), "{graph}");
+    }
+    let alone = points(
+        "experiments/thesis-3.1.2-all-to-all.json",
+        &[
+            ("network.topology", "\"graph\""),
+            ("network.graph", r#"{"kind": "geometric", "range": 0.5}"#),
+        ],
+    );
+    assert!(run(&alone[0], 5).iter().all(|m| m.messages_sent == 0));
+    // Six agents on a line at 0, 1, 3, 6, 10, 15: with k = 1 each links to
+    // its nearest (ties to the lower index): 0–1, 1–0, 2–1, 3–2, 4–3, 5–4.
+    let mut doc = relocatable("experiments/thesis-3.1.2-all-to-all.json");
+    doc["agents"] = json!([0, 1, 3, 6, 10, 15].map(|p| json!({"position": [p]})));
+    doc["network"] = json!({"topology": "graph", "graph": {"kind": "k-nearest", "k": 1}});
+    let pts = inline_points(doc.clone());
+    let edges = match &pts[0].scenario.network.graph {
+        Some(rendezvous::topology::graph::GraphSpec::Edges { edges, directed }) => {
+            assert!(!directed);
+            edges.clone()
+        }
+        other => panic!("{other:?}"),
+    };
+    assert_eq!(edges, vec![[0, 1], [1, 2], [2, 3], [3, 4], [4, 5]]);
+    // Bad parameters name their path.
+    for (graph, path) in [
+        (json!({"kind": "k-nearest", "k": 0}), "network.graph.k"),
+        (
+            json!({"kind": "geometric", "range": -1}),
+            "network.graph.range",
+        ),
+        (
+            json!({"kind": "geometric", "range": 2, "dynamic": true}),
+            "network.graph.dynamic",
+        ),
+    ] {
+        let mut d = doc.clone();
+        d["network"]["graph"] = graph;
+        let err = rendezvous::experiment::Document::from_value(d, "inline", &crate::common::root())
+            .and_then(|doc| doc.points().map(|_| ()))
+            .unwrap_err();
+        assert_eq!(err.path, path, "{err:?}");
+    }
+}
