@@ -27,12 +27,14 @@ fn same(a: AxisRoot, b: AxisRoot, tol: f64) -> bool {
 #[test]
 fn recorded_polynomials_of_every_shipped_experiment_give_the_reference_decisions() {
     // The large scale-* benchmarks take seconds a run; their small siblings
-    // produce the same kinds of polynomials.
+    // produce the same kinds of polynomials. The lti-* experiments' LTI
+    // agents use SPEC §13's distance rule, not the root rule (the chain
+    // agent of the heterogeneous fleet is a triple integrator like others).
     let files: Vec<_> = all_shipped()
         .into_iter()
         .filter(|p| {
             let n = p.file_name().unwrap().to_string_lossy();
-            !(n.contains("-1000") || n.contains("-100000"))
+            !(n.contains("-1000") || n.contains("-100000") || n.starts_with("lti-"))
         })
         .collect();
     let (mut s1, mut s2) = (RootScratch::default(), RootScratch::default());
