@@ -167,6 +167,9 @@ impl HeldInput {
                 ok
             });
         let g = &self.grid;
+        if g.is_empty() {
+            return None;
+        }
         // The grid ends early at a non-finite sample: that is its end.
         let end = if g.len() < last - first + 1 {
             first + g.len() - 1

@@ -512,3 +512,34 @@ fn bad_lti_plants_are_refused_with_the_file_and_path() {
         "{err}"
     );
 }
+
+/// An unstable plant (eigenvalues ±0.5) with held-input ETAs and a strong
+/// disturbance runs with finite metrics (a NaN fails a debug assertion);
+/// over a horizon where its scaled Gramian is numerically singular
+/// (e^{−2λT} below 10⁻¹²) validation refuses it, naming `dynamics`.
+#[test]
+fn an_unstable_plant_with_held_input_never_panics_or_writes_nan() {
+    let mut doc = relocatable("experiments/lti-unicycle-cruise.json");
+    doc["dynamics"] = json!({
+        "model": "lti", "A": [[0, 1], [0.25, 0]], "B": [[0], [1]],
+        "position": [0], "velocity": [1]
+    });
+    doc["target"] = json!({"position": [0]});
+    doc["agents"] = json!([{"position": [3]}, {"position": [-2]}, {"position": [5]}]);
+    doc["disturbance"] =
+        json!({"model": "sporadic-multiplicative", "probability": 0.5, "sigma": 0.2});
+    doc["protocol"]["t_max"] = json!(25.0);
+    let pts = inline_points(doc.clone());
+    let ms = run(&pts[0], 30);
+    assert!(
+        ms.iter()
+            .all(|m| m.rendezvous_time.is_some() && m.numerical_failures == Some(0))
+    );
+    assert!(ms.iter().any(|m| m.tf_updates > 0));
+    doc["protocol"]["t_max"] = json!(200.0);
+    let err = rendezvous::experiment::Document::from_value(doc, "inline", &root())
+        .and_then(|d| d.points())
+        .unwrap_err();
+    assert_eq!(err.path, "dynamics", "{err:?}");
+    assert!(err.msg.contains("reciprocal condition number"), "{err:?}");
+}
