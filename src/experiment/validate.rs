@@ -199,7 +199,7 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
     net.topology.validate(net, &c, count)?;
     // Position-dependent graphs become edge lists from the initial positions.
     let mut network = net.clone();
-    if let Some(spec) = &net.graph {
+    if let Some(spec) = net.graph.as_ref().filter(|g| g.needs_positions()) {
         let positions: Vec<Vec<f64>> = initial
             .iter()
             .enumerate()

@@ -28,7 +28,7 @@
 //! repeat across agents and runs). A cached value is bit-identical to a
 //! fresh one, so results do not depend on thread count or run order.
 
-use super::{Factors, Goal, MAX_AXES, MAX_INPUTS, Plant, Sign, Spend, Visit};
+use super::{Factors, Goal, MAX_AXES, MAX_INPUTS, Plant, Sign, Spend, Visit, halve};
 use crate::poly::Poly;
 use nalgebra::{DMatrix, SymmetricEigen};
 use std::cell::RefCell;
@@ -667,13 +667,18 @@ impl Plant for LtiPlant {
         u: &LtiSignal,
         tau: f64,
     ) -> ([f64; MAX_AXES], [f64; MAX_AXES]) {
-        let xt = self.flow(x, u, tau);
-        let mu = if u.is_zero() {
-            [0.0; MAX_STATES]
+        let f = &u.f[..self.inner.k];
+        if u.is_zero() {
+            return self.position_rate_at(&self.flow(x, u, tau), &[0.0; MAX_STATES], f);
+        }
+        // μ(τ) once, for the flow and the rate (`flow` would compute it too).
+        let mu = self.mu_at(u, tau);
+        let xt = if tau > 0.0 {
+            self.flow_with(&self.step(tau), x, &mu, f)
         } else {
-            self.mu_at(u, tau)
+            *x
         };
-        self.position_rate_at(&xt, &mu, &u.f[..self.inner.k])
+        self.position_rate_at(&xt, &mu, f)
     }
     fn bisect_path(
         &self,
@@ -688,7 +693,6 @@ impl Plant for LtiPlant {
         // upper end by e^{Aᵀ·width} (the stable direction, and a cached
         // exponential: every width is the last one halved).
         let f = &u.f[..self.inner.k];
-        let (mut lo, mut hi) = (lo, hi);
         let zero = u.is_zero();
         let mu = |tau: f64| {
             if zero {
@@ -709,13 +713,8 @@ impl Plant for LtiPlant {
         if !(sign(hi, &p, &r) >= 0.0) {
             return None;
         }
-        let mut width = hi - lo;
-        while width > eps {
-            width *= 0.5;
+        Some(halve(lo, hi, eps, |lo, width| {
             let mid = lo + width;
-            if !(mid > lo && mid < hi) {
-                break;
-            }
             let mum = if zero {
                 mul
             } else {
@@ -723,16 +722,15 @@ impl Plant for LtiPlant {
             };
             let xm = self.flow_with(&self.step(width), &xl, &mum, f);
             let (p, r) = self.position_rate_at(&xm, &mum, f);
-            if sign(mid, &p, &r) < 0.0 {
+            let below = sign(mid, &p, &r) < 0.0;
+            if below {
                 xl = xm;
                 mul = mum;
-                lo = mid;
             } else {
                 muh = mum;
-                hi = mid;
             }
-        }
-        Some((lo, hi))
+            below
+        }))
     }
     fn sample_path(
         &self,

@@ -171,7 +171,6 @@ pub trait Plant: Clone + Debug {
         eps: f64,
         sign: &mut Sign,
     ) -> Option<(f64, f64)> {
-        let (mut lo, mut hi) = (lo, hi);
         let mut xl = self.flow(x, u, lo);
         let mut ul = self.shift(u, lo);
         let mut at = |xl: &Self::State, ul: &Self::Signal, from: f64, dt: f64| {
@@ -181,23 +180,42 @@ pub trait Plant: Clone + Debug {
         if !(at(&xl, &ul, lo, 0.0) <= 0.0 && at(&xl, &ul, lo, hi - lo) >= 0.0) {
             return None;
         }
-        let mut width = hi - lo;
-        while width > eps {
-            width *= 0.5;
-            let mid = lo + width;
-            if !(mid > lo && mid < hi) {
-                break;
-            }
-            if at(&xl, &ul, lo, width) < 0.0 {
+        Some(halve(lo, hi, eps, |lo, width| {
+            let below = at(&xl, &ul, lo, width) < 0.0;
+            if below {
                 xl = self.flow(&xl, &ul, width);
                 ul = self.shift(&ul, width);
-                lo = mid;
-            } else {
-                hi = mid;
             }
-        }
-        Some((lo, hi))
+            below
+        }))
     }
+}
+
+/// The halving rule of [`Plant::bisect_path`]: halves [lo, hi] until it is
+/// at most `eps` wide (or rounding stops it), each width half the last.
+/// `below(lo, width)` evaluates the sign at lo + width and says whether it
+/// is negative: then the lower end moves there, else the upper end does.
+pub(crate) fn halve(
+    lo: f64,
+    hi: f64,
+    eps: f64,
+    mut below: impl FnMut(f64, f64) -> bool,
+) -> (f64, f64) {
+    let (mut lo, mut hi) = (lo, hi);
+    let mut width = hi - lo;
+    while width > eps {
+        width *= 0.5;
+        let mid = lo + width;
+        if !(mid > lo && mid < hi) {
+            break;
+        }
+        if below(lo, width) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    (lo, hi)
 }
 
 /// Generates the plant registry: [`AnyPlant`], its state and signal types,

@@ -19,6 +19,16 @@ use nalgebra::Complex;
 /// Interior sample points per interval for pairs without polynomial motion.
 pub const SAMPLES: usize = 32;
 
+/// Σ_{k≥1} |c_k| t^k: a bound on |p(τ) − p(0)| over τ ∈ [0, t] for the
+/// polynomial with coefficients `c`.
+fn reach(c: &[f64], t: f64) -> f64 {
+    c.iter()
+        .enumerate()
+        .skip(1)
+        .map(|(k, ck)| ck.abs() * t.powi(k as i32))
+        .sum()
+}
+
 /// The smallest squared distance over τ ∈ [0, t] between two agents whose
 /// per-axis position difference is the polynomial `e[axis]` (axes 0..d):
 /// the squared distance at both ends and at every real root of its
@@ -51,14 +61,8 @@ pub fn min_sq_distance(e: &[Poly], t: f64, roots: &mut Vec<Complex<f64>>) -> f64
     // |D(τ) − D(0)| ≤ Σ_{k≥1} |d_k| τ^k: when that cannot reach |D(0)| the
     // derivative keeps its sign on [0, t] and the minimum is at an end (a
     // rigorous test that spares the roots of most short intervals).
-    let reach: f64 = deriv
-        .iter()
-        .enumerate()
-        .skip(1)
-        .map(|(k, c)| c.abs() * t.powi(k as i32))
-        .sum();
     let d0 = deriv.first().copied().unwrap_or(0.0);
-    if len >= 2 && !(d0.abs() > reach * (1.0 + 1e-12)) {
+    if len >= 2 && !(d0.abs() > reach(&deriv, t) * (1.0 + 1e-12)) {
         roots.clear();
         complex_roots_reference(&deriv[..len], roots);
         for r in roots.iter() {
@@ -171,20 +175,15 @@ impl Separation {
                         // that cannot come closer than the minimum so far
                         // needs no roots (a rigorous bound, so the result
                         // is the same).
-                        let (mut start, mut reach) = (0.0, 0.0);
+                        let (mut start, mut moved) = (0.0, 0.0);
                         for p in &e[..d] {
                             let c = p.coeffs();
                             let c0 = c.first().copied().unwrap_or(0.0);
-                            let moved: f64 = c
-                                .iter()
-                                .enumerate()
-                                .skip(1)
-                                .map(|(k, ck)| ck.abs() * tau.powi(k as i32))
-                                .sum();
                             start += c0 * c0;
-                            reach += moved * moved;
+                            let m = reach(c, tau);
+                            moved += m * m;
                         }
-                        let lower = start.sqrt() - reach.sqrt() * (1.0 + 1e-12);
+                        let lower = start.sqrt() - moved.sqrt() * (1.0 + 1e-12);
                         if lower > 0.0 && lower * lower > self.min_d2 {
                             continue;
                         }

@@ -59,6 +59,12 @@ pub enum GraphSpec {
 pub const MAX_POSITIONAL_AGENTS: usize = 20_000;
 
 impl GraphSpec {
+    /// Whether the graph depends on the agents' positions (see
+    /// [`GraphSpec::resolve`]).
+    pub fn needs_positions(&self) -> bool {
+        matches!(self, GraphSpec::KNearest { .. } | GraphSpec::Geometric { .. })
+    }
+
     /// The graph as an explicit undirected edge list when it depends on
     /// positions (`positions[i]`: agent i's initial position, D axes);
     /// other kinds unchanged.
