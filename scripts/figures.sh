@@ -28,5 +28,6 @@ one thesis-3.2.3b trajectories tf
 sweep thesis-3.3.1-disturbance-sweep 1000 success overlay
 sweep thesis-3.3.2-delay-sweep 1000 success spread ecdf
 sweep central-downlink-delay 1000 success
+sweep thesis-3.1.1-actuation-sweep 1000 rendezvous success
 sweep protocol-delay-comparison 2000 success
 sweep protocol-delay-comparison-central 2000 success

@@ -148,6 +148,12 @@ run_metrics! {
     /// arrival or t_max (SPEC §15; defined with offsets or
     /// `success.min_separation`).
     min_separation: Option<f64>,
+    /// Proposals raised to the agent's own earliest feasible arrival
+    /// (SPEC §14; defined with actuator limits).
+    infeasible_updates: Option<u64>,
+    /// Σ over agents of the time during which some input component was
+    /// clipped (s; SPEC §14, defined with actuator limits).
+    saturated_time: Option<f64>,
 }
 
 /// A value that must be finite: a NaN or infinity fails loudly in debug
@@ -237,6 +243,13 @@ impl RunMetrics {
                 .has_lti()
                 .then(|| agents.iter().map(|a| a.failures).sum()),
             min_separation: checked("min_separation", min_separation, &mut finite),
+            infeasible_updates: sc.limits.map(|_| agents.iter().map(|a| a.infeasible).sum()),
+            saturated_time: checked(
+                "saturated_time",
+                sc.limits
+                    .map(|_| agents.iter().map(|a| a.spend.saturated).sum()),
+                &mut finite,
+            ),
         };
         m.success = finite
             && m.numerical_failures.is_none_or(|f| f == 0)
@@ -277,6 +290,8 @@ mod tests {
             messages_late_applied: Some(3),
             numerical_failures: None,
             min_separation: Some(0.5),
+            infeasible_updates: Some(2),
+            saturated_time: None,
         };
         let cells: Vec<String> = m
             .values()

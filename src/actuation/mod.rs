@@ -1,7 +1,8 @@
 //! Actuation: what turns a plan's nominal input into the applied one.
-//! Today that is the disturbance (SPEC §5): a factor (1 + w) per input
-//! component, drawn at each control instant from the agent's own stream,
-//! multiplying the input until the next control instant.
+//! The disturbance (SPEC §5): a factor (1 + w) per input component, drawn
+//! at each control instant from the agent's own stream, multiplying the
+//! input until the next control instant; then the actuator limits
+//! ([`limits`], SPEC §14), clipping each component to [−U, U].
 //!
 //! | model | file | w |
 //! |---|---|---|
@@ -14,6 +15,8 @@ use crate::experiment::InputError;
 use crate::experiment::check::Check;
 use crate::registry::tagged_models;
 use crate::rng::Stream;
+
+pub mod limits;
 
 /// A disturbance model.
 pub trait Disturb {

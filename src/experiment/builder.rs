@@ -49,6 +49,7 @@ impl ScenarioBuilder {
                     ..NetworkModel::default()
                 },
                 disturbance: Disturbance::default(),
+                actuation: None,
                 protocol: ProtocolCfg {
                     t0: 0.0,
                     tf0: 10.0,

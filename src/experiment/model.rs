@@ -4,6 +4,7 @@
 
 use super::defaults;
 use crate::actuation::Disturbance;
+use crate::actuation::limits::ActuationCfg;
 use crate::estimate::EstimatorKind;
 use crate::network::NetworkModel;
 use crate::network::fusion::{Fallback, Rule};
@@ -261,6 +262,9 @@ pub struct ExperimentDoc {
     /// Disturbance model (default none).
     #[serde(default)]
     pub disturbance: Disturbance,
+    /// Actuator limits (SPEC §14; default unlimited).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub actuation: Option<ActuationCfg>,
     /// Protocol parameters.
     pub protocol: ProtocolCfg,
     /// Explicit agents (give this or `fleet`).

@@ -2,6 +2,7 @@
 //! and one [`Scenario`] per sweep point (everything one run needs).
 
 use crate::actuation::Disturbance;
+use crate::actuation::limits::Limits;
 use crate::estimate::{EstimatorKind, Setup};
 use crate::network::NetworkModel;
 use crate::network::fusion::{Fallback, Rule};
@@ -70,6 +71,8 @@ pub struct Scenario {
     pub delayed: crate::protocol::delayed::Delayed,
     /// Disturbance.
     pub disturbance: Disturbance,
+    /// Actuator limits (SPEC §14; `None`: unlimited).
+    pub limits: Option<Limits>,
     /// Success: largest spread (s).
     pub max_spread: f64,
     /// Success: largest miss (length units).
@@ -134,6 +137,7 @@ impl Scenario {
             h_max: self.h_max,
             comm_period: self.clock.m.map_or(0.0, |m| m as f64 * self.clock.du),
             t_freeze: self.t_freeze,
+            limited: self.limits.is_some(),
         }
     }
 

@@ -8,6 +8,7 @@ use super::dynamics::{self, Horizons};
 use super::model::ExperimentDoc;
 use super::scenario::{Batch, Scenario};
 use super::{Document, InputError, defaults};
+use crate::actuation::limits::Limits;
 use crate::estimate::Setup;
 use crate::network::delay::LinkShape;
 use crate::plant::chain::MAX_ORDER;
@@ -230,6 +231,10 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
     net.delay.get().validate(&c, "network.delay", shape)?;
     net.loss.get().validate(&c, "network.loss")?;
     e.disturbance.get().validate(&c, "disturbance")?;
+    let limits = match &e.actuation {
+        Some(cfg) => Some(Limits::validate(cfg, &c)?),
+        None => None,
+    };
     let max_spread = c.nonneg("success.max_spread", e.success.max_spread)?;
     let max_miss = c.nonneg("success.max_miss", e.success.max_miss)?;
     let min_separation = match e.success.min_separation {
@@ -256,6 +261,31 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
             if min_separation.is_some() { "success.min_separation" } else { "agents" },
             format!("min_separation compares every pair of agents: at most {MAX_SEPARATION_AGENTS} agents (this fleet has {count})"),
         ));
+    }
+    if let Some(lim) = limits {
+        if separation {
+            return Err(c.err(
+                "actuation",
+                "actuator limits with formations or min_separation are not supported yet (clipped motion is not one polynomial per segment, which the exact separation needs)",
+            ));
+        }
+        for (k, p) in plants.iter_mut().enumerate() {
+            match p {
+                AnyPlant::Chain(chain) => *chain = chain.clone().limited(lim.u_max),
+                #[allow(unreachable_patterns)]
+                _ => {
+                    let path = if k == 0 {
+                        "dynamics".to_string()
+                    } else {
+                        agent_dynamics_path(&plant_of, k)
+                    };
+                    return Err(c.err(
+                        &path,
+                        "actuator limits are implemented for chain plants only (clipping an LTI plant's input, SPEC §14, is not built yet)",
+                    ));
+                }
+            }
+        }
     }
     let trace_dt = match e.trace.dt {
         Some(v) => c.positive("trace.dt", v)?,
@@ -287,10 +317,19 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
         h_max,
         delayed,
         disturbance: e.disturbance.clone(),
+        limits,
         max_spread,
         max_miss,
         trace_dt,
     })
+}
+
+/// The JSON path of the first agent whose plant is `plants[k]`.
+fn agent_dynamics_path(plant_of: &[u32], k: usize) -> String {
+    match plant_of.iter().position(|&p| p as usize == k) {
+        Some(i) => format!("agents.{i}.dynamics"),
+        None => "agents".into(),
+    }
 }
 
 /// Agent `i`'s plant (`plant_of` empty: every agent has `plants[0]`).

@@ -54,6 +54,11 @@ pub struct Table {
     fused: f64,
     /// The entries in ascending order (median rule only).
     sorted: Vec<f64>,
+    /// Per entry, its sender's latest earliest arrival L (SPEC §14; empty
+    /// without actuator limits), and their maximum: every F(K) is raised
+    /// to it.
+    floor: Vec<f64>,
+    floor_max: f64,
 }
 
 impl Table {
@@ -74,6 +79,31 @@ impl Table {
         if rule == Rule::Median {
             self.sorted.resize(n, init);
         }
+        self.floor.clear();
+        self.floor_max = f64::NEG_INFINITY;
+    }
+
+    /// Keeps each entry's earliest arrival L and raises every F(K) to
+    /// their maximum (SPEC §14: t_f = max(F(K), max_j L_j)); none known yet.
+    pub fn limit(&mut self) {
+        self.floor.clear();
+        self.floor.resize(self.v.len(), f64::NEG_INFINITY);
+        self.floor_max = f64::NEG_INFINITY;
+    }
+
+    /// Records the earliest arrival `l` of entry `i`'s sender (no effect
+    /// unless [`Table::limit`]ed).
+    #[inline]
+    pub fn set_floor(&mut self, i: usize, l: f64) {
+        let Some(slot) = self.floor.get_mut(i) else {
+            return;
+        };
+        let old = std::mem::replace(slot, l);
+        if l >= self.floor_max {
+            self.floor_max = l;
+        } else if old == self.floor_max {
+            self.floor_max = self.floor.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        }
     }
 
     /// The entries.
@@ -81,8 +111,19 @@ impl Table {
         &self.v
     }
 
-    /// F(K) as it stands.
+    /// F(K) as it stands, raised to the largest earliest arrival when
+    /// limited.
     pub fn fused(&mut self) -> f64 {
+        let f = self.rule_value();
+        if self.floor.is_empty() {
+            f
+        } else {
+            f.max(self.floor_max)
+        }
+    }
+
+    /// F(K) of the rule alone.
+    fn rule_value(&mut self) -> f64 {
         match self.rule {
             Rule::Min | Rule::Max => self.fused,
             Rule::Median => {
@@ -207,6 +248,28 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// SPEC §14: F(K) becomes max(F(K), max_j L_j), and an overwritten
+    /// largest L gives way to the next.
+    #[test]
+    fn a_limited_table_waits_for_the_latest_earliest_arrival() {
+        let mut t = Table::new(3, 20.0, Rule::Min);
+        t.limit();
+        assert_eq!(t.set(0, 14.0), 14.0);
+        t.set_floor(1, 17.0);
+        t.set_floor(2, 15.0);
+        assert_eq!(t.fused(), 17.0);
+        assert_eq!(t.set(1, 12.0), 17.0);
+        t.set_floor(1, 13.0);
+        assert_eq!(t.fused(), 15.0);
+        t.set_floor(2, f64::NEG_INFINITY);
+        assert_eq!(t.fused(), 13.0);
+        assert_eq!(t.set(1, 16.0), 14.0);
+        // Unlimited tables ignore floors.
+        let mut u = Table::new(2, 20.0, Rule::Min);
+        u.set_floor(0, 50.0);
+        assert_eq!(u.set(1, 10.0), 10.0);
     }
 
     #[test]

@@ -143,6 +143,9 @@ pub struct Msg {
     pub stamp: u32,
     /// Carried value (an ETA, or a central unit's t_f).
     pub value: f64,
+    /// The origin's earliest feasible arrival L when it sent it (SPEC §14;
+    /// −∞ without actuator limits).
+    pub earliest: f64,
 }
 
 impl Msg {
@@ -164,6 +167,7 @@ impl Msg {
             late: false,
             stamp: 0,
             value,
+            earliest: f64::NEG_INFINITY,
         }
     }
 
@@ -224,6 +228,8 @@ pub struct Out {
     pub timeout: f64,
     /// Deliver late messages too (flagged `late`).
     pub keep_late: bool,
+    /// The sender's earliest feasible arrival L (SPEC §14; −∞: none).
+    pub earliest: f64,
 }
 
 /// A timer request of a topology handler: (timer id, ranking agent, when;
@@ -291,6 +297,7 @@ impl Net<'_> {
         self.streams.send(Msg {
             rho: out.rho,
             late,
+            earliest: out.earliest,
             ..Msg::direct(Time(t.0 + h), t, round, sender, to, out.value)
         });
     }

@@ -98,11 +98,13 @@ fn sweep_plots(
         .zip(overlay)
         .map(|((p, r), rec)| {
             let s = r.metric("arrival_spread");
+            let rv = r.metric("rendezvous_time");
             SweepPoint {
                 params: &p.params,
                 rate: r.success_rate(),
                 ci: crate::stats::wilson(r.successes, r.runs),
                 spread: [s.p05, s.p50, s.p95],
+                rendezvous: [rv.p05, rv.p50, rv.p95],
                 ecdf: [&r.ecdf[0], &r.ecdf[1]],
                 trace: rec.as_ref().map(|rec| (&p.scenario, rec)),
             }

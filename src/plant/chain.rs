@@ -8,8 +8,9 @@
 //! The Gramian is never inverted at run time: W(T) = S(T) W(1) S(T) with
 //! S = diag(T^(n−i−1/2)), and W(1)⁻¹ is computed once per [`Chain`].
 
+use super::clip;
 use super::{Factors, Goal, MAX_AXES, Plant, Spend};
-use crate::poly::Poly;
+use crate::poly::{CAP, Poly};
 use nalgebra::DMatrix;
 
 /// Largest supported chain length.
@@ -183,11 +184,14 @@ impl Chain {
     }
 }
 
-/// D independent chains of n integrators: the [`Plant`] of SPEC §2.
+/// D independent chains of n integrators: the [`Plant`] of SPEC §2, with
+/// an optional actuator limit |u| ≤ U per axis (SPEC §14).
 #[derive(Clone, Debug)]
 pub struct ChainPlant {
     chain: Chain,
     d: usize,
+    /// The limit U of each applied input component (∞: none).
+    limit: f64,
 }
 
 impl ChainPlant {
@@ -197,12 +201,74 @@ impl ChainPlant {
         ChainPlant {
             chain: Chain::new(order),
             d: axes.clamp(1, MAX_AXES),
+            limit: f64::INFINITY,
         }
+    }
+
+    /// The same plant with every applied input component clipped to
+    /// [−u_max, u_max] (u_max > 0, validated upstream).
+    pub fn limited(mut self, u_max: f64) -> ChainPlant {
+        self.limit = u_max;
+        self
     }
 
     /// The per-axis chain.
     pub fn chain(&self) -> &Chain {
         &self.chain
+    }
+
+    /// One axis under clip(u, ±U) over [0, tau], piece by piece (the flow
+    /// is exact on each): the state at tau and ½∫clip(u)²; each clipped
+    /// piece is reported to `clipped(start, end)`.
+    fn clipped_axis(
+        &self,
+        x: &AxisState,
+        u: &Poly,
+        tau: f64,
+        mut clipped: impl FnMut(f64, f64),
+    ) -> (AxisState, f64) {
+        let mut at = *x;
+        let mut energy = 0.0;
+        for piece in clip::pieces(u, tau, self.limit).iter() {
+            let len = piece.end - piece.start;
+            at = self.chain.flow(&at, &piece.input, len);
+            energy += 0.5 * piece.input.integral_of_square(len);
+            if piece.clipped {
+                clipped(piece.start, piece.end);
+            }
+        }
+        (at, energy)
+    }
+
+    /// Adds the applied input's energy, peak and saturated time over
+    /// [0, tau] to `s` and returns the state at tau, for every axis of `x`
+    /// under `u` (already scaled by its factors) with the limit in force.
+    /// Out of line: the unlimited hot loop of [`Plant::advance`] stays small.
+    #[inline(never)]
+    fn clipped_flow(&self, x: &ChainState, u: &ChainSignal, tau: f64, s: &mut Spend) -> ChainState {
+        let mut out = *x;
+        let mut intervals = [(0.0, 0.0); MAX_AXES * CAP];
+        let mut k = 0;
+        for ax in 0..self.d {
+            let peak = u[ax].max_abs_on(tau);
+            if peak > self.limit {
+                let (at, energy) = self.clipped_axis(&x[ax], &u[ax], tau, |a, b| {
+                    if k < intervals.len() {
+                        intervals[k] = (a, b);
+                        k += 1;
+                    }
+                });
+                out[ax] = at;
+                s.energy += energy;
+                s.peak = s.peak.max(self.limit);
+            } else {
+                out[ax] = self.chain.flow(&x[ax], &u[ax], tau);
+                s.energy += 0.5 * u[ax].integral_of_square(tau);
+                s.peak = s.peak.max(peak);
+            }
+        }
+        s.saturated += clip::union_length(&mut intervals[..k]);
+        out
     }
 }
 
@@ -249,6 +315,9 @@ impl Plant for ChainPlant {
     }
     #[inline]
     fn flow(&self, x: &ChainState, u: &ChainSignal, tau: f64) -> ChainState {
+        if self.limit < f64::INFINITY {
+            return self.clipped_flow(x, u, tau, &mut Spend::default());
+        }
         let mut out = *x;
         for ax in 0..self.d {
             out[ax] = self.chain.flow(&x[ax], &u[ax], tau);
@@ -265,6 +334,12 @@ impl Plant for ChainPlant {
         tau: f64,
         s: &mut Spend,
     ) {
+        if self.limit < f64::INFINITY && !coasting {
+            let u = self.applied(plan, f);
+            *x = self.clipped_flow(x, &u, tau, s);
+            *plan = self.shift(plan, tau);
+            return;
+        }
         // Per axis in place: the composed default copies every axis's
         // polynomials three times per event.
         for ax in 0..self.d {
@@ -281,6 +356,10 @@ impl Plant for ChainPlant {
     }
     #[inline]
     fn spend(&self, u: &ChainSignal, tau: f64, s: &mut Spend) {
+        if self.limit < f64::INFINITY {
+            self.clipped_flow(&[[0.0; MAX_ORDER]; MAX_AXES], u, tau, s);
+            return;
+        }
         for p in u.iter().take(self.d) {
             s.energy += 0.5 * p.integral_of_square(tau);
             s.peak = s.peak.max(p.max_abs_on(tau));
@@ -301,15 +380,19 @@ impl Plant for ChainPlant {
         (self.chain.n >= 2).then(|| x[axis][1])
     }
     fn input(&self, u: &ChainSignal, axis: usize, tau: f64) -> f64 {
-        u[axis].eval(tau)
+        u[axis].eval(tau).clamp(-self.limit, self.limit)
     }
     fn kinematics(&self, x: &ChainState, u: &ChainSignal, axis: usize, tau: f64) -> [f64; 3] {
         let n = self.chain.n;
         let mut out = [0.0; 3];
         let mut du = u[axis];
+        let raw = du.eval(tau);
         for (k, o) in out.iter_mut().enumerate() {
             if k < n {
                 *o = x[axis][k];
+            } else if raw.abs() > self.limit {
+                // Clipped: the input is ±U, its derivatives 0.
+                *o = if k == n { raw.clamp(-self.limit, self.limit) } else { 0.0 };
             } else {
                 // Derivative k of the position is derivative k − n of u.
                 *o = du.eval(tau);
@@ -319,7 +402,15 @@ impl Plant for ChainPlant {
         out
     }
     fn position_poly(&self, x: &ChainState, u: &ChainSignal, axis: usize) -> Option<Poly> {
+        // Unclipped: the estimators continue the input polynomial (SPEC §14).
         Some(self.chain.position_poly(&x[axis], &u[axis]))
+    }
+    fn plan_peak(&self, x: &ChainState, goal: &Goal, horizon: f64) -> f64 {
+        let u = self.plan(x, goal, horizon);
+        u.iter()
+            .take(self.d)
+            .map(|p| p.max_abs_on(horizon))
+            .fold(0.0, f64::max)
     }
 }
 
@@ -469,5 +560,92 @@ mod tests {
                 assert!((measured - j).abs() < 1e-9 * (1.0 + j), "n={n} T={t}");
             }
         }
+    }
+
+    /// SPEC §14: the clipped input's exact piecewise flow, energy and
+    /// saturated time equal a fine-step reference of the clipped system
+    /// (RK4 at 2·10⁵ steps, trapezoidal energy, midpoint-counted
+    /// saturation) for every order, one to three axes, and random cubic
+    /// inputs that cross the limit.
+    #[test]
+    fn clipped_flow_equals_a_fine_step_reference() {
+        let mut seed = 11u64;
+        let mut next = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut clipped_cases = 0;
+        for case in 0..24 {
+            let n = 1 + case % 4;
+            let d = 1 + case % 3;
+            let tau = 1.0 + next().abs() * 2.0;
+            let lim = 0.4 + 0.3 * next().abs();
+            let plant = ChainPlant::new(n, d).limited(lim);
+            let mut x = [[0.0; MAX_ORDER]; MAX_AXES];
+            let mut u = [Poly::zero(); MAX_AXES];
+            for ax in 0..d {
+                for xi in x[ax].iter_mut().take(n) {
+                    *xi = next();
+                }
+                let c: Vec<f64> = (0..n).map(|k| 1.5 * next() / tau.powi(k as i32)).collect();
+                u[ax] = Poly::new(&c);
+            }
+            let mut state = x;
+            let mut plan = u;
+            let mut spend = Spend::default();
+            plant.advance(&mut state, &mut plan, &[1.0; 4], false, tau, &mut spend);
+            // The plan moved its origin; flow() from x agrees with advance.
+            assert_eq!(plant.flow(&x, &u, tau), state);
+            let clip = |ax: usize, t: f64| u[ax].eval(t).clamp(-lim, lim);
+            let steps = 200_000;
+            let h = tau / steps as f64;
+            let (mut energy, mut saturated) = (0.0, 0.0);
+            for ax in 0..d {
+                let deriv = |z: &[f64; MAX_ORDER], t: f64| {
+                    let mut dz = [0.0; MAX_ORDER];
+                    dz[..n - 1].copy_from_slice(&z[1..n]);
+                    dz[n - 1] = clip(ax, t);
+                    dz
+                };
+                let mut z = x[ax];
+                for k in 0..steps {
+                    let t = k as f64 * h;
+                    let add = |a: &[f64; MAX_ORDER], b: &[f64; MAX_ORDER], s: f64| {
+                        std::array::from_fn::<f64, MAX_ORDER, _>(|i| a[i] + s * b[i])
+                    };
+                    let k1 = deriv(&z, t);
+                    let k2 = deriv(&add(&z, &k1, h / 2.0), t + h / 2.0);
+                    let k3 = deriv(&add(&z, &k2, h / 2.0), t + h / 2.0);
+                    let k4 = deriv(&add(&z, &k3, h), t + h);
+                    for i in 0..n {
+                        z[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+                    }
+                    let (a, b) = (clip(ax, t), clip(ax, t + h));
+                    energy += 0.25 * h * (a * a + b * b);
+                }
+                for i in 0..n {
+                    let err = (state[ax][i] - z[i]).abs();
+                    assert!(err < 1e-9 * (1.0 + z[i].abs()), "case {case} n={n} ax={ax} i={i}: {err}");
+                }
+            }
+            for k in 0..steps {
+                let t = (k as f64 + 0.5) * h;
+                if (0..d).any(|ax| u[ax].eval(t).abs() > lim) {
+                    saturated += h;
+                }
+            }
+            assert!((spend.energy - energy).abs() < 1e-8 * (1.0 + energy), "case {case}: energy {} vs {energy}", spend.energy);
+            assert!((spend.saturated - saturated).abs() < 1e-4, "case {case}: saturated {} vs {saturated}", spend.saturated);
+            assert!(spend.peak <= lim);
+            let raw_peak = (0..d).map(|ax| u[ax].max_abs_on(tau)).fold(0.0, f64::max);
+            if raw_peak > lim {
+                assert_eq!(spend.peak, lim);
+                assert!(spend.saturated > 0.0);
+                clipped_cases += 1;
+            }
+        }
+        assert!(clipped_cases >= 12, "only {clipped_cases} cases clip");
     }
 }

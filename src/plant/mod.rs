@@ -15,6 +15,8 @@
 use crate::poly::Poly;
 use std::fmt::Debug;
 
+pub(crate) mod clip;
+
 /// Largest number of axes D.
 pub const MAX_AXES: usize = 3;
 
@@ -49,6 +51,8 @@ pub struct Spend {
     pub energy: f64,
     /// max over components and time of |u| so far.
     pub peak: f64,
+    /// Time during which some input component was clipped (SPEC §14).
+    pub saturated: f64,
 }
 
 /// A linear plant with closed-form minimum-energy control.
@@ -68,6 +72,15 @@ pub trait Plant: Clone + Debug {
     fn zero_signal(&self) -> Self::Signal;
     /// The minimum-energy input from `x` to `goal` over `horizon` > 0.
     fn plan(&self, x: &Self::State, goal: &Goal, horizon: f64) -> Self::Signal;
+    /// peak(T) of SPEC §14: the unconstrained plan's largest |u| from `x`
+    /// to `goal` over `horizon` (the default: what [`Plant::spend`] reports
+    /// for the plan).
+    fn plan_peak(&self, x: &Self::State, goal: &Goal, horizon: f64) -> f64 {
+        let u = self.plan(x, goal, horizon);
+        let mut s = Spend::default();
+        self.spend(&u, horizon, &mut s);
+        s.peak
+    }
     /// Whether `u` is a plan that could not be computed (a run-time
     /// factorisation failure; the run fails, SPEC §13).
     fn failed(&self, _u: &Self::Signal) -> bool {
@@ -264,6 +277,13 @@ macro_rules! plants {
                 match (self, x) {
                     $((Self::$name(p), AnyState::$name(x)) => AnySignal::$name(p.plan(x, goal, horizon)),)*
                     _ => self.zero_signal(),
+                }
+            }
+            fn plan_peak(&self, x: &AnyState, goal: &Goal, horizon: f64) -> f64 {
+                #[allow(unreachable_patterns)]
+                match (self, x) {
+                    $((Self::$name(p), AnyState::$name(x)) => p.plan_peak(x, goal, horizon),)*
+                    _ => f64::INFINITY,
                 }
             }
             fn applied(&self, u: &AnySignal, f: &Factors) -> AnySignal {

@@ -134,6 +134,7 @@ impl Poly {
     }
 
     /// `self · other`.
+    #[inline]
     pub fn mul(&self, other: &Poly) -> Poly {
         if self.len == 0 || other.len == 0 {
             return Poly::zero();
@@ -151,6 +152,7 @@ impl Poly {
     }
 
     /// ∫₀^len self(τ)² dτ, exactly.
+    #[inline]
     pub fn integral_of_square(&self, len: f64) -> f64 {
         self.mul(self).integral(0.0).eval(len)
     }
@@ -158,12 +160,22 @@ impl Poly {
     /// max |self(τ)| over τ ∈ [0, len], exactly for degree ≤ 3 (endpoints and
     /// the real critical points inside); higher degrees also check the
     /// critical points found numerically.
+    #[inline]
     pub fn max_abs_on(&self, len: f64) -> f64 {
         let mut best = self.eval(0.0).abs().max(self.eval(len).abs());
+        self.critical_points(len, |t| best = best.max(self.eval(t).abs()));
+        best
+    }
+
+    /// Calls `visit(τ)` at each real critical point (root of the
+    /// derivative) strictly inside (0, len): closed form up to degree 3,
+    /// numerical roots beyond.
+    #[inline]
+    fn critical_points(&self, len: f64, mut visit: impl FnMut(f64)) {
         let d = self.deriv();
         let mut consider = |t: f64| {
             if t > 0.0 && t < len {
-                best = best.max(self.eval(t).abs());
+                visit(t);
             }
         };
         match d.coeffs() {
@@ -202,7 +214,49 @@ impl Poly {
                 }
             }
         }
-        best
+    }
+
+    /// The instants in (0, len) where the polynomial crosses `level`, in
+    /// increasing order, into `out`; returns how many (at most
+    /// [`CAP`] − 1). Between consecutive critical points the polynomial is
+    /// monotone, so each such piece holds at most one crossing, found by
+    /// bisection to the last bit. A touch without a sign change is not a
+    /// crossing.
+    pub fn crossings(&self, level: f64, len: f64, out: &mut [f64; CAP]) -> usize {
+        let mut ends = [0.0; CAP + 1];
+        let mut m = 1;
+        self.critical_points(len, |t| {
+            if m < CAP {
+                ends[m] = t;
+                m += 1;
+            }
+        });
+        ends[1..m].sort_unstable_by(f64::total_cmp);
+        ends[m] = len;
+        let f = |t: f64| self.eval(t) - level;
+        let mut count = 0;
+        for w in ends[..=m].windows(2) {
+            let (mut lo, mut hi) = (w[0], w[1]);
+            let (flo, fhi) = (f(lo), f(hi));
+            if !(flo * fhi < 0.0) || count == out.len() {
+                continue;
+            }
+            let below = flo < 0.0;
+            loop {
+                let mid = 0.5 * (lo + hi);
+                if !(mid > lo && mid < hi) {
+                    break;
+                }
+                if (f(mid) < 0.0) == below {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            out[count] = 0.5 * (lo + hi);
+            count += 1;
+        }
+        count
     }
 }
 
@@ -224,6 +278,24 @@ mod tests {
         // ∫₀² (1 + τ)² dτ = (27 − 1)/3.
         let p = Poly::new(&[1.0, 1.0]);
         assert!((p.integral_of_square(2.0) - 26.0 / 3.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn crossings_of_a_cubic_are_its_roots_minus_the_level() {
+        // (τ − 1)(τ − 2)(τ − 4) + 3 crosses 3 at 1, 2 and 4.
+        let p = Poly::new(&[-8.0 + 3.0, 14.0, -7.0, 1.0]);
+        let mut out = [0.0; CAP];
+        let n = p.crossings(3.0, 5.0, &mut out);
+        assert_eq!(n, 3);
+        for (got, want) in out[..n].iter().zip([1.0, 2.0, 4.0]) {
+            assert!((got - want).abs() < 1e-14, "{got} vs {want}");
+        }
+        // Outside [0, len] nothing; a tangent touch is no crossing.
+        assert_eq!(p.crossings(3.0, 0.5, &mut out), 0);
+        let sq = Poly::new(&[1.0, -2.0, 1.0]); // (τ − 1)² touches 0 at 1
+        assert_eq!(sq.crossings(0.0, 3.0, &mut out), 0);
+        assert_eq!(sq.crossings(0.25, 3.0, &mut out), 2);
+        assert!((out[0] - 0.5).abs() < 1e-15 && (out[1] - 1.5).abs() < 1e-15);
     }
 
     #[test]

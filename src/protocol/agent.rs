@@ -38,6 +38,11 @@ pub struct Agent {
     left_at: f64,
     /// Plans that could not be computed (SPEC §13: the run fails).
     pub(crate) failures: u64,
+    /// Latest earliest arrival L = t_k + T_feas (SPEC §14; −∞ without
+    /// actuator limits or before the first round).
+    pub(crate) earliest: f64,
+    /// Proposals raised to `earliest` (SPEC §14).
+    pub(crate) infeasible: u64,
 }
 
 impl Agent {
@@ -50,6 +55,7 @@ impl Agent {
             plan: plant.zero_signal(),
             factor: [1.0; MAX_INPUTS],
             left_at: f64::NAN,
+            earliest: f64::NEG_INFINITY,
             ..Agent::default()
         }
     }

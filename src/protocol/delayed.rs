@@ -406,10 +406,18 @@ impl Inbox {
         }
     }
 
+    /// Keeps the entries' earliest arrivals and bounds F(K) by them
+    /// (actuator limits, SPEC §14).
+    pub fn limit(&mut self) {
+        self.table.limit();
+    }
+
     /// Enters an ETA of round `k` sent at `sent_at` at `slot` (kept for
-    /// predictions, compensated under age compensation); returns F(K).
+    /// predictions, compensated under age compensation) with its sender's
+    /// earliest arrival; returns F(K).
     #[inline]
-    fn enter(&mut self, slot: usize, last: Last, k: u32, policy: &Delayed) -> f64 {
+    fn enter(&mut self, slot: usize, last: Last, earliest: f64, k: u32, policy: &Delayed) -> f64 {
+        self.table.set_floor(slot, earliest);
         if let Some(l) = self.last.get_mut(slot) {
             *l = Some(last);
         }
@@ -419,16 +427,24 @@ impl Inbox {
         self.table.set(slot, policy.entry(last.eta, last.rho))
     }
 
-    /// The receiver's own ETA of this round (peer topologies): entered at
-    /// `slot`; returns the value to apply now (immediate commit).
+    /// The receiver's own ETA of this round (peer topologies) with its
+    /// earliest arrival: entered at `slot`; returns the value to apply now
+    /// (immediate commit).
     #[inline]
-    pub fn own(&mut self, slot: usize, eta: f64, rho: f64, policy: &Delayed) -> Option<f64> {
+    pub fn own(
+        &mut self,
+        slot: usize,
+        eta: f64,
+        rho: f64,
+        earliest: f64,
+        policy: &Delayed,
+    ) -> Option<f64> {
         let last = Last {
             eta,
             rho,
             sent_at: self.t_k,
         };
-        let fused = self.enter(slot, last, self.k, policy);
+        let fused = self.enter(slot, last, earliest, self.k, policy);
         policy.commit.is_none().then_some(fused)
     }
 
@@ -461,7 +477,7 @@ impl Inbox {
             rho: msg.rho,
             sent_at: msg.sent_at.0,
         };
-        let fused = self.enter(slot, last, msg.round, policy);
+        let fused = self.enter(slot, last, msg.earliest, msg.round, policy);
         if msg.late {
             counters.late_applied += 1;
         }
@@ -538,6 +554,7 @@ mod tests {
             late,
             stamp: 0,
             value,
+            earliest: f64::NEG_INFINITY,
         }
     }
 

@@ -8,6 +8,7 @@
 use super::agent::Agent;
 use super::separation::Separation;
 use super::{NetEvent, NetState, network_event};
+use crate::actuation::limits::feasible_horizon;
 use crate::estimate::{AgentView, AnyEstimator};
 use crate::experiment::Scenario;
 use crate::kernel::{Queue, Slot};
@@ -103,6 +104,26 @@ impl<O: Observer> Fleet for FleetView<'_, O> {
         self.obs.eta(i, eta);
         eta
     }
+    fn earliest(&mut self, i: usize, t: Time) -> f64 {
+        let sc = self.sc;
+        let Some(limits) = sc.limits else {
+            return f64::NEG_INFINITY;
+        };
+        let a = &mut self.agents[i];
+        let plant = sc.plant(i);
+        a.advance(plant, t.0);
+        let x = a.x;
+        let horizon = feasible_horizon(
+            |h| plant.plan_peak(&x, &goal(sc, i, t.0 + h), h),
+            limits.bound(),
+            sc.t_min,
+            sc.t_max - t.0,
+            sc.clock.du / 8.0,
+            0.5 * tf_tolerance(a.tf),
+        );
+        a.earliest = t.0 + horizon;
+        a.earliest
+    }
     fn propose(&mut self, i: usize, value: f64, t: Time) {
         propose(
             self.sc,
@@ -124,8 +145,9 @@ pub(crate) fn tf_tolerance(tf: f64) -> f64 {
 }
 
 /// The change rule of SPEC §3 for agent `i` at `t`: a proposal within ε_tf
-/// of t_f changes nothing, before and after the clamp to t + T_min; a
-/// change replans at once, keeping the control interval's factor.
+/// of t_f changes nothing, before and after the raise to the agent's own
+/// earliest arrival (SPEC §14) and the clamp to t + T_min; a change
+/// replans at once, keeping the control interval's factor.
 fn propose<O: Observer>(
     sc: &Scenario,
     a: &mut Agent,
@@ -140,6 +162,10 @@ fn propose<O: Observer>(
         return;
     }
     let mut v = value;
+    let raised = v < a.earliest;
+    if raised {
+        v = a.earliest;
+    }
     let mut clamped = false;
     if v < t + sc.t_min {
         v = t + sc.t_min;
@@ -149,6 +175,7 @@ fn propose<O: Observer>(
         return;
     }
     a.clamped += u64::from(clamped);
+    a.infeasible += u64::from(raised);
     let old = a.tf;
     a.tf = v;
     a.tf_updates += 1;

@@ -188,6 +188,9 @@ impl Topology for CentralUnit {
     fn reset(&mut self, n: usize, tf0: f64) {
         let s = &self.setup;
         self.inbox.reset(n, tf0, s.rule, &s.delayed, s.h_max);
+        if s.limited {
+            self.inbox.limit();
+        }
         self.rates.reset(n, s.comm_period);
         self.tf = tf0;
         self.round = 0;
@@ -220,6 +223,7 @@ impl Topology for CentralUnit {
                     rho: self.rates.rate(i, eta),
                     timeout: self.inbox.timeout(),
                     keep_late,
+                    earliest: fleet.earliest(i, t),
                 };
                 net.send(t, k, i, UNIT, i, out);
                 self.sent += 1;

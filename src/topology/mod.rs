@@ -43,6 +43,12 @@ pub trait Fleet {
     fn eta(&mut self, i: usize, k: u32, t: Time) -> f64;
     /// Proposes a new t_f to agent i (the change rule of SPEC §3 applies).
     fn propose(&mut self, i: usize, value: f64, t: Time);
+    /// Agent i's earliest feasible arrival L at round instant `t`, after
+    /// its ETA (SPEC §14; −∞ without actuator limits): it travels with the
+    /// agent's messages and bounds every fusion from below.
+    fn earliest(&mut self, _i: usize, _t: Time) -> f64 {
+        f64::NEG_INFINITY
+    }
 }
 
 /// What a topology is built with besides its network model.
@@ -60,6 +66,9 @@ pub struct Setup {
     pub comm_period: f64,
     /// Freeze horizon T_freeze (s).
     pub t_freeze: f64,
+    /// Actuator limits in force: fusions are bounded by the senders'
+    /// earliest arrivals (SPEC §14).
+    pub limited: bool,
 }
 
 impl Setup {
@@ -73,6 +82,7 @@ impl Setup {
             h_max,
             comm_period: 0.0,
             t_freeze: 0.0,
+            limited: false,
         }
     }
 }
@@ -115,8 +125,10 @@ macro_rules! topologies {
             $($(#[$m])* #[serde(rename = $tag)] $name,)*
         }
 
-        /// Every topology, by value (enum dispatch keeps the hot path monomorphic).
+        /// Every topology, by value (enum dispatch keeps the hot path
+        /// monomorphic; a runner holds one, so sizes do not matter).
         #[derive(Clone, Debug)]
+        #[allow(clippy::large_enum_variant)]
         pub enum AnyTopology {
             $(#[doc = stringify!($ty)] $name($ty),)*
         }

@@ -39,6 +39,9 @@ impl Peers {
         self.inboxes.resize_with(n, Inbox::default);
         for (r, inbox) in self.inboxes.iter_mut().enumerate() {
             inbox.reset(entries(r), tf0, s.rule, &s.delayed, s.h_max);
+            if s.limited {
+                inbox.limit();
+            }
         }
         self.timeouts.clear();
         self.timeouts.resize(n, s.h_max);
@@ -76,9 +79,10 @@ impl Peers {
                 continue;
             }
             let eta = fleet.eta(i, k, t);
+            let earliest = fleet.earliest(i, t);
             let rho = self.rates.rate(i, eta);
             let inbox = &mut self.inboxes[i];
-            match inbox.own(own(i), eta, rho, policy) {
+            match inbox.own(own(i), eta, rho, earliest, policy) {
                 Some(fused) => {
                     fleet.propose(i, fused, t);
                     if policy.predict {
@@ -99,6 +103,7 @@ impl Peers {
                 rho,
                 timeout: s.h_max,
                 keep_late,
+                earliest,
             };
             send(i, out, &self.timeouts, net);
         }
@@ -122,6 +127,7 @@ impl Peers {
             if let Some(slot) = slot
                 && fleet.listening(r, msg.time)
             {
+                inbox.table.set_floor(slot, msg.earliest);
                 let fused = inbox.table.set(slot, msg.value);
                 fleet.propose(r, fused, msg.time);
             }
@@ -235,6 +241,7 @@ mod tests {
             late: true,
             stamp: 0,
             value: 12.0,
+            earliest: f64::NEG_INFINITY,
         };
         let mut fleet = Fake {
             frozen: vec![false, true],

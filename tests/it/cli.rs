@@ -214,6 +214,15 @@ fn cases() -> Vec<(Case, &'static str)> {
             Set("protocol.delayed", json!({"commit": {"delay": 1, "x": 2}})),
             "`protocol.delayed.commit`",
         ),
+        (Set("actuation", json!({"u_max": 0})), "`actuation.u_max`"),
+        (
+            Set("actuation", json!({"u_max": 1, "margin": 1})),
+            "`actuation.margin`",
+        ),
+        (
+            Set("actuation", json!({"u_max": 1, "limit": 2})),
+            "`actuation.limit`",
+        ),
         (Text("{\"name\": \"x\", "), "line 1"),
         (Text("[1, 2]"), "expected a JSON object"),
         (Flags(&["--threads", "0"]), "--threads"),

@@ -12,7 +12,13 @@ use serde_json::json;
 #[test]
 fn undisturbed_agents_reach_their_goal_exactly_in_every_shipped_experiment() {
     for file in shipped() {
-        for point in points(&file, &[NO_DISTURBANCE]) {
+        // Below u_max = 0.01 the actuator-limit sweep has no feasible
+        // horizon: the clipped input flies to t_max and misses by design
+        // (actuation.rs tests those levels).
+        for point in points(&file, &[NO_DISTURBANCE])
+            .into_iter()
+            .filter(|p| p.scenario.limits.is_none_or(|l| l.u_max >= 0.01))
+        {
             for (k, m) in run(&point, 3).iter().enumerate() {
                 let name = format!("{} {:?} run {k}", file.display(), point.params);
                 let pos = m.get("max_terminal_error").expect("some agent arrived");

@@ -319,7 +319,10 @@ fn chain_as_lti_reproduces_the_chain_fast_path() {
         } else {
             doc["dynamics"].clone()
         };
-        if dynamics["model"].as_str().unwrap_or("chain") != "chain" {
+        // LTI plants take no actuator limits yet.
+        if dynamics["model"].as_str().unwrap_or("chain") != "chain"
+            || doc.get("actuation").is_some()
+        {
             continue;
         }
         let order = dynamics["order"].as_u64().unwrap() as usize;

@@ -1,5 +1,6 @@
 //! Integration tests: one binary, one file per behaviour area.
 
+mod actuation;
 mod cli;
 mod cluster;
 mod common;

@@ -241,7 +241,12 @@ fn outputs_have_the_contract_shapes() {
         assert!(header.contains(&col), "summary.csv lacks {col}: {header:?}");
     }
     // Sweep figures.
-    for f in ["sweep-success.svg", "sweep-spread.svg", "sweep-overlay.svg"] {
+    for f in [
+        "sweep-success.svg",
+        "sweep-spread.svg",
+        "sweep-rendezvous.svg",
+        "sweep-overlay.svg",
+    ] {
         let svg = read(&out.join("plots"), f);
         assert!(svg.contains("<svg") && svg.len() > 2000, "{f}");
     }

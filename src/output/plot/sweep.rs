@@ -5,7 +5,8 @@
 //!   order.
 //! * The other swept paths that vary independently of x form groups: one
 //!   line per group (up to 12) in `sweep-success.svg` (with Wilson
-//!   intervals) and `sweep-spread.svg` (median, thin 5 %/95 % lines).
+//!   intervals), `sweep-spread.svg` and `sweep-rendezvous.svg` (median of
+//!   arrival spread and rendezvous time, thin 5 %/95 % lines).
 //!   Paths zipped with x (determined by it) form no groups.
 //! * More than 8 groups, or exactly two numeric paths (x and one other):
 //!   `sweep-heatmap.svg`, the success rate on the grid x × group.
@@ -40,6 +41,8 @@ pub struct SweepPoint<'a> {
     pub ci: [f64; 2],
     /// Arrival spread p05, p50, p95.
     pub spread: [Option<f64>; 3],
+    /// Rendezvous time p05, p50, p95.
+    pub rendezvous: [Option<f64>; 3],
     /// Quantile grids (sorted) of rendezvous_time and arrival_spread.
     pub ecdf: [&'a [f64]; 2],
     /// Run-0 trace.
@@ -258,32 +261,49 @@ pub fn sweep_figures(
         }
         emit("sweep-success.svg", single(&c, Vec::new())?)?;
 
-        // Arrival spread: median (solid) and 5 %/95 % (thin) per group.
-        let mut c = Chart {
-            title: format!("{title}: arrival spread"),
-            xdesc: l.x_path.clone(),
-            ydesc: "arrival spread max − min (s)".into(),
-            xcats: l.xcats.as_deref(),
-            ..Chart::default()
-        };
-        for g in 0..l.groups.len() {
-            let m = members(&l, g);
-            let q = |k: usize| -> Vec<(f64, f64)> {
-                m.iter()
-                    .filter_map(|&i| pts[i].spread[k].map(|v| (l.xs[i], v)))
-                    .collect()
+        // Arrival spread and rendezvous time: median (solid) and 5 %/95 %
+        // (thin) per group.
+        let quantiles = |what: &str, ydesc: &str, pick: fn(&SweepPoint) -> [Option<f64>; 3]| {
+            let mut c = Chart {
+                title: format!("{title}: {what}"),
+                xdesc: l.x_path.clone(),
+                ydesc: ydesc.into(),
+                xcats: l.xcats.as_deref(),
+                ..Chart::default()
             };
-            c.lines
-                .push(Line::new(group_label(g), q(1), g, Glyph::Line));
-            c.lines.push(Line::new("", q(0), g, Glyph::Thin));
-            c.lines.push(Line::new("", q(2), g, Glyph::Thin));
-        }
-        let band = Entry {
-            label: "thin: 5 % and 95 % quantiles".into(),
-            color: 6,
-            glyph: Glyph::Thin,
+            for g in 0..l.groups.len() {
+                let m = members(&l, g);
+                let q = |k: usize| -> Vec<(f64, f64)> {
+                    m.iter()
+                        .filter_map(|&i| pick(&pts[i])[k].map(|v| (l.xs[i], v)))
+                        .collect()
+                };
+                c.lines
+                    .push(Line::new(group_label(g), q(1), g, Glyph::Line));
+                c.lines.push(Line::new("", q(0), g, Glyph::Thin));
+                c.lines.push(Line::new("", q(2), g, Glyph::Thin));
+            }
+            let band = Entry {
+                label: "thin: 5 % and 95 % quantiles".into(),
+                color: 6,
+                glyph: Glyph::Thin,
+            };
+            single(&c, vec![band])
         };
-        emit("sweep-spread.svg", single(&c, vec![band])?)?;
+        emit(
+            "sweep-spread.svg",
+            quantiles("arrival spread", "arrival spread max − min (s)", |p| {
+                p.spread
+            })?,
+        )?;
+        emit(
+            "sweep-rendezvous.svg",
+            quantiles(
+                "rendezvous time (the agreed t_f)",
+                "first arrival (s)",
+                |p| p.rendezvous,
+            )?,
+        )?;
     }
     if l.heatmap {
         emit("sweep-heatmap.svg", heatmap(title, &l, pts)?)?;

@@ -1,0 +1,188 @@
+//! Actuator limits and feasible final times (SPEC §14): clipping, the
+//! feasible horizon T_feas, earliest arrivals bounding every fusion.
+
+use crate::common::{inline_points, points, relocatable, root, run};
+use rendezvous::actuation::limits::feasible_horizon;
+use rendezvous::metrics::RunMetrics;
+use rendezvous::plant::chain::ChainPlant;
+use rendezvous::plant::{Goal, Plant};
+use serde_json::json;
+
+const SWEEP: &str = "experiments/thesis-3.1.1-actuation-sweep.json";
+
+/// thesis-3.1.1 without disturbance and with |u| ≤ 0.1: tf0 = 20 asks the
+/// agent at 20 for a peak jerk of 60·20/20³ = 0.15 (rest-to-rest triple
+/// integrator), so the input saturates until the first round, where every
+/// agent's earliest arrival raises the fleet's t_f; then all three meet
+/// together, exactly, never above the limit, and no proposal needs raising
+/// on a perfect all-to-all network (every table holds every L).
+#[test]
+fn a_tight_limit_is_met_by_the_whole_fleet() {
+    let pts = points(
+        "experiments/thesis-3.1.1.json",
+        &[
+            ("disturbance", r#"{"model": "none"}"#),
+            ("actuation", r#"{"u_max": 0.1}"#),
+        ],
+    );
+    for m in run(&pts[0], 3) {
+        assert!(m.success, "{m:?}");
+        assert!(m.peak_input.unwrap() <= 0.1);
+        assert!(m.saturated_time.unwrap() > 0.5, "{m:?}");
+        assert_eq!(m.infeasible_updates, Some(0));
+        assert!(m.arrival_spread.unwrap() < 1e-9, "{m:?}");
+        assert!(m.max_miss.unwrap() < 1e-6, "{m:?}");
+        assert!(m.rendezvous_time.unwrap() > 20.0, "{m:?}");
+    }
+}
+
+/// Min fusion does not split the fleet: the three agents agree on the
+/// slowest one's earliest arrival, which is exactly the t_f the agent at
+/// 20 reaches alone (nothing of the others reaches it before the first
+/// round, and its own L is the largest).
+#[test]
+fn an_infeasible_tf0_is_raised_for_the_whole_fleet() {
+    let patches = [
+        ("disturbance", r#"{"model": "none"}"#),
+        ("actuation", r#"{"u_max": 0.1}"#),
+    ];
+    let fleet = points("experiments/thesis-3.1.1.json", &patches);
+    let mut solo_patches = patches.to_vec();
+    solo_patches.push(("agents", r#"[{"position": [20]}]"#));
+    let solo = points("experiments/thesis-3.1.1.json", &solo_patches);
+    let f = run(&fleet[0], 1)[0];
+    let s = run(&solo[0], 1)[0];
+    assert!(f.success && s.success);
+    assert_eq!(f.rendezvous_time, s.rendezvous_time, "{f:?} vs {s:?}");
+    assert!(f.arrival_spread.unwrap() < 1e-9);
+}
+
+/// Every point of the shipped sweep, disturbed: the applied input never
+/// exceeds u_max; every run meets down to u_max = 0.003, the input
+/// saturates at the tight limits and never at the loosest, and tighter
+/// limits never meet before t_f = 20 s; at 0.002 no horizon is feasible,
+/// the fleet aims at t_max together (no agent is left behind by min
+/// fusion) and misses.
+#[test]
+fn peak_input_stays_within_u_max_across_the_sweep() {
+    let pts = points(SWEEP, &[]);
+    assert_eq!(pts.len(), 15);
+    for p in &pts {
+        let u_max = p.scenario.limits.unwrap().u_max;
+        let ms = run(p, 30);
+        for m in &ms {
+            assert!(m.peak_input.unwrap() <= u_max, "u_max {u_max}: {m:?}");
+            assert_eq!(m.success, u_max >= 0.003, "u_max {u_max}: {m:?}");
+            if u_max <= 0.1 {
+                assert!(m.saturated_time.unwrap() > 0.0, "u_max {u_max}");
+                assert!(m.rendezvous_time.unwrap() > 20.0, "u_max {u_max}");
+            }
+            if u_max <= 0.005 {
+                assert_eq!(m.rendezvous_time, Some(p.scenario.t_max));
+                assert_eq!(m.arrival_spread, Some(0.0));
+            }
+            if u_max >= 100.0 {
+                assert_eq!(m.saturated_time, Some(0.0));
+            }
+        }
+    }
+}
+
+/// A limit never reached changes nothing: u_max = 1000 reproduces the
+/// unlimited thesis-3.1.1 run for run (its earliest arrivals are t + T_min,
+/// which never binds a fusion there).
+#[test]
+fn a_loose_limit_reproduces_the_unlimited_runs() {
+    let limited = points(
+        "experiments/thesis-3.1.1.json",
+        &[("actuation", r#"{"u_max": 1000}"#)],
+    );
+    let free = points("experiments/thesis-3.1.1.json", &[]);
+    let a = run(&limited[0], 40);
+    let b = run(&free[0], 40);
+    for (x, y) in a.iter().zip(&b) {
+        // Every metric but the two defined only with limits.
+        let common = RunMetrics::NAMES.len() - 2;
+        assert_eq!(x.values()[..common], y.values()[..common], "{x:?} vs {y:?}");
+        assert_eq!(x.saturated_time, Some(0.0));
+        assert_eq!(y.saturated_time, None);
+    }
+}
+
+/// A double integrator at p = 10 moving at v = −2 towards a goal at rest
+/// at the origin: peak(T) = max(|8/T − 60/T²|, |60/T² − 4/T|) is ≈ 0.2 at
+/// T = 10, rises to 0.27 at T = 15 (a longer horizon must brake harder
+/// first) and falls below 0.22 again only near T = 28. With bound 0.22
+/// the feasible horizons form two intervals; T_feas is the start of the
+/// upper one (found on a dense grid), not the lower interval's boundary.
+#[test]
+fn two_feasible_intervals_from_a_moving_state_give_the_upper_ones_start() {
+    let plant = ChainPlant::new(2, 1);
+    let mut x = <ChainPlant as Plant>::State::default();
+    x[0][0] = 10.0;
+    x[0][1] = -2.0;
+    let goal = Goal::default();
+    let peak = |t: f64| plant.plan_peak(&x, &goal, t);
+    let bound = 0.22;
+    let span = 50.0;
+    let t_min = 0.1;
+    // Dense reference: the feasible set and its last gap.
+    let n = 500_000;
+    let grid: Vec<f64> = (0..=n)
+        .map(|j| t_min + (span - t_min) * j as f64 / n as f64)
+        .collect();
+    let feasible: Vec<bool> = grid.iter().map(|&t| peak(t) <= bound).collect();
+    let intervals =
+        feasible.windows(2).filter(|w| !w[0] && w[1]).count() + usize::from(feasible[0]);
+    assert_eq!(intervals, 2, "two feasible intervals");
+    let last_bad = feasible.iter().rposition(|f| !f).unwrap();
+    let (lo, hi) = (grid[last_bad], grid[last_bad + 1]);
+    let t = feasible_horizon(peak, bound, t_min, span, 0.0125, 1e-9);
+    assert!(t >= lo && t <= hi + 1e-9, "T_feas {t} not in [{lo}, {hi}]");
+    assert!(t > 20.0);
+    // The exact root of 8/T − 60/T² = 0.22 above the gap.
+    let exact = (8.0 + (64.0f64 - 4.0 * 0.22 * 60.0).sqrt()) / (2.0 * 0.22);
+    assert!((t - exact).abs() < 1e-8, "{t} vs {exact}");
+}
+
+/// Through a central unit with lossy uplinks the unit may miss the slowest
+/// agent's L; that agent then raises the unit's decision to its own
+/// earliest arrival (counted in infeasible_updates), and the input still
+/// never exceeds the limit.
+#[test]
+fn lost_earliest_arrivals_are_raised_by_their_agent() {
+    let pts = points(
+        "experiments/thesis-3.1.2-central.json",
+        &[
+            ("actuation", r#"{"u_max": 0.1}"#),
+            ("network.loss", r#"{"model": "bernoulli", "p": 0.3}"#),
+        ],
+    );
+    let ms = run(&pts[0], 60);
+    let raised: u64 = ms.iter().map(|m| m.infeasible_updates.unwrap()).sum();
+    assert!(raised > 0);
+    assert!(ms.iter().all(|m| m.peak_input.unwrap() <= 0.1));
+    assert!(ms.iter().filter(|m| m.success).count() >= 50);
+}
+
+/// Limits the tool cannot honour yet are refused with their path.
+#[test]
+fn limits_on_lti_plants_or_formations_are_refused() {
+    let mut lti = relocatable("experiments/lti-unicycle-cruise.json");
+    lti["actuation"] = json!({"u_max": 1});
+    let err = rendezvous::experiment::Document::from_value(lti, "inline", &root())
+        .and_then(|d| d.points())
+        .unwrap_err();
+    assert_eq!(err.path, "dynamics", "{err:?}");
+    assert!(err.msg.contains("chain plants only"), "{err:?}");
+    let mut formation = relocatable("experiments/formation-hexagon.json");
+    formation["actuation"] = json!({"u_max": 1});
+    let err = rendezvous::experiment::Document::from_value(formation, "inline", &root())
+        .and_then(|d| d.points())
+        .unwrap_err();
+    assert_eq!(err.path, "actuation", "{err:?}");
+    // Chains accept them, inline too.
+    let mut chain = relocatable("experiments/thesis-3.1.1.json");
+    chain["actuation"] = json!({"u_max": 1, "margin": 0});
+    assert_eq!(inline_points(chain).len(), 1);
+}
