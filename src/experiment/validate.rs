@@ -269,21 +269,10 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
                 "actuator limits with formations or min_separation are not supported yet (clipped motion is not one polynomial per segment, which the exact separation needs)",
             ));
         }
-        for (k, p) in plants.iter_mut().enumerate() {
+        for p in plants.iter_mut() {
             match p {
                 AnyPlant::Chain(chain) => *chain = chain.clone().limited(lim.u_max),
-                #[allow(unreachable_patterns)]
-                _ => {
-                    let path = if k == 0 {
-                        "dynamics".to_string()
-                    } else {
-                        agent_dynamics_path(&plant_of, k)
-                    };
-                    return Err(c.err(
-                        &path,
-                        "actuator limits are implemented for chain plants only (clipping an LTI plant's input, SPEC §14, is not built yet)",
-                    ));
-                }
+                AnyPlant::Lti(lti) => *lti = lti.clone().limited(lim.u_max),
             }
         }
     }
@@ -322,14 +311,6 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
         max_miss,
         trace_dt,
     })
-}
-
-/// The JSON path of the first agent whose plant is `plants[k]`.
-fn agent_dynamics_path(plant_of: &[u32], k: usize) -> String {
-    match plant_of.iter().position(|&p| p as usize == k) {
-        Some(i) => format!("agents.{i}.dynamics"),
-        None => "agents".into(),
-    }
 }
 
 /// Agent `i`'s plant (`plant_of` empty: every agent has `plants[0]`).

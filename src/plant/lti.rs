@@ -69,10 +69,13 @@ impl LtiSignal {
     }
 }
 
-/// A general LTI plant (cheap to clone: the matrices are shared).
+/// A general LTI plant (cheap to clone: the matrices are shared), with an
+/// optional actuator limit |u_c| ≤ U per input component (SPEC §14).
 #[derive(Clone, Debug)]
 pub struct LtiPlant {
     inner: Arc<Inner>,
+    /// The limit U (∞: none).
+    limit: f64,
 }
 
 #[derive(Debug)]
@@ -267,7 +270,15 @@ impl LtiPlant {
                 goal_rest: rest,
                 norm1,
             }),
+            limit: f64::INFINITY,
         }
+    }
+
+    /// The same plant with every applied input component clipped to
+    /// [−u_max, u_max] (u_max > 0, validated upstream).
+    pub fn limited(mut self, u_max: f64) -> LtiPlant {
+        self.limit = u_max;
+        self
     }
 
     /// State dimension m.
@@ -516,6 +527,127 @@ impl LtiPlant {
     }
 }
 
+impl LtiPlant {
+    /// The exact flow under the unclipped input (the estimators continue
+    /// it, SPEC §14).
+    fn flow_unclipped(&self, x: &LtiState, u: &LtiSignal, tau: f64) -> LtiState {
+        if !(tau > 0.0) {
+            return *x;
+        }
+        if u.is_zero() {
+            return self.free(tau).mul(x);
+        }
+        let mu = self.mu_at(u, tau);
+        self.flow_with(&self.step(tau), x, &mu, &u.f[..self.inner.k])
+    }
+
+    /// ∫₀^h e^{As} b_c ds: the state a constant unit input on column `c`
+    /// adds over h (the top-right block of e^{[A b_c; 0 0]h}).
+    fn held_column(&self, c: usize, h: f64) -> LtiState {
+        let p = &self.inner;
+        let m = p.m;
+        let mut aug = DMatrix::zeros(m + 1, m + 1);
+        aug.view_mut((0, 0), (m, m)).copy_from(&(&p.a * h));
+        for i in 0..m {
+            aug[(i, m)] = p.b[(i, c)] * h;
+        }
+        let e = expm(&aug);
+        let mut out = [0.0; MAX_STATES];
+        for (i, o) in out.iter_mut().enumerate().take(m) {
+            *o = e[(i, m)];
+        }
+        out
+    }
+
+    /// SPEC §14 for LTI plants: the state after `tau` under clip(u, ±U)
+    /// (`u` the applied signal), adding its energy, peak and saturated time
+    /// to `spend`. Breakpoints are bracketed on the peak's grid (both ends
+    /// and SAMPLES interior points) and refined by bisection to 10⁻¹²·τ;
+    /// between breakpoints the unclipped columns flow exactly through
+    /// their Gramians and the clipped ones add ±U ∫e^{As}b_c ds.
+    fn clipped(&self, x: &LtiState, u: &LtiSignal, tau: f64, spend: &mut Spend) -> LtiState {
+        let p = &self.inner;
+        let k = p.k;
+        let lim = self.limit;
+        let f = &u.f[..k];
+        let s = self.step(tau);
+        let mu_end = self.mu_at(u, tau);
+        let rows = self.peak_rows(&s);
+        let grid = |j: usize, c: usize| -> f64 {
+            let row = &rows.v[(j * k + c) * rows.cols..(j * k + c + 1) * rows.cols];
+            f[c] * row.iter().zip(&mu_end).map(|(a, b)| a * b).sum::<f64>()
+        };
+        let n = SAMPLES + 2;
+        let over = (0..n).any(|j| (0..k).any(|c| grid(j, c).abs() > lim));
+        if !over {
+            self.spend_with(&s, u, &mu_end, spend);
+            return self.flow_with(&s, x, &mu_end, f);
+        }
+        // Component c's input at local time t (exact).
+        let at = |c: usize, t: f64| self.inputs_at(&self.mu_at(u, t), f)[c];
+        let h = tau / (SAMPLES + 1) as f64;
+        let mut breaks = vec![0.0];
+        for c in 0..k {
+            for j in 0..n - 1 {
+                let (a, b) = (grid(j, c).abs() - lim, grid(j + 1, c).abs() - lim);
+                if (a > 0.0) == (b > 0.0) {
+                    continue;
+                }
+                let (mut lo, mut hi) = (j as f64 * h, (j + 1) as f64 * h);
+                let lo_over = a > 0.0;
+                while hi - lo > 1e-12 * tau {
+                    let mid = 0.5 * (lo + hi);
+                    if !(mid > lo && mid < hi) {
+                        break;
+                    }
+                    if (at(c, mid).abs() > lim) == lo_over {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                breaks.push(0.5 * (lo + hi));
+            }
+        }
+        breaks.push(tau);
+        breaks.sort_unstable_by(f64::total_cmp);
+        let mut xa = *x;
+        for w in breaks.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            let len = b - a;
+            if !(len > 0.0) {
+                continue;
+            }
+            let mid = self.inputs_at(&self.mu_at(u, 0.5 * (a + b)), f);
+            let piece = self.step(len);
+            let mu_b = self.mu_at(u, b);
+            let mut nx = piece.phi.mul(&xa);
+            let mut any = false;
+            for c in 0..k {
+                if mid[c].abs() > lim {
+                    any = true;
+                    let held = self.held_column(c, len);
+                    let v = lim.copysign(mid[c]);
+                    for (o, g) in nx.iter_mut().zip(&held).take(p.m) {
+                        *o += v * g;
+                    }
+                    spend.energy += 0.5 * lim * lim * len;
+                } else if f[c] != 0.0 {
+                    piece.w[c].mul_add(&mu_b, f[c], &mut nx);
+                    spend.energy += 0.5 * f[c] * f[c] * piece.w[c].quad(&mu_b);
+                }
+            }
+            if any {
+                spend.saturated += len;
+            }
+            xa = nx;
+        }
+        // Some grid value exceeds U: the clipped input reaches it.
+        spend.peak = spend.peak.max(lim);
+        xa
+    }
+}
+
 impl Plant for LtiPlant {
     type State = LtiState;
     type Signal = LtiSignal;
@@ -582,20 +714,33 @@ impl Plant for LtiPlant {
         out
     }
     fn flow(&self, x: &LtiState, u: &LtiSignal, tau: f64) -> LtiState {
-        if !(tau > 0.0) {
-            return *x;
+        if self.limit < f64::INFINITY && tau > 0.0 && !u.is_zero() {
+            return self.clipped(x, u, tau, &mut Spend::default());
         }
-        if u.is_zero() {
-            return self.free(tau).mul(x);
-        }
-        let mu = self.mu_at(u, tau);
-        self.flow_with(&self.step(tau), x, &mu, &u.f[..self.inner.k])
+        self.flow_unclipped(x, u, tau)
     }
     fn spend(&self, u: &LtiSignal, tau: f64, spend: &mut Spend) {
         if tau > 0.0 && !u.is_zero() {
+            if self.limit < f64::INFINITY {
+                self.clipped(&[0.0; MAX_STATES], u, tau, spend);
+                return;
+            }
             let mu = self.mu_at(u, tau);
             self.spend_with(&self.step(tau), u, &mu, spend);
         }
+    }
+    fn plan_peak(&self, x: &LtiState, goal: &Goal, horizon: f64) -> f64 {
+        // The unconstrained plan's sampled peak (never clipped).
+        let u = self.plan(x, goal, horizon);
+        if u.failed {
+            return f64::INFINITY;
+        }
+        let mut s = Spend::default();
+        if !u.is_zero() {
+            let mu = self.mu_at(&u, horizon);
+            self.spend_with(&self.step(horizon), &u, &mu, &mut s);
+        }
+        s.peak
     }
     fn advance(
         &self,
@@ -612,6 +757,11 @@ impl Plant for LtiPlant {
             return;
         }
         let u = self.applied(plan, factors);
+        if self.limit < f64::INFINITY {
+            *x = self.clipped(x, &u, tau, spend);
+            plan.togo -= tau;
+            return;
+        }
         // One lookup of each cache for the flow and the spend.
         let s = self.step(tau);
         let mu = self.mu_at(&u, tau);
@@ -638,7 +788,8 @@ impl Plant for LtiPlant {
         if axis >= self.inner.k || u.is_zero() {
             return 0.0;
         }
-        self.inputs_at(&self.mu_at(u, tau), &u.f[..self.inner.k])[axis]
+        let v = self.inputs_at(&self.mu_at(u, tau), &u.f[..self.inner.k])[axis];
+        v.clamp(-self.limit, self.limit)
     }
     fn kinematics(&self, x: &LtiState, u: &LtiSignal, axis: usize, tau: f64) -> [f64; 3] {
         let p = &self.inner;
@@ -649,14 +800,29 @@ impl Plant for LtiPlant {
             self.mu_at(u, tau)
         };
         let i = p.position[axis.min(MAX_AXES - 1)];
-        // ẋ = Ax + BFBᵀμ, ẍ = Aẋ + BFBᵀ(−Aᵀμ).
-        let xdot = self.rate(x, &mu, f);
+        // ẋ = Ax + B clip(FBᵀμ), ẍ = Aẋ + B d/dt clip(FBᵀμ), where
+        // d/dt FBᵀμ = FBᵀ(−Aᵀμ) and a clipped component's derivative is 0.
         let mut mudot = [0.0; MAX_STATES];
         for (j, o) in mudot.iter_mut().enumerate().take(p.m) {
             *o = -(0..p.m).map(|r| p.a[(r, j)] * mu[r]).sum::<f64>();
         }
-        let xddot = self.rate(&xdot, &mudot, f);
-        [x[i], xdot[i], xddot[i]]
+        let mut uu = self.inputs_at(&mu, f);
+        let mut du = self.inputs_at(&mudot, f);
+        for (c, d) in uu.iter_mut().zip(du.iter_mut()).take(p.k) {
+            if c.abs() > self.limit {
+                *c = c.clamp(-self.limit, self.limit);
+                *d = 0.0;
+            }
+        }
+        let lin = |z: &LtiState, v: &[f64; MAX_INPUTS], i: usize| {
+            (0..p.m).map(|j| p.a[(i, j)] * z[j]).sum::<f64>()
+                + (0..p.k).map(|c| p.b[(i, c)] * v[c]).sum::<f64>()
+        };
+        let mut xdot = [0.0; MAX_STATES];
+        for (r, o) in xdot.iter_mut().enumerate().take(p.m) {
+            *o = lin(x, &uu, r);
+        }
+        [x[i], xdot[i], lin(&xdot, &du, i)]
     }
     fn position_poly(&self, _x: &LtiState, _u: &LtiSignal, _axis: usize) -> Option<Poly> {
         None
@@ -669,7 +835,7 @@ impl Plant for LtiPlant {
     ) -> ([f64; MAX_AXES], [f64; MAX_AXES]) {
         let f = &u.f[..self.inner.k];
         if u.is_zero() {
-            return self.position_rate_at(&self.flow(x, u, tau), &[0.0; MAX_STATES], f);
+            return self.position_rate_at(&self.flow_unclipped(x, u, tau), &[0.0; MAX_STATES], f);
         }
         // μ(τ) once, for the flow and the rate (`flow` would compute it too).
         let mu = self.mu_at(u, tau);
@@ -701,14 +867,14 @@ impl Plant for LtiPlant {
                 self.mu_at(u, tau)
             }
         };
-        let mut xl = self.flow(x, u, lo);
+        let mut xl = self.flow_unclipped(x, u, lo);
         let mut mul = mu(lo);
         let mut muh = mu(hi);
         let (p, r) = self.position_rate_at(&xl, &mul, f);
         if !(sign(lo, &p, &r) <= 0.0) {
             return None;
         }
-        let xh = self.flow(&xl, &LtiSignal { togo: u.togo - lo, ..*u }, hi - lo);
+        let xh = self.flow_unclipped(&xl, &LtiSignal { togo: u.togo - lo, ..*u }, hi - lo);
         let (p, r) = self.position_rate_at(&xh, &muh, f);
         if !(sign(hi, &p, &r) >= 0.0) {
             return None;
@@ -746,7 +912,7 @@ impl Plant for LtiPlant {
         }
         let f = &u.f[..self.inner.k];
         let t0 = first as f64 * h;
-        let x0 = self.flow(x, u, t0);
+        let x0 = self.flow_unclipped(x, u, t0);
         let step = self.step(h);
         // μ at every grid point, from the last one back with e^{Aᵀh}
         // (the stable direction: the costate is anchored at the plan's end).

@@ -2,10 +2,12 @@
 //! feasible horizon T_feas, earliest arrivals bounding every fusion.
 
 use crate::common::{inline_points, points, relocatable, root, run};
+use nalgebra::DMatrix;
 use rendezvous::actuation::limits::feasible_horizon;
 use rendezvous::metrics::RunMetrics;
 use rendezvous::plant::chain::ChainPlant;
-use rendezvous::plant::{Goal, Plant};
+use rendezvous::plant::lti::LtiPlant;
+use rendezvous::plant::{Goal, Plant, Spend};
 use serde_json::json;
 
 const SWEEP: &str = "experiments/thesis-3.1.1-actuation-sweep.json";
@@ -165,16 +167,169 @@ fn lost_earliest_arrivals_are_raised_by_their_agent() {
     assert!(ms.iter().filter(|m| m.success).count() >= 50);
 }
 
+/// SPEC §14 for LTI plants: the clipped flow (grid-bracketed breakpoints,
+/// exact pieces) equals an RK4 reference of ẋ = Ax + B clip(u) at 10⁵
+/// steps, with Simpson energy and midpoint-counted saturation, for a
+/// damped double integrator (two inputs) and a planar quadrotor (six
+/// states, thrust and torque), over a segment where the plan's input
+/// crosses the limit.
+#[test]
+fn lti_clipped_flow_equals_a_fine_step_reference() {
+    let quad = (
+        DMatrix::from_row_slice(
+            6,
+            6,
+            &[
+                0., 0., 0., 1., 0., 0., //
+                0., 0., 0., 0., 1., 0., //
+                0., 0., 0., 0., 0., 1., //
+                0., 0., -9.81, 0., 0., 0., //
+                0., 0., 0., 0., 0., 0., //
+                0., 0., 0., 0., 0., 0.,
+            ],
+        ),
+        DMatrix::from_row_slice(6, 2, &[0., 0., 0., 0., 0., 0., 0., 0., 1., 0., 0., 10.]),
+        vec![0usize, 1],
+        vec![3usize, 4],
+        [2.0, -1.5, 0.05, 0.3, -0.2, 0.0],
+        4.0,
+    );
+    let drag = (
+        DMatrix::from_row_slice(
+            4,
+            4,
+            &[
+                0., 1., 0., 0., //
+                0., -0.5, 0., 0., //
+                0., 0., 0., 1., //
+                0., 0., 0., -0.5,
+            ],
+        ),
+        DMatrix::from_row_slice(4, 2, &[0., 0., 1., 0., 0., 0., 0., 1.]),
+        vec![0usize, 2],
+        vec![1usize, 3],
+        [6.0, 0.5, -4.0, 1.0, 0.0, 0.0],
+        5.0,
+    );
+    for (a, b, pos, vel, x0, horizon) in [quad, drag] {
+        let m = a.nrows();
+        let k = b.ncols();
+        let free = LtiPlant::new(a.clone(), b.clone(), &pos, Some(&vel), None);
+        let mut x = <LtiPlant as Plant>::State::default();
+        x[..6.min(m)].copy_from_slice(&x0[..6.min(m)]);
+        let u = free.plan(&x, &Goal::default(), horizon);
+        let mut raw = Spend::default();
+        free.spend(&u, horizon, &mut raw);
+        // A limit at 60 % of the plan's peak: the input clips.
+        let lim = 0.6 * raw.peak;
+        let plant = free.clone().limited(lim);
+        let tau = 0.7 * horizon;
+        let (mut state, mut plan, mut spend) = (x, u, Spend::default());
+        plant.advance(&mut state, &mut plan, &[1.0; 4], false, tau, &mut spend);
+        assert_eq!(spend.peak, lim);
+        assert!(spend.saturated > 0.0);
+        // Raw and clipped inputs at t (each evaluated once per RK4 point).
+        let inputs = |t: f64| -> (Vec<f64>, f64) {
+            let clipped = (0..k).map(|c| plant.input(&u, c, t)).collect();
+            let raw = (0..k)
+                .map(|c| free.input(&u, c, t).abs())
+                .fold(0.0, f64::max);
+            (clipped, raw)
+        };
+        let deriv = |z: &[f64], v: &[f64]| -> Vec<f64> {
+            (0..m)
+                .map(|i| {
+                    (0..m).map(|j| a[(i, j)] * z[j]).sum::<f64>()
+                        + (0..k).map(|c| b[(i, c)] * v[c]).sum::<f64>()
+                })
+                .collect()
+        };
+        let add = |p: &[f64], q: &[f64], w: f64| -> Vec<f64> {
+            p.iter().zip(q).map(|(a, b)| a + w * b).collect()
+        };
+        let sq = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>();
+        let steps = 100_000;
+        let h = tau / steps as f64;
+        let mut z: Vec<f64> = x[..m].to_vec();
+        let (mut energy, mut saturated) = (0.0, 0.0);
+        let mut start = inputs(0.0).0;
+        for s in 0..steps {
+            let t = s as f64 * h;
+            let (half, raw_half) = inputs(t + h / 2.0);
+            let end = inputs(t + h).0;
+            let k1 = deriv(&z, &start);
+            let k2 = deriv(&add(&z, &k1, h / 2.0), &half);
+            let k3 = deriv(&add(&z, &k2, h / 2.0), &half);
+            let k4 = deriv(&add(&z, &k3, h), &end);
+            for i in 0..m {
+                z[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            }
+            // Simpson: O(h⁴) for the piecewise smooth square away
+            // from the breakpoints.
+            energy += h / 12.0 * (sq(&start) + 4.0 * sq(&half) + sq(&end));
+            if raw_half > lim {
+                saturated += h;
+            }
+            start = end;
+        }
+        for i in 0..m {
+            let err = (state[i] - z[i]).abs();
+            assert!(
+                err < 1e-8 * (1.0 + z[i].abs()),
+                "m={m} i={i}: {} vs {} ({err})",
+                state[i],
+                z[i]
+            );
+        }
+        assert!(
+            (spend.energy - energy).abs() < 1e-8 * (1.0 + energy),
+            "{} vs {energy}",
+            spend.energy
+        );
+        assert!(
+            (spend.saturated - saturated).abs() < 1e-4,
+            "{} vs {saturated}",
+            spend.saturated
+        );
+        // flow() (traces, misses) is the same clipped flow.
+        assert_eq!(plant.flow(&x, &u, tau), state);
+    }
+}
+
+/// Four planar quadrotors (LTI, thrust and torque) with |u| ≤ 0.3 and a
+/// quiet network: the tf0 = 12 s plans saturate, the earliest arrivals
+/// move the agreed t_f later than without limits, and the fleet meets
+/// together at the target within the limit.
+#[test]
+fn an_lti_fleet_meets_within_its_limit() {
+    let quiet = [
+        ("disturbance", r#"{"model": "none"}"#),
+        ("network.delay", r#"{"model": "none"}"#),
+        ("network.loss", r#"{"model": "bernoulli", "p": 0}"#),
+    ];
+    let free = points("experiments/lti-quadrotor-moving-target.json", &quiet);
+    let mut limited = quiet.to_vec();
+    limited.push(("actuation", r#"{"u_max": 0.3}"#));
+    let limited = points("experiments/lti-quadrotor-moving-target.json", &limited);
+    let f = run(&free[0], 1)[0];
+    let m = run(&limited[0], 1)[0];
+    assert!(f.success && m.success, "{f:?} {m:?}");
+    assert!(f.peak_input.unwrap() > 0.3);
+    assert!(m.peak_input.unwrap() <= 0.3);
+    assert!(m.saturated_time.unwrap() > 0.0);
+    assert!(
+        m.rendezvous_time.unwrap() > f.rendezvous_time.unwrap() + 1.0,
+        "{m:?}"
+    );
+    assert!(
+        m.arrival_spread.unwrap() < 1e-9 && m.max_miss.unwrap() < 1e-6,
+        "{m:?}"
+    );
+}
+
 /// Limits the tool cannot honour yet are refused with their path.
 #[test]
-fn limits_on_lti_plants_or_formations_are_refused() {
-    let mut lti = relocatable("experiments/lti-unicycle-cruise.json");
-    lti["actuation"] = json!({"u_max": 1});
-    let err = rendezvous::experiment::Document::from_value(lti, "inline", &root())
-        .and_then(|d| d.points())
-        .unwrap_err();
-    assert_eq!(err.path, "dynamics", "{err:?}");
-    assert!(err.msg.contains("chain plants only"), "{err:?}");
+fn limits_with_formations_are_refused() {
     let mut formation = relocatable("experiments/formation-hexagon.json");
     formation["actuation"] = json!({"u_max": 1});
     let err = rendezvous::experiment::Document::from_value(formation, "inline", &root())

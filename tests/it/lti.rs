@@ -319,7 +319,8 @@ fn chain_as_lti_reproduces_the_chain_fast_path() {
         } else {
             doc["dynamics"].clone()
         };
-        // LTI plants take no actuator limits yet.
+        // Under actuator limits an LTI plant's peaks are sampled (the
+        // chain's are exact), so T_feas and with it t_f differ by more.
         if dynamics["model"].as_str().unwrap_or("chain") != "chain"
             || doc.get("actuation").is_some()
         {
