@@ -66,8 +66,14 @@ impl Limits {
 /// instant from its index) and a bisection of the first violation's step
 /// to `eps`; `span` itself when peak(span) > bound (no feasible horizon),
 /// or when span < t_min.
+///
+/// `sup(ta, tb)` is an upper bound of peak over [ta, tb] (∞ when none is
+/// known): grid points in a block it proves feasible (with a margin of
+/// 10⁻⁶ for rounding) are not evaluated, which changes nothing of the
+/// result — they would have passed — and saves most of the scan.
 pub fn feasible_horizon(
     mut peak: impl FnMut(f64) -> f64,
+    sup: impl Fn(f64, f64) -> f64,
     bound: f64,
     t_min: f64,
     span: f64,
@@ -78,11 +84,21 @@ pub fn feasible_horizon(
     if !(span >= t_min) || !ok(peak(span)) {
         return span;
     }
+    let at = |j: u64| span - j as f64 * step;
+    // The last grid index above t_min.
+    let mut last = ((span - t_min) / step).max(0.0) as u64;
+    while at(last + 1) > t_min {
+        last += 1;
+    }
+    while last > 0 && !(at(last) > t_min) {
+        last -= 1;
+    }
+    let certain = bound * (1.0 - 1e-6);
     let mut good = span;
     let mut j: u64 = 1;
+    let mut width: u64 = 16;
     let bad = loop {
-        let t = span - j as f64 * step;
-        if !(t > t_min) {
+        if j > last {
             // Every scanned horizon down to t_min is feasible: so is t_min,
             // or the boundary lies in [t_min, good].
             if ok(peak(t_min)) {
@@ -90,11 +106,24 @@ pub fn feasible_horizon(
             }
             break t_min;
         }
+        if width > 1 {
+            let end = (j + width - 1).min(last);
+            if sup(at(end), at(j)) <= certain {
+                good = at(end);
+                j = end + 1;
+                width *= 2;
+            } else {
+                width /= 2;
+            }
+            continue;
+        }
+        let t = at(j);
         if !ok(peak(t)) {
             break t;
         }
         good = t;
         j += 1;
+        width = 2;
     };
     // peak(bad) > bound ≥ peak(good): halve to the feasible side.
     let (mut lo, mut hi) = (bad, good);
@@ -116,13 +145,16 @@ pub fn feasible_horizon(
 mod tests {
     use super::*;
 
+    /// No bound known.
+    const NONE: fn(f64, f64) -> f64 = |_, _| f64::INFINITY;
+
     /// A rest-to-rest double integrator over distance d: peak(T) = 6d/T²,
     /// monotone; T_feas solves 6d/T² = bound.
     #[test]
     fn monotone_peak_gives_the_crossing() {
         let d = 10.0;
         let bound = 0.95 * 2.0;
-        let t = feasible_horizon(|t| 6.0 * d / (t * t), bound, 0.1, 50.0, 0.0125, 1e-9);
+        let t = feasible_horizon(|t| 6.0 * d / (t * t), NONE, bound, 0.1, 50.0, 0.0125, 1e-9);
         let exact = (6.0 * d / bound).sqrt();
         assert!(t >= exact && t - exact < 1e-9, "{t} vs {exact}");
     }
@@ -139,25 +171,29 @@ mod tests {
                 3.0
             }
         };
-        let t = feasible_horizon(peak, 2.0, 0.5, 50.0, 0.0125, 1e-9);
+        let t = feasible_horizon(peak, NONE, 2.0, 0.5, 50.0, 0.0125, 1e-9);
         assert!((t - 5.0).abs() < 1e-9, "{t}");
     }
 
     #[test]
     fn infeasible_everywhere_and_feasible_at_t_min() {
         assert_eq!(
-            feasible_horizon(|_| 9.0, 1.0, 0.1, 30.0, 0.0125, 1e-9),
+            feasible_horizon(|_| 9.0, NONE, 1.0, 0.1, 30.0, 0.0125, 1e-9),
             30.0
         );
-        assert_eq!(feasible_horizon(|_| 0.5, 1.0, 0.1, 30.0, 0.0125, 1e-9), 0.1);
+        assert_eq!(
+            feasible_horizon(|_| 0.5, NONE, 1.0, 0.1, 30.0, 0.0125, 1e-9),
+            0.1
+        );
         // Too little time left for T_min: the whole remaining span.
         assert_eq!(
-            feasible_horizon(|_| 0.5, 1.0, 0.1, 0.05, 0.0125, 1e-9),
+            feasible_horizon(|_| 0.5, NONE, 1.0, 0.1, 0.05, 0.0125, 1e-9),
             0.05
         );
         // The boundary below the last scanned point, above t_min.
         let t = feasible_horizon(
             |t| if t < 0.104 { 3.0 } else { 0.5 },
+            NONE,
             1.0,
             0.1,
             0.2,

@@ -272,6 +272,109 @@ impl ChainPlant {
     }
 }
 
+/// A bound on peak(T) of SPEC §14 over intervals of T, for one chain state
+/// and a goal moving at constant velocity (its position at horizon T is
+/// p + v·T): it lets the T_feas scan skip grid points it can prove
+/// feasible, with the same result as evaluating them.
+///
+/// Per axis, the plan over horizon T is u(sT) = Σ_j b_j(T) B_j(s), s ∈
+/// [0, 1], in the Bernstein basis of degree n − 1, so max |u| ≤ max_j
+/// |b_j(T)| (the convex hull). Each b_j is a Laurent polynomial
+/// Σ_{p=−n}^{0} β_{j,p} T^p (from the closed-form plan: d(T) = g(T) −
+/// Φ(T)x is polynomial in T and W(T)⁻¹ scales by powers of T), bounded
+/// over [T_a, T_b] by |b_j(T_b)| + Σ_p |β_{j,p}| (T_a^p − T_b^p).
+#[derive(Clone, Copy, Debug)]
+pub struct PeakBound {
+    d: usize,
+    n: usize,
+    /// β[axis][j][p + n].
+    beta: [[[f64; MAX_ORDER + 1]; MAX_ORDER]; MAX_AXES],
+}
+
+impl PeakBound {
+    /// An upper bound of peak(T) for every T in [ta, tb], 0 < ta ≤ tb.
+    pub fn over(&self, ta: f64, tb: f64) -> f64 {
+        let n = self.n;
+        let mut pa = [0.0; MAX_ORDER + 1];
+        let mut pb = [0.0; MAX_ORDER + 1];
+        for (pi, (a, b)) in pa.iter_mut().zip(pb.iter_mut()).enumerate().take(n + 1) {
+            let p = pi as i32 - n as i32;
+            *a = ta.powi(p);
+            *b = tb.powi(p);
+        }
+        let mut best: f64 = 0.0;
+        for axis in &self.beta[..self.d] {
+            for row in &axis[..n] {
+                let mut at_b = 0.0;
+                let mut spread = 0.0;
+                for pi in 0..=n {
+                    at_b += row[pi] * pb[pi];
+                    spread += row[pi].abs() * (pa[pi] - pb[pi]);
+                }
+                best = best.max(at_b.abs() + spread);
+            }
+        }
+        best
+    }
+}
+
+/// C(a, b).
+fn binomial(a: usize, b: usize) -> f64 {
+    factorial(a) / (factorial(b) * factorial(a - b))
+}
+
+impl ChainPlant {
+    /// The [`PeakBound`] of state `x` towards a goal now at `goal.position`
+    /// moving at `goal.velocity`.
+    pub fn bound_of(&self, x: &ChainState, goal: &Goal) -> PeakBound {
+        let n = self.chain.n;
+        let w1_inv = &self.chain.w1_inv;
+        let mut beta = [[[0.0; MAX_ORDER + 1]; MAX_ORDER]; MAX_AXES];
+        for (ax, out) in beta.iter_mut().enumerate().take(self.d) {
+            // d_l(T) = g_l(T) − φ_l(T), coefficients of T^q.
+            let mut dl = [[0.0; MAX_ORDER + 1]; MAX_ORDER];
+            for (l, row) in dl.iter_mut().enumerate().take(n) {
+                for (q, c) in row.iter_mut().enumerate().take(n - l) {
+                    *c = -x[ax][l + q] / factorial(q);
+                }
+            }
+            dl[0][0] += goal.position[ax];
+            if n >= 2 {
+                dl[0][1] += goal.velocity[ax];
+                dl[1][0] += goal.velocity[ax];
+            } else {
+                dl[0][1] += goal.velocity[ax];
+            }
+            // a_k = (−1)^k/k! Σ_l Q_kl d_l(T) T^−(n−l): coefficient of T^p
+            // at index p + n = q + l.
+            let mut a = [[0.0; MAX_ORDER + 1]; MAX_ORDER];
+            for (k, ak) in a.iter_mut().enumerate().take(n) {
+                let sign = if k % 2 == 0 { 1.0 } else { -1.0 } / factorial(k);
+                for l in 0..n {
+                    let q_kl: f64 = (0..n - k)
+                        .map(|i| w1_inv[i][l] / factorial(n - 1 - i - k))
+                        .sum();
+                    for q in 0..=(n - l).min(MAX_ORDER) {
+                        if q + l <= n {
+                            ak[q + l] += sign * q_kl * dl[l][q];
+                        }
+                    }
+                }
+            }
+            // Bernstein coefficients of degree n − 1.
+            for (j, row) in out.iter_mut().enumerate().take(n) {
+                for (k, ak) in a.iter().enumerate().take(j + 1) {
+                    let w = binomial(j, k) / binomial(n - 1, k);
+                    for (r, v) in row.iter_mut().zip(ak) {
+                        *r += w * v;
+                    }
+                }
+            }
+        }
+        PeakBound { d: self.d, n, beta }
+    }
+}
+
 /// A chain agent's state: one [`AxisState`] per axis.
 pub type ChainState = [AxisState; MAX_AXES];
 /// A chain agent's input: one polynomial per axis.
@@ -404,6 +507,9 @@ impl Plant for ChainPlant {
     fn position_poly(&self, x: &ChainState, u: &ChainSignal, axis: usize) -> Option<Poly> {
         // Unclipped: the estimators continue the input polynomial (SPEC §14).
         Some(self.chain.position_poly(&x[axis], &u[axis]))
+    }
+    fn peak_bound(&self, x: &ChainState, goal: &Goal) -> Option<PeakBound> {
+        Some(self.bound_of(x, goal))
     }
     fn plan_peak(&self, x: &ChainState, goal: &Goal, horizon: f64) -> f64 {
         let u = self.plan(x, goal, horizon);
@@ -647,5 +753,50 @@ mod tests {
             }
         }
         assert!(clipped_cases >= 12, "only {clipped_cases} cases clip");
+    }
+
+    /// The peak bound holds: over random states, moving goals, orders and
+    /// intervals of T, it is at least the plan's exact peak at 200 points
+    /// of the interval; at a single T it is within 4× of the peak.
+    #[test]
+    fn peak_bound_bounds_the_plan_peak() {
+        let mut seed = 5u64;
+        let mut next = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for case in 0..400 {
+            let n = 1 + case % 4;
+            let d = 1 + case % 3;
+            let plant = ChainPlant::new(n, d);
+            let mut x = [[0.0; MAX_ORDER]; MAX_AXES];
+            let mut goal = Goal::default();
+            for (ax, xa) in x.iter_mut().enumerate().take(d) {
+                for (i, xi) in xa.iter_mut().enumerate().take(n) {
+                    *xi = 10.0 * next() / (i + 1) as f64;
+                }
+                goal.position[ax] = 5.0 * next();
+                goal.velocity[ax] = next();
+            }
+            let b = plant.bound_of(&x, &goal);
+            let ta = 0.05 + 30.0 * next().abs();
+            let tb = ta * (1.0 + next().abs());
+            let bound = b.over(ta, tb);
+            for j in 0..=200 {
+                let t = ta + (tb - ta) * j as f64 / 200.0;
+                let mut g = goal;
+                for ax in 0..d {
+                    g.position[ax] += goal.velocity[ax] * t;
+                }
+                let peak = plant.plan_peak(&x, &g, t);
+                assert!(peak <= bound * (1.0 + 1e-9), "case {case} n={n} T={t}: {peak} > {bound}");
+                if j == 0 {
+                    let tight = b.over(t, t);
+                    assert!(tight <= 4.0 * peak + 1e-12, "case {case}: {tight} vs {peak}");
+                }
+            }
+        }
     }
 }

@@ -81,6 +81,12 @@ pub trait Plant: Clone + Debug {
         self.spend(&u, horizon, &mut s);
         s.peak
     }
+    /// An upper bound of peak(T) over intervals of T from `x` towards a
+    /// goal now at `goal.position` moving at `goal.velocity` (speeds up the
+    /// T_feas scan; `None`: no bound known).
+    fn peak_bound(&self, _x: &Self::State, _goal: &Goal) -> Option<chain::PeakBound> {
+        None
+    }
     /// Whether `u` is a plan that could not be computed (a run-time
     /// factorisation failure; the run fails, SPEC §13).
     fn failed(&self, _u: &Self::Signal) -> bool {
@@ -284,6 +290,13 @@ macro_rules! plants {
                 match (self, x) {
                     $((Self::$name(p), AnyState::$name(x)) => p.plan_peak(x, goal, horizon),)*
                     _ => f64::INFINITY,
+                }
+            }
+            fn peak_bound(&self, x: &AnyState, goal: &Goal) -> Option<chain::PeakBound> {
+                #[allow(unreachable_patterns)]
+                match (self, x) {
+                    $((Self::$name(p), AnyState::$name(x)) => p.peak_bound(x, goal),)*
+                    _ => None,
                 }
             }
             fn applied(&self, u: &AnySignal, f: &Factors) -> AnySignal {

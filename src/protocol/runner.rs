@@ -113,8 +113,10 @@ impl<O: Observer> Fleet for FleetView<'_, O> {
         let plant = sc.plant(i);
         a.advance(plant, t.0);
         let x = a.x;
+        let bound = plant.peak_bound(&x, &goal(sc, i, t.0));
         let horizon = feasible_horizon(
             |h| plant.plan_peak(&x, &goal(sc, i, t.0 + h), h),
+            |ta, tb| bound.map_or(f64::INFINITY, |b| b.over(ta, tb)),
             limits.bound(),
             sc.t_min,
             sc.t_max - t.0,

@@ -139,12 +139,103 @@ fn two_feasible_intervals_from_a_moving_state_give_the_upper_ones_start() {
     assert_eq!(intervals, 2, "two feasible intervals");
     let last_bad = feasible.iter().rposition(|f| !f).unwrap();
     let (lo, hi) = (grid[last_bad], grid[last_bad + 1]);
-    let t = feasible_horizon(peak, bound, t_min, span, 0.0125, 1e-9);
+    let t = feasible_horizon(peak, |_, _| f64::INFINITY, bound, t_min, span, 0.0125, 1e-9);
+    // The peak bound skips grid points and changes nothing.
+    let b = plant.bound_of(&x, &goal);
+    let fast = feasible_horizon(
+        peak,
+        |ta, tb| b.over(ta, tb),
+        bound,
+        t_min,
+        span,
+        0.0125,
+        1e-9,
+    );
+    assert_eq!(fast.to_bits(), t.to_bits());
     assert!(t >= lo && t <= hi + 1e-9, "T_feas {t} not in [{lo}, {hi}]");
     assert!(t > 20.0);
     // The exact root of 8/T − 60/T² = 0.22 above the gap.
     let exact = (8.0 + (64.0f64 - 4.0 * 0.22 * 60.0).sqrt()) / (2.0 * 0.22);
     assert!((t - exact).abs() < 1e-8, "{t} vs {exact}");
+}
+
+/// The peak bound only skips work: over random chain states (orders 1–4,
+/// moving goals, one to three axes) and limits placed at the peak of a
+/// random horizon, T_feas with the bound equals T_feas without it bit for
+/// bit, evaluating far fewer plans.
+#[test]
+fn the_peak_bound_changes_no_feasible_horizon() {
+    let mut seed = 21u64;
+    let mut next = move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let (mut plain_evals, mut fast_evals) = (0u64, 0u64);
+    for case in 0..300 {
+        let n = 1 + case % 4;
+        let d = 1 + case % 3;
+        let plant = ChainPlant::new(n, d);
+        let mut x = <ChainPlant as Plant>::State::default();
+        let mut goal = Goal::default();
+        for (ax, xa) in x.iter_mut().enumerate().take(d) {
+            for (i, xi) in xa.iter_mut().enumerate().take(n) {
+                *xi = 10.0 * next() / (i + 1) as f64;
+            }
+            goal.position[ax] = 5.0 * next();
+            goal.velocity[ax] = 0.5 * next();
+        }
+        let at = |h: f64| {
+            let mut g = goal;
+            for ax in 0..d {
+                g.position[ax] += goal.velocity[ax] * h;
+            }
+            g
+        };
+        let span = 20.0 + 40.0 * next().abs();
+        let h0 = span * next().abs().max(0.01);
+        let bound = plant.plan_peak(&x, &at(h0), h0);
+        let b = plant.bound_of(&x, &goal);
+        let mut count = 0u64;
+        let plain = feasible_horizon(
+            |h| {
+                count += 1;
+                plant.plan_peak(&x, &at(h), h)
+            },
+            |_, _| f64::INFINITY,
+            bound,
+            0.1,
+            span,
+            0.025,
+            1e-8,
+        );
+        plain_evals += count;
+        count = 0;
+        let fast = feasible_horizon(
+            |h| {
+                count += 1;
+                plant.plan_peak(&x, &at(h), h)
+            },
+            |ta, tb| b.over(ta, tb),
+            bound,
+            0.1,
+            span,
+            0.025,
+            1e-8,
+        );
+        fast_evals += count;
+        assert_eq!(
+            fast.to_bits(),
+            plain.to_bits(),
+            "case {case}: {fast} vs {plain}"
+        );
+    }
+    assert!(
+        fast_evals * 3 < plain_evals,
+        "{fast_evals} vs {plain_evals}"
+    );
+    eprintln!("peak evaluations: {fast_evals} with the bound, {plain_evals} without");
 }
 
 /// Through a central unit with lossy uplinks the unit may miss the slowest
