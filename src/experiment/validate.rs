@@ -263,12 +263,6 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
         ));
     }
     if let Some(lim) = limits {
-        if separation {
-            return Err(c.err(
-                "actuation",
-                "actuator limits with formations or min_separation are not supported yet (clipped motion is not one polynomial per segment, which the exact separation needs)",
-            ));
-        }
         for p in plants.iter_mut() {
             match p {
                 AnyPlant::Chain(chain) => *chain = chain.clone().limited(lim.u_max),

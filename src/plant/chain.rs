@@ -508,6 +508,10 @@ impl Plant for ChainPlant {
         // Unclipped: the estimators continue the input polynomial (SPEC §14).
         Some(self.chain.position_poly(&x[axis], &u[axis]))
     }
+    fn clips(&self, u: &ChainSignal, tau: f64) -> bool {
+        self.limit < f64::INFINITY
+            && u.iter().take(self.d).any(|p| p.max_abs_on(tau) > self.limit)
+    }
     fn peak_bound(&self, x: &ChainState, goal: &Goal) -> Option<PeakBound> {
         Some(self.bound_of(x, goal))
     }

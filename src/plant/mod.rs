@@ -87,6 +87,11 @@ pub trait Plant: Clone + Debug {
     fn peak_bound(&self, _x: &Self::State, _goal: &Goal) -> Option<chain::PeakBound> {
         None
     }
+    /// Whether the applied input `u` is clipped somewhere in [0, tau]
+    /// (actuator limits, SPEC §14).
+    fn clips(&self, _u: &Self::Signal, _tau: f64) -> bool {
+        false
+    }
     /// Whether `u` is a plan that could not be computed (a run-time
     /// factorisation failure; the run fails, SPEC §13).
     fn failed(&self, _u: &Self::Signal) -> bool {
@@ -297,6 +302,13 @@ macro_rules! plants {
                 match (self, x) {
                     $((Self::$name(p), AnyState::$name(x)) => p.peak_bound(x, goal),)*
                     _ => None,
+                }
+            }
+            fn clips(&self, u: &AnySignal, tau: f64) -> bool {
+                #[allow(unreachable_patterns)]
+                match (self, u) {
+                    $((Self::$name(p), AnySignal::$name(u)) => p.clips(u, tau),)*
+                    _ => false,
                 }
             }
             fn applied(&self, u: &AnySignal, f: &Factors) -> AnySignal {

@@ -123,7 +123,14 @@ impl<O: Observer> Fleet for FleetView<'_, O> {
             sc.clock.du / 8.0,
             0.5 * tf_tolerance(a.tf),
         );
-        a.earliest = t.0 + horizon;
+        // An earliest arrival of t + T_min adds nothing to every agent's
+        // own clamp to t + T_min (SPEC §3): it is not sent, so a limit
+        // that never binds changes nothing, counters included.
+        a.earliest = if horizon > sc.t_min {
+            t.0 + horizon
+        } else {
+            f64::NEG_INFINITY
+        };
         a.earliest
     }
     fn propose(&mut self, i: usize, value: f64, t: Time) {

@@ -5,8 +5,9 @@
 //! every pair's relative position is one exact flow over the interval.
 //! For two chains it is a polynomial: the squared distance is a polynomial
 //! whose minimum over [0, τ] is at an end or at a real root of its
-//! derivative (exact). A pair with another plant is sampled at both ends and
-//! [`SAMPLES`] interior points. The cost is one pass over the N(N−1)/2
+//! derivative (exact). A pair with another plant, or with an agent whose
+//! input is clipped inside the interval (actuator limits, SPEC §14), is
+//! sampled at both ends and [`SAMPLES`] interior points. The cost is one pass over the N(N−1)/2
 //! pairs per event, so validation limits the feature to 1 000 agents.
 
 use super::agent::Agent;
@@ -132,6 +133,13 @@ impl Separation {
         let tau = t - self.t_a;
         let d = sc.axes();
         let n = self.snaps.len();
+        // An input clipped inside the interval (SPEC §14) makes the motion
+        // piecewise polynomial: that agent's pairs are sampled.
+        for (i, (_, u)) in self.snaps.iter().enumerate() {
+            if self.polys[i].is_some() && sc.plant(i).clips(u, tau) {
+                self.polys[i] = None;
+            }
+        }
         // Sampled positions for agents without polynomial motion.
         let sampled: Vec<Option<Vec<[f64; MAX_AXES]>>> = (0..n)
             .map(|i| {

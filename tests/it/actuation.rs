@@ -1,7 +1,7 @@
 //! Actuator limits and feasible final times (SPEC §14): clipping, the
 //! feasible horizon T_feas, earliest arrivals bounding every fusion.
 
-use crate::common::{inline_points, points, relocatable, root, run};
+use crate::common::{inline_points, points, relocatable, run};
 use nalgebra::DMatrix;
 use rendezvous::actuation::limits::feasible_horizon;
 use rendezvous::metrics::RunMetrics;
@@ -91,24 +91,76 @@ fn peak_input_stays_within_u_max_across_the_sweep() {
 }
 
 /// A limit never reached changes nothing: u_max = 1000 reproduces the
-/// unlimited thesis-3.1.1 run for run (its earliest arrivals are t + T_min,
-/// which never binds a fusion there).
+/// unlimited thesis-3.1.1 and formation-hexagon runs metric for metric
+/// (min_separation and clamped_updates included; an earliest arrival of
+/// t + T_min is not sent).
 #[test]
 fn a_loose_limit_reproduces_the_unlimited_runs() {
-    let limited = points(
+    for file in [
         "experiments/thesis-3.1.1.json",
-        &[("actuation", r#"{"u_max": 1000}"#)],
-    );
-    let free = points("experiments/thesis-3.1.1.json", &[]);
-    let a = run(&limited[0], 40);
-    let b = run(&free[0], 40);
-    for (x, y) in a.iter().zip(&b) {
-        // Every metric but the two defined only with limits.
-        let common = RunMetrics::NAMES.len() - 2;
-        assert_eq!(x.values()[..common], y.values()[..common], "{x:?} vs {y:?}");
-        assert_eq!(x.saturated_time, Some(0.0));
-        assert_eq!(y.saturated_time, None);
+        "experiments/formation-hexagon.json",
+    ] {
+        let limited = points(file, &[("actuation", r#"{"u_max": 1000}"#)]);
+        let free = points(file, &[]);
+        let a = run(&limited[0], 40);
+        let b = run(&free[0], 40);
+        for (x, y) in a.iter().zip(&b) {
+            // Every metric but the two defined only with limits.
+            let common = RunMetrics::NAMES.len() - 2;
+            assert_eq!(
+                x.values()[..common],
+                y.values()[..common],
+                "{file}: {x:?} vs {y:?}"
+            );
+            assert_eq!(x.saturated_time, Some(0.0));
+            assert_eq!(x.infeasible_updates, Some(0));
+            assert_eq!(y.saturated_time, None);
+        }
     }
+}
+
+/// A formation under a tight limit: the input saturates, min_separation
+/// is still defined (sampled where an input clips inside an interval) and
+/// never above the value a dense sampling of the same runs' traces finds.
+#[test]
+fn a_formation_under_limits_keeps_its_separation_metric() {
+    let pts = points(
+        "experiments/formation-hexagon.json",
+        &[("actuation", r#"{"u_max": 2}"#)],
+    );
+    for run_i in 0..4 {
+        let (m, rec, _) = crate::common::traced(&pts[0], run_i);
+        assert!(m.peak_input.unwrap() <= 2.0);
+        let sep = m.min_separation.unwrap();
+        assert!(sep > 0.0 && sep.is_finite());
+        // The trace's samples (every agent, every trace step) are points of
+        // the same paths, so none is closer than min_separation.
+        let mut at: std::collections::BTreeMap<(u64, usize), [f64; 2]> = Default::default();
+        for s in &rec.samples {
+            at.entry((s.t.to_bits(), s.agent)).or_default()[s.axis] = s.p;
+        }
+        let mut by_time: std::collections::BTreeMap<u64, Vec<[f64; 2]>> = Default::default();
+        for ((t, _), p) in &at {
+            by_time.entry(*t).or_default().push(*p);
+        }
+        let mut sampled = f64::INFINITY;
+        for v in by_time.values() {
+            for i in 0..v.len() {
+                for k in i + 1..v.len() {
+                    let d = ((v[i][0] - v[k][0]).powi(2) + (v[i][1] - v[k][1]).powi(2)).sqrt();
+                    sampled = sampled.min(d);
+                }
+            }
+        }
+        assert!(
+            sep <= sampled + 1e-9,
+            "run {run_i}: {sep} > sampled {sampled}"
+        );
+    }
+    let any_saturated = run(&pts[0], 20)
+        .iter()
+        .any(|m| m.saturated_time.unwrap() > 0.0);
+    assert!(any_saturated);
 }
 
 /// A double integrator at p = 10 moving at v = −2 towards a goal at rest
@@ -418,17 +470,16 @@ fn an_lti_fleet_meets_within_its_limit() {
     );
 }
 
-/// Limits the tool cannot honour yet are refused with their path.
+/// Limits on LTI plants and on formations are accepted, inline too.
 #[test]
-fn limits_with_formations_are_refused() {
-    let mut formation = relocatable("experiments/formation-hexagon.json");
-    formation["actuation"] = json!({"u_max": 1});
-    let err = rendezvous::experiment::Document::from_value(formation, "inline", &root())
-        .and_then(|d| d.points())
-        .unwrap_err();
-    assert_eq!(err.path, "actuation", "{err:?}");
-    // Chains accept them, inline too.
-    let mut chain = relocatable("experiments/thesis-3.1.1.json");
-    chain["actuation"] = json!({"u_max": 1, "margin": 0});
-    assert_eq!(inline_points(chain).len(), 1);
+fn limits_on_lti_plants_and_formations_validate() {
+    for file in [
+        "experiments/lti-unicycle-cruise.json",
+        "experiments/formation-hexagon.json",
+        "experiments/thesis-3.1.1.json",
+    ] {
+        let mut doc = relocatable(file);
+        doc["actuation"] = json!({"u_max": 1, "margin": 0});
+        assert_eq!(inline_points(doc).len(), 1, "{file}");
+    }
 }
