@@ -537,6 +537,16 @@ mod tests {
     use super::*;
     use nalgebra::DVector;
 
+    /// Uniforms in [−1, 1) from a 64-bit LCG seeded with `seed`.
+    fn signed_uniforms(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        }
+    }
+
     fn state(v: &[f64]) -> AxisState {
         let mut s = [0.0; MAX_ORDER];
         s[..v.len()].copy_from_slice(v);
@@ -679,13 +689,7 @@ mod tests {
     /// inputs that cross the limit.
     #[test]
     fn clipped_flow_equals_a_fine_step_reference() {
-        let mut seed = 11u64;
-        let mut next = move || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut next = signed_uniforms(11);
         let mut clipped_cases = 0;
         for case in 0..24 {
             let n = 1 + case % 4;
@@ -764,13 +768,7 @@ mod tests {
     /// of the interval; at a single T it is within 4× of the peak.
     #[test]
     fn peak_bound_bounds_the_plan_peak() {
-        let mut seed = 5u64;
-        let mut next = move || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut next = signed_uniforms(5);
         for case in 0..400 {
             let n = 1 + case % 4;
             let d = 1 + case % 3;

@@ -1,7 +1,7 @@
 //! Actuator limits and feasible final times (SPEC §14): clipping, the
 //! feasible horizon T_feas, earliest arrivals bounding every fusion.
 
-use crate::common::{inline_points, points, relocatable, run};
+use crate::common::{inline_points, lcg, points, relocatable, run};
 use nalgebra::DMatrix;
 use rendezvous::actuation::limits::feasible_horizon;
 use rendezvous::metrics::RunMetrics;
@@ -218,12 +218,7 @@ fn two_feasible_intervals_from_a_moving_state_give_the_upper_ones_start() {
 #[test]
 fn the_peak_bound_changes_no_feasible_horizon() {
     let mut seed = 21u64;
-    let mut next = move || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    };
+    let mut next = move || 2.0 * lcg(&mut seed) - 1.0;
     let (mut plain_evals, mut fast_evals) = (0u64, 0u64);
     for case in 0..300 {
         let n = 1 + case % 4;

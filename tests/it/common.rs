@@ -132,3 +132,12 @@ pub fn relocatable(path: &str) -> serde_json::Value {
     }
     doc
 }
+
+/// The next uniform in [0, 1) of a 64-bit LCG (a cheap, fixed stream for
+/// random test cases).
+pub fn lcg(state: &mut u64) -> f64 {
+    *state = state
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    (*state >> 11) as f64 / (1u64 << 53) as f64
+}

@@ -39,13 +39,6 @@ fn central_unit_replay_matches_thesis_tables_3_1_to_3_4() {
     }
 }
 
-fn lcg(state: &mut u64) -> f64 {
-    *state = state
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
-    (*state >> 11) as f64 / (1u64 << 53) as f64
-}
-
 /// All-to-all with every delay ≤ h_max and min fusion: after each round
 /// every agent holds the same t_f, the minimum of that round's ETAs (every
 /// entry of every table was overwritten).
