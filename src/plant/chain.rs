@@ -338,12 +338,11 @@ impl ChainPlant {
                     *c = -x[ax][l + q] / factorial(q);
                 }
             }
+            // g_0(T) = p + vT; g_1 = v when the state has a velocity.
             dl[0][0] += goal.position[ax];
+            dl[0][1] += goal.velocity[ax];
             if n >= 2 {
-                dl[0][1] += goal.velocity[ax];
                 dl[1][0] += goal.velocity[ax];
-            } else {
-                dl[0][1] += goal.velocity[ax];
             }
             // a_k = (−1)^k/k! Σ_l Q_kl d_l(T) T^−(n−l): coefficient of T^p
             // at index p + n = q + l.
@@ -354,10 +353,8 @@ impl ChainPlant {
                     let q_kl: f64 = (0..n - k)
                         .map(|i| w1_inv[i][l] / factorial(n - 1 - i - k))
                         .sum();
-                    for q in 0..=(n - l).min(MAX_ORDER) {
-                        if q + l <= n {
-                            ak[q + l] += sign * q_kl * dl[l][q];
-                        }
+                    for q in 0..=n - l {
+                        ak[q + l] += sign * q_kl * dl[l][q];
                     }
                 }
             }
