@@ -179,7 +179,8 @@ pub struct AgentInit {
     pub acceleration: Option<Vec<f64>>,
 }
 
-/// A generated fleet: `count` agents at rest, evenly spaced from `from` to `to`.
+/// A generated fleet: `count` agents at rest, evenly spaced from `from` to
+/// `to` (on the segment, or on a grid with `columns`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct FleetCfg {
@@ -187,8 +188,15 @@ pub struct FleetCfg {
     pub count: usize,
     /// First agent's position (D values).
     pub from: Vec<f64>,
-    /// Last agent's position (D values).
+    /// Last agent's position (D values); with `columns`, the grid's far
+    /// corner.
     pub to: Vec<f64>,
+    /// Lay the agents on a grid of C columns (D ≥ 2) filled row by row:
+    /// agent i in column i mod C and row ⌊i / C⌋ of R = ⌈N / C⌉ rows; axis
+    /// 0 runs over the columns from `from[0]` to `to[0]`, the other axes
+    /// over the rows from `from` to `to`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub columns: Option<usize>,
 }
 
 /// Success tolerances (SPEC §9).

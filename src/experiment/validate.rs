@@ -209,7 +209,10 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
                 (0..d).map(|ax| p.position(x, ax)).collect()
             })
             .collect();
-        network.graph = Some(spec.resolve(&positions));
+        network.graph = Some(
+            spec.resolve(&positions)
+                .map_err(|e| c.err("network.graph", e))?,
+        );
     }
 
     // Target.
@@ -343,15 +346,33 @@ fn agents(
             }
             c.vector("fleet.from", &f.from, d)?;
             c.vector("fleet.to", &f.to, d)?;
+            // Fraction of the way from `from` to `to` of position i among n.
+            let frac = |i: usize, n: usize| {
+                if n <= 1 {
+                    0.0
+                } else {
+                    i as f64 / (n - 1) as f64
+                }
+            };
+            let columns = match f.columns {
+                None => None,
+                Some(_) if d < 2 => {
+                    return Err(c.err("fleet.columns", "a grid needs at least 2 axes (D ≥ 2)"));
+                }
+                Some(0) => return Err(c.err("fleet.columns", "expected at least 1 column")),
+                Some(cols) => Some(cols.min(f.count)),
+            };
             Ok((0..f.count)
                 .map(|i| {
-                    let a = if f.count == 1 {
-                        0.0
-                    } else {
-                        i as f64 / (f.count - 1) as f64
-                    };
                     let mut p = [0.0; MAX_AXES];
-                    for (p, (from, to)) in p.iter_mut().zip(f.from.iter().zip(&f.to)) {
+                    for (ax, (p, (from, to))) in
+                        p.iter_mut().zip(f.from.iter().zip(&f.to)).enumerate()
+                    {
+                        let a = match columns {
+                            None => frac(i, f.count),
+                            Some(cols) if ax == 0 => frac(i % cols, cols),
+                            Some(cols) => frac(i / cols, f.count.div_ceil(cols)),
+                        };
                         *p = from + a * (to - from);
                     }
                     match &plants[0] {

@@ -17,11 +17,15 @@ pub fn table(name: &str, reports: &[PointReport], batch: &BatchResult) -> String
     let total: u64 = reports.iter().map(|r| r.runs).sum();
     let wall = batch.wall_s.max(1e-9);
     let mut s = format!(
-        "{name}: {total} runs over {} point(s) on {} thread(s) in {:.3} s ({:.0} runs/s, {:.3e} events/s){}\n",
+        "{name}: {total} runs over {} point(s) on {} thread(s) in {:.3} s ({} runs/s, {:.3e} events/s){}\n",
         reports.len(),
         batch.threads,
         batch.wall_s,
-        total as f64 / wall,
+        // Whole runs a second, or two decimals when a run takes seconds.
+        match total as f64 / wall {
+            r if r >= 10.0 => format!("{r:.0}"),
+            r => format!("{r:.2}"),
+        },
         batch.events as f64 / wall,
         if batch.complete {
             ""

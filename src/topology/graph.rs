@@ -8,11 +8,13 @@
 //! Graph kinds here: `ring`, explicit `edges` (directed or not), and the
 //! static position-dependent kinds `k-nearest` and `geometric`, which
 //! validation resolves into an edge list from the initial positions
-//! ([`GraphSpec::resolve`]). Per-agent state is O(degree): adjacency in
+//! ([`GraphSpec::resolve`], through a grid of cells: 100 000 agents take
+//! a fraction of a second). Per-agent state is O(degree): adjacency in
 //! compressed rows, one table per agent. Relaying, dynamic geometric graphs
 //! and Erdős–Rényi graphs are not implemented yet and are refused at
 //! validation.
 
+use super::neighbours::CellGrid;
 use super::peers::Peers;
 use super::{Fleet, Setup, Topology, reject_foreign_settings};
 use crate::experiment::InputError;
@@ -54,9 +56,9 @@ pub enum GraphSpec {
     },
 }
 
-/// Largest fleet for the position-dependent graph kinds (their edges are
-/// found by comparing every pair once, at validation).
-pub const MAX_POSITIONAL_AGENTS: usize = 20_000;
+/// Most undirected edges a position-dependent graph may have (its edge
+/// list is built at validation; each edge costs two table entries).
+pub const MAX_EDGES: usize = 20_000_000;
 
 impl GraphSpec {
     /// Whether the graph depends on the agents' positions (see
@@ -68,51 +70,46 @@ impl GraphSpec {
     /// The graph as an explicit undirected edge list when it depends on
     /// positions (`positions[i]`: agent i's initial position, D axes);
     /// other kinds unchanged.
-    pub fn resolve(&self, positions: &[Vec<f64>]) -> GraphSpec {
+    pub fn resolve(&self, positions: &[Vec<f64>]) -> Result<GraphSpec, String> {
         let n = positions.len();
-        let dist2 = |i: usize, j: usize| -> f64 {
-            positions[i]
-                .iter()
-                .zip(&positions[j])
-                .map(|(a, b)| (a - b) * (a - b))
-                .sum()
-        };
         let mut edges = Vec::new();
+        let too_many = |edges: usize| {
+            format!("the graph has more than {MAX_EDGES} edges ({edges} so far): choose a smaller k or range")
+        };
         match self {
             GraphSpec::KNearest { k } => {
-                let mut others: Vec<(f64, usize)> = Vec::with_capacity(n);
+                if n.saturating_mul(*k) > 2 * MAX_EDGES {
+                    return Err(too_many(n.saturating_mul(*k) / 2));
+                }
+                // About k points a cell: the search visits a few dozen cells.
+                let grid = CellGrid::with_occupancy(positions, *k as f64);
+                let (mut cand, mut near) = (Vec::new(), Vec::new());
                 for i in 0..n {
-                    others.clear();
-                    others.extend((0..n).filter(|&j| j != i).map(|j| (dist2(i, j), j)));
-                    let k = (*k).min(others.len());
-                    if k == 0 {
-                        continue;
-                    }
-                    // Ties to the lower index: order by (distance, index).
-                    let by = |a: &(f64, usize), b: &(f64, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
-                    others.select_nth_unstable_by(k - 1, by);
-                    for &(_, j) in &others[..k] {
-                        edges.push([i.min(j), i.max(j)]);
-                    }
+                    grid.nearest(i, *k, &mut cand, &mut near);
+                    edges.extend(near.iter().map(|&j| [i.min(j), i.max(j)]));
                 }
             }
             GraphSpec::Geometric { range, .. } => {
+                let grid = CellGrid::new(positions, *range);
                 for i in 0..n {
-                    for j in i + 1..n {
-                        if dist2(i, j) <= range * range {
+                    grid.within(i, *range, |j| {
+                        if j > i {
                             edges.push([i, j]);
                         }
+                    });
+                    if edges.len() > MAX_EDGES {
+                        return Err(too_many(edges.len()));
                     }
                 }
             }
-            other => return other.clone(),
+            other => return Ok(other.clone()),
         }
         edges.sort_unstable();
         edges.dedup();
-        GraphSpec::Edges {
+        Ok(GraphSpec::Edges {
             edges,
             directed: false,
-        }
+        })
     }
 
     /// Directed edges (sender, receiver), sorted and without duplicates.
@@ -203,17 +200,6 @@ impl Graph {
     }
 }
 
-/// The fleet-size limit of the position-dependent kinds.
-fn positional(c: &Check, agents: usize) -> Result<(), InputError> {
-    if agents > MAX_POSITIONAL_AGENTS {
-        return Err(c.err(
-            "network.graph",
-            format!("position-dependent graphs are built by comparing every pair: at most {MAX_POSITIONAL_AGENTS} agents (this fleet has {agents})"),
-        ));
-    }
-    Ok(())
-}
-
 impl Topology for Graph {
     const PER_LINK_DELAYS: bool = true;
 
@@ -229,7 +215,7 @@ impl Topology for Graph {
                 if *k == 0 {
                     return Err(c.err("network.graph.k", "expected k ≥ 1"));
                 }
-                positional(c, agents)
+                Ok(())
             }
             Some(GraphSpec::Geometric { range, dynamic }) => {
                 c.positive("network.graph.range", *range)?;
@@ -239,7 +225,7 @@ impl Topology for Graph {
                         "dynamic geometric graphs (edges from the current positions at every round) are not implemented yet; use a static one",
                     ));
                 }
-                positional(c, agents)
+                Ok(())
             }
             Some(GraphSpec::Edges { edges, .. }) => {
                 for (k, &[i, j]) in edges.iter().enumerate() {

@@ -180,6 +180,7 @@ macro_rules! topologies {
     };
 }
 
+pub(crate) mod neighbours;
 pub(crate) mod peers;
 
 topologies! {

@@ -531,4 +531,74 @@ fn k_nearest_and_geometric_graphs_are_built_from_initial_positions() {
             .unwrap_err();
         assert_eq!(err.path, path, "{err:?}");
     }
+    // A graph too large for memory is refused before it is built.
+    let mut d = doc.clone();
+    d.as_object_mut().unwrap().remove("agents");
+    d["fleet"] = json!({"count": 100_000, "from": [0], "to": [1]});
+    d["network"]["graph"] = json!({"kind": "k-nearest", "k": 500});
+    let err = rendezvous::experiment::Document::from_value(d, "inline", &crate::common::root())
+        .and_then(|doc| doc.points().map(|_| ()))
+        .unwrap_err();
+    assert_eq!(err.path, "network.graph", "{err:?}");
+    assert!(err.to_string().contains("edges"), "{err}");
+}
+
+/// `fleet.columns` lays a generated fleet on a grid row by row (axis 0
+/// over the columns, the other axes over the rows), and the grid's
+/// k-nearest graph links lattice neighbours; bad grids name their path.
+#[test]
+fn a_generated_fleet_fills_a_grid_row_by_row() {
+    let mut doc = relocatable("experiments/thesis-3.2.2.json");
+    doc.as_object_mut().unwrap().remove("agents");
+    // 7 agents in 3 columns: rows 0, 1 full, row 2 holds one; R = 3.
+    doc["fleet"] = json!({"count": 7, "from": [0, 10], "to": [4, 20], "columns": 3});
+    doc["network"] = json!({"topology": "graph", "graph": {"kind": "k-nearest", "k": 1},
+        "delay": {"model": "none"}, "loss": {"model": "bernoulli", "p": 0}});
+    let pts = inline_points(doc.clone());
+    let sc = &pts[0].scenario;
+    let at: Vec<[f64; 2]> = (0..7)
+        .map(|i| {
+            [0, 1].map(|ax| rendezvous::plant::Plant::position(sc.plant(i), &sc.initial[i], ax))
+        })
+        .collect();
+    let want = [
+        [0.0, 10.0],
+        [2.0, 10.0],
+        [4.0, 10.0],
+        [0.0, 15.0],
+        [2.0, 15.0],
+        [4.0, 15.0],
+        [0.0, 20.0],
+    ];
+    assert_eq!(at, want);
+    // Nearest: along the rows (2 apart) before across them (5 apart).
+    match &sc.network.graph {
+        Some(rendezvous::topology::graph::GraphSpec::Edges { edges, .. }) => {
+            assert_eq!(edges, &vec![[0, 1], [1, 2], [3, 4], [3, 6], [4, 5]]);
+        }
+        other => panic!("{other:?}"),
+    }
+    for (fleet, path) in [
+        (
+            json!({"count": 7, "from": [0, 0], "to": [1, 1], "columns": 0}),
+            "fleet.columns",
+        ),
+        (
+            json!({"count": 7, "from": [0, 0], "to": [1, 1], "columns": 2.5}),
+            "fleet.columns",
+        ),
+    ] {
+        let mut d = doc.clone();
+        d["fleet"] = fleet;
+        let err = rendezvous::experiment::Document::from_value(d, "inline", &crate::common::root())
+            .and_then(|doc| doc.points().map(|_| ()))
+            .unwrap_err();
+        assert_eq!(err.path, path, "{err:?}");
+    }
+    let mut d = relocatable("experiments/scale-all-to-all-10.json");
+    d["fleet"]["columns"] = json!(2);
+    let err = rendezvous::experiment::Document::from_value(d, "inline", &crate::common::root())
+        .and_then(|doc| doc.points().map(|_| ()))
+        .unwrap_err();
+    assert_eq!(err.path, "fleet.columns", "{err:?}");
 }
