@@ -233,6 +233,9 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
     };
     net.delay.get().validate(&c, "network.delay", shape)?;
     net.loss.get().validate(&c, "network.loss")?;
+    if let Some(link) = &net.link {
+        link.validate(&c, "network.link")?;
+    }
     e.disturbance.get().validate(&c, "disturbance")?;
     let limits = match &e.actuation {
         Some(cfg) => Some(Limits::validate(cfg, &c)?),

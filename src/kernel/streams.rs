@@ -62,6 +62,12 @@ impl<M: Keyed> Streams<M> {
         self.outbox.push(msg);
     }
 
+    /// The messages sent since the last flush, in send order.
+    #[cfg(test)]
+    pub(crate) fn outbox(&self) -> &[M] {
+        &self.outbox
+    }
+
     /// Turns the outbox into one sorted stream with a queue slot.
     pub fn flush(&mut self, q: &mut Queue) {
         if self.outbox.is_empty() {

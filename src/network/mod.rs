@@ -4,6 +4,7 @@
 //! * [`delay`] — delay models (SPEC §7), one file each.
 //! * [`loss`] — loss models, one file each; stateful ones own their state.
 //! * [`fusion`] — fusion tables and rules (SPEC §4).
+//! * [`link`] — range and distance loss of agent-to-agent links (SPEC §16).
 //!
 //! A message is classified when it is sent (lost, late, delivered); only
 //! delivered messages are scheduled. The network owns its random stream and
@@ -12,6 +13,7 @@
 
 pub mod delay;
 pub mod fusion;
+pub mod link;
 pub mod loss;
 
 use crate::kernel::streams::{Keyed, Streams};
@@ -58,6 +60,9 @@ pub struct NetworkModel {
     /// Graph topology only: the communication graph.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub graph: Option<GraphSpec>,
+    /// Distance-dependent links (all-to-all and graph topologies).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link: Option<link::LinkModel>,
 }
 
 /// A node of the network: an agent, or an infrastructure node (the
@@ -230,6 +235,10 @@ pub struct Out {
     pub keep_late: bool,
     /// The sender's earliest feasible arrival L (SPEC §14; −∞: none).
     pub earliest: f64,
+    /// The link's own loss probability p_link for this message (SPEC §16:
+    /// 1 out of range, the distance loss otherwise; 0 without a link
+    /// model).
+    pub link_loss: f64,
 }
 
 /// A timer request of a topology handler: (timer id, ranking agent, when;
@@ -267,8 +276,9 @@ impl Net<'_> {
     /// both, SPEC §4), classified as lost, late (later than `out.timeout`)
     /// or delivered; delivered ones are queued, and late ones too when
     /// `out.keep_late`.
+    #[inline(always)]
     pub fn send(&mut self, t: Time, round: u32, from: usize, to: NodeId, link: usize, out: Out) {
-        let lost = self.loss.get_mut().lost(self.rng, link);
+        let lost = self.loss.lost(self.rng, link, out.link_loss);
         let h = self.delay.get().sample(
             self.rng,
             Link {
@@ -311,7 +321,7 @@ impl Net<'_> {
     /// Whether the next message on `link` of `model` is lost, drawn from
     /// this run's network stream (a topology's own uncounted links).
     pub fn lost(&mut self, model: &mut LossModel, link: usize) -> bool {
-        model.get_mut().lost(self.rng, link)
+        model.lost(self.rng, link, 0.0)
     }
 
     /// The run's counters (a topology counts its own links' outcomes).

@@ -91,6 +91,11 @@ impl Fleet for Replay {
     fn propose(&mut self, i: usize, value: f64, _t: Time) {
         self.tf[i] = value;
     }
+    /// Replays have no positions (and no links: their network model has
+    /// none).
+    fn position(&self, _i: usize, _t: Time) -> [f64; crate::plant::MAX_AXES] {
+        [0.0; crate::plant::MAX_AXES]
+    }
 }
 
 /// Reads, parses and checks a `fuse` input file.

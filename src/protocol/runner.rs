@@ -133,6 +133,15 @@ impl<O: Observer> Fleet for FleetView<'_, O> {
         };
         a.earliest
     }
+    fn position(&self, i: usize, t: Time) -> [f64; MAX_AXES] {
+        let plant = self.sc.plant(i);
+        let x = self.agents[i].state_at(plant, t.0);
+        let mut p = [0.0; MAX_AXES];
+        for (ax, p) in p.iter_mut().enumerate().take(self.sc.axes()) {
+            *p = plant.position(&x, ax);
+        }
+        p
+    }
     fn propose(&mut self, i: usize, value: f64, t: Time) {
         propose(
             self.sc,

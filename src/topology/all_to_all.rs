@@ -2,7 +2,7 @@
 //! every j ≠ i with independent delays; each receiver fuses its own table
 //! (`topology::peers`, which carries the protocol variants of SPEC §17).
 
-use super::peers::Peers;
+use super::peers::{Peers, Sends};
 use super::{Fleet, Setup, Topology, reject_foreign_settings};
 use crate::experiment::InputError;
 use crate::experiment::check::Check;
@@ -40,9 +40,9 @@ impl Topology for AllToAll {
         Ok(())
     }
 
-    fn new(_model: &NetworkModel, setup: &Setup) -> Self {
+    fn new(model: &NetworkModel, setup: &Setup) -> Self {
         AllToAll {
-            peers: Peers::new(setup),
+            peers: Peers::new(setup, model.link),
         }
     }
 
@@ -56,10 +56,10 @@ impl Topology for AllToAll {
 
     fn round<F: Fleet>(&mut self, k: u32, t: Time, fleet: &mut F, net: &mut Net) {
         let n = fleet.len();
-        let send = |i: usize, mut out: Out, timeouts: &[f64], net: &mut Net| {
-            for (j, &timeout) in timeouts.iter().enumerate().take(n) {
+        let send = |i: usize, mut out: Out, sends: &Sends, net: &mut Net| {
+            for j in 0..n {
                 if j != i {
-                    out.timeout = timeout;
+                    sends.to(i, j, &mut out);
                     net.send(t, k, i, NodeId::of_agent(j as u32), i * n + j, out);
                 }
             }
@@ -76,5 +76,93 @@ impl Topology for AllToAll {
 
     fn timer<F: Fleet>(&mut self, id: u32, t: Time, fleet: &mut F, _net: &mut Net) {
         self.peers.timer(id as usize, t, fleet, |s| s);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::network::delay::DelayModel;
+    use crate::network::link::{DistanceLoss, LinkModel};
+    use crate::network::loss::{LossModel, bernoulli::Bernoulli};
+    use crate::network::fusion::{Fallback, Rule};
+    use crate::protocol::NetState;
+    use crate::rng::{Purpose, stream};
+    use crate::topology::peers::tests::Fake;
+
+    /// One round of all-to-all over agents at `x` (on axis 0) with 30 %
+    /// loss and random delays: the messages queued (receiver, sender,
+    /// arrival bits) and the counters.
+    fn round(x: &[f64], link: Option<LinkModel>, rounds: u32) -> (Vec<(NodeId, NodeId, u64)>, crate::network::Counters) {
+        let model = NetworkModel {
+            loss: LossModel::Bernoulli(Bernoulli { p: 0.3 }),
+            delay: serde_json::from_str(r#"{"model": "folded-normal", "mu": 0, "sigma": 0.5}"#).unwrap(),
+            link,
+            ..NetworkModel::default()
+        };
+        let setup = Setup::thesis(Rule::Min, Fallback::LastReceived, 0.6);
+        let mut topo = AllToAll::new(&model, &setup);
+        topo.reset(x.len(), 20.0);
+        let mut fleet = Fake {
+            frozen: vec![false; x.len()],
+            positions: x.iter().map(|&p| [p, 0.0, 0.0]).collect(),
+            ..Fake::default()
+        };
+        let mut state = NetState::new(&model.loss);
+        state.reset(stream(5, 0, Purpose::Network, 0), x.len() * x.len());
+        let delay: DelayModel = model.delay.clone();
+        let mut net = state.net(&delay, 0.6);
+        for k in 1..=rounds {
+            topo.round(k, Time(4.0 * k as f64), &mut fleet, &mut net);
+        }
+        let counters = *net.counters();
+        let sent = state.streams.outbox().iter().map(|m| (m.to, m.sender, m.time.0.to_bits())).collect();
+        (sent, counters)
+    }
+
+    /// SPEC §16 links: a message farther than the range is lost, counted
+    /// as lost, and every other message arrives exactly as without the
+    /// range (the draws are still made); a range covering everyone and a
+    /// distance loss that is 0 change nothing.
+    #[test]
+    fn out_of_range_messages_are_lost_and_the_rest_unchanged() {
+        let x = [0.0, 1.0, 5.0, 20.0];
+        let (none, c0) = round(&x, None, 3);
+        let range = |r| LinkModel {
+            range: Some(r),
+            loss_by_distance: None,
+        };
+        // At the range is in range (0 and 3 are 20 apart).
+        assert_eq!(round(&x, Some(range(20.0)), 3), (none.clone(), c0));
+        let zero = LinkModel {
+            range: None,
+            loss_by_distance: Some(DistanceLoss { d50: 1e6, width: 1.0 }),
+        };
+        assert_eq!(round(&x, Some(zero), 3), (none.clone(), c0));
+        let (cut, c) = round(&x, Some(range(6.0)), 3);
+        let far = |m: &(NodeId, NodeId, u64)| m.0.agent() == Some(3) || m.1.agent() == Some(3);
+        let kept: Vec<_> = none.iter().filter(|m| !far(m)).copied().collect();
+        assert_eq!(cut, kept);
+        assert!(none.len() > kept.len(), "some far message was delivered without the range");
+        assert_eq!(c.sent, c0.sent);
+        // Every far message not lost already is lost now: the delivered
+        // ones and the late ones (delays here can exceed h_max).
+        let far_delivered = (none.len() - kept.len()) as u64;
+        assert_eq!(c.delivered, c0.delivered - far_delivered);
+        assert!(c.late < c0.late, "a far late message became lost");
+        assert_eq!(c.lost, c0.lost + far_delivered + (c0.late - c.late));
+    }
+
+    /// The distance loss combines with the loss model's q as
+    /// 1 − (1 − q)(1 − p_d): q = 0.3 at p_d = 0.5 loses 65 %.
+    #[test]
+    fn distance_loss_combines_with_the_loss_model() {
+        let link = LinkModel {
+            range: None,
+            loss_by_distance: Some(DistanceLoss { d50: 5.0, width: 1.0 }),
+        };
+        let (_, c) = round(&[0.0, 5.0], Some(link), 20_000);
+        let rate = c.lost as f64 / c.sent as f64;
+        assert!((rate - 0.65).abs() < 0.01, "{rate}");
     }
 }

@@ -224,6 +224,7 @@ impl Topology for CentralUnit {
                     timeout: self.inbox.timeout(),
                     keep_late,
                     earliest: fleet.earliest(i, t),
+                    link_loss: 0.0,
                 };
                 net.send(t, k, i, UNIT, i, out);
                 self.sent += 1;

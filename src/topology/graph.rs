@@ -15,7 +15,7 @@
 //! validation.
 
 use super::neighbours::CellGrid;
-use super::peers::Peers;
+use super::peers::{Peers, Sends};
 use super::{Fleet, Setup, Topology, reject_foreign_settings};
 use crate::experiment::InputError;
 use crate::experiment::check::Check;
@@ -252,7 +252,7 @@ impl Topology for Graph {
             out: Vec::new(),
             held_off: Vec::new(),
             held: Vec::new(),
-            peers: Peers::new(setup),
+            peers: Peers::new(setup, model.link),
             n: usize::MAX,
         }
     }
@@ -278,9 +278,9 @@ impl Topology for Graph {
                 .binary_search(&i)
                 .unwrap_or(0)
         };
-        let send = |i: usize, mut o: crate::network::Out, timeouts: &[f64], net: &mut Net| {
+        let send = |i: usize, mut o: crate::network::Out, sends: &Sends, net: &mut Net| {
             for (e, &j) in out.iter().enumerate().take(out_off[i + 1]).skip(out_off[i]) {
-                o.timeout = timeouts[j];
+                sends.to(i, j, &mut o);
                 net.send(t, k, i, NodeId::of_agent(j as u32), e, o);
             }
         };

@@ -21,6 +21,7 @@ use crate::experiment::InputError;
 use crate::experiment::check::Check;
 use crate::network::fusion::{Fallback, Rule};
 use crate::network::{Msg, Net, NetworkModel};
+use crate::plant::MAX_AXES;
 use crate::protocol::delayed::Delayed;
 use crate::time::Time;
 use serde::{Deserialize, Serialize};
@@ -49,6 +50,9 @@ pub trait Fleet {
     fn earliest(&mut self, _i: usize, _t: Time) -> f64 {
         f64::NEG_INFINITY
     }
+    /// Agent i's position at `t` (zero beyond its axes), without changing
+    /// its state (for distance-dependent links, SPEC §16).
+    fn position(&self, i: usize, t: Time) -> [f64; MAX_AXES];
 }
 
 /// What a topology is built with besides its network model.
@@ -214,6 +218,14 @@ pub(crate) fn reject_foreign_settings(model: &NetworkModel, c: &Check) -> Result
         return Err(c.err(
             "network.decision",
             "only the central-unit topology has a decision mode",
+        ));
+    }
+    if model.link.is_some()
+        && !matches!(model.topology, TopologyKind::AllToAll | TopologyKind::Graph)
+    {
+        return Err(c.err(
+            "network.link",
+            "links depend on the distance between two agents: only the all-to-all and graph topologies have them (the central unit has no position)",
         ));
     }
     if model.graph.is_some() && model.topology != TopologyKind::Graph {

@@ -4,8 +4,11 @@
 //! A topology supplies only who holds which entry and whom each agent
 //! sends to.
 
+use super::neighbours::dist2;
 use super::{Fleet, Setup};
+use crate::network::link::LinkModel;
 use crate::network::{Msg, Net, Out};
+use crate::plant::MAX_AXES;
 use crate::protocol::delayed::{EtaRates, Inbox, Receipt, fallback_reset};
 use crate::time::Time;
 
@@ -20,16 +23,42 @@ pub(crate) struct Peers {
     rates: EtaRates,
     /// Every option at its default (the thesis protocol's fast path).
     thesis: bool,
+    /// Distance-dependent links (SPEC §16), and the agents' positions at
+    /// the current round's send time when there are some.
+    link: Option<LinkModel>,
+    positions: Vec<[f64; MAX_AXES]>,
+}
+
+/// What the sends of one round read besides the sender's [`Out`]: every
+/// receiver's timeout and, with links, every agent's position.
+pub(crate) struct Sends<'a> {
+    timeouts: &'a [f64],
+    link: Option<&'a LinkModel>,
+    positions: &'a [[f64; MAX_AXES]],
+}
+
+impl Sends<'_> {
+    /// Addresses sender i's message `out` to receiver j: j's timeout and
+    /// the link's loss between them.
+    #[inline(always)]
+    pub(crate) fn to(&self, i: usize, j: usize, out: &mut Out) {
+        out.timeout = self.timeouts[j];
+        if let Some(link) = self.link {
+            out.link_loss = link.loss(dist2(&self.positions[i], &self.positions[j]));
+        }
+    }
 }
 
 impl Peers {
-    pub(crate) fn new(setup: &Setup) -> Peers {
+    pub(crate) fn new(setup: &Setup, link: Option<LinkModel>) -> Peers {
         Peers {
             setup: *setup,
             inboxes: Vec::new(),
             timeouts: Vec::new(),
             rates: EtaRates::default(),
             thesis: setup.delayed.is_thesis(),
+            link,
+            positions: Vec::new(),
         }
     }
 
@@ -51,8 +80,8 @@ impl Peers {
     /// Round `k` at `t`: every inbox starts the round (timeout, fallback),
     /// then each listening agent in index order enters its own ETA at slot
     /// `own(i)`, applies it or sets its commit or timeout timer, and sends
-    /// it through `send(i, out, timeouts, net)` (`out.timeout` is to be set
-    /// per receiver from `timeouts`, indexed by agent).
+    /// it through `send(i, out, sends, net)` (`sends.to(i, j, &mut out)`
+    /// addresses it to each receiver j).
     pub(crate) fn round<F: Fleet>(
         &mut self,
         k: u32,
@@ -60,8 +89,13 @@ impl Peers {
         fleet: &mut F,
         net: &mut Net,
         own: impl Fn(usize) -> usize,
-        mut send: impl FnMut(usize, Out, &[f64], &mut Net),
+        mut send: impl FnMut(usize, Out, &Sends, &mut Net),
     ) {
+        if self.link.is_some() {
+            self.positions.clear();
+            self.positions
+                .extend((0..fleet.len()).map(|i| fleet.position(i, t)));
+        }
         let s = &self.setup;
         let policy = &s.delayed;
         for (r, inbox) in self.inboxes.iter_mut().enumerate() {
@@ -104,8 +138,14 @@ impl Peers {
                 timeout: s.h_max,
                 keep_late,
                 earliest,
+                link_loss: 0.0,
             };
-            send(i, out, &self.timeouts, net);
+            let sends = Sends {
+                timeouts: &self.timeouts,
+                link: self.link.as_ref(),
+                positions: &self.positions,
+            };
+            send(i, out, &sends, net);
         }
     }
 
@@ -180,7 +220,7 @@ impl Peers {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::network::NodeId;
     use crate::network::delay::DelayModel;
@@ -189,9 +229,13 @@ mod tests {
     use crate::protocol::NetState;
     use crate::protocol::delayed::Delayed;
 
-    struct Fake {
-        frozen: Vec<bool>,
-        proposed: Vec<(usize, f64)>,
+    /// A fleet of agents whose t_f and ETA are 20, with the given frozen
+    /// flags and fixed positions, recording the proposals it receives.
+    #[derive(Default)]
+    pub(crate) struct Fake {
+        pub(crate) frozen: Vec<bool>,
+        pub(crate) proposed: Vec<(usize, f64)>,
+        pub(crate) positions: Vec<[f64; MAX_AXES]>,
     }
 
     impl Fleet for Fake {
@@ -213,6 +257,9 @@ mod tests {
         fn propose(&mut self, i: usize, value: f64, _t: Time) {
             self.proposed.push((i, value));
         }
+        fn position(&self, i: usize, _t: Time) -> [f64; MAX_AXES] {
+            self.positions.get(i).copied().unwrap_or_default()
+        }
     }
 
     /// An accepted late message reaching a frozen receiver is ignored.
@@ -223,7 +270,7 @@ mod tests {
             late_accept: true,
             ..Delayed::default()
         };
-        let mut peers = Peers::new(&setup);
+        let mut peers = Peers::new(&setup, None);
         peers.reset(2, 20.0, |_| 2);
         let mut state = NetState::new(&LossModel::default());
         let delay = DelayModel::default();
@@ -245,7 +292,7 @@ mod tests {
         };
         let mut fleet = Fake {
             frozen: vec![false, true],
-            proposed: Vec::new(),
+            ..Fake::default()
         };
         peers.deliver(1, Some(0), &late, &mut fleet, &mut net);
         assert!(fleet.proposed.is_empty());

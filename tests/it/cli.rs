@@ -143,6 +143,22 @@ fn cases() -> Vec<(Case, &'static str)> {
             ),
             "`network.downlink_delay`",
         ),
+        (Set("network.link", json!({})), "`network.link`"),
+        (
+            Set("network.link", json!({"range": 0})),
+            "`network.link.range`",
+        ),
+        (
+            Set(
+                "network.link",
+                json!({"loss_by_distance": {"d50": 3, "width": 0}}),
+            ),
+            "`network.link.loss_by_distance.width`",
+        ),
+        (
+            Set("network.link", json!({"range": 5, "reach": 2})),
+            "`network.link.reach`",
+        ),
         (
             Set("disturbance.probability", json!(-0.1)),
             "`disturbance.probability`",

@@ -602,3 +602,50 @@ fn a_generated_fleet_fills_a_grid_row_by_row() {
         .unwrap_err();
     assert_eq!(err.path, "fleet.columns", "{err:?}");
 }
+
+/// SPEC §16 links end to end: a range covering the fleet and a distance
+/// loss that is 0 at every distance reproduce the run without links
+/// exactly; a range below the initial spacing cuts the messages of the
+/// far pair while they are apart (counted as lost; that the other links'
+/// draws are unchanged is the all-to-all unit test's); links
+/// are refused with the central unit, which has no position.
+#[test]
+fn links_by_distance_end_to_end() {
+    let base = "experiments/thesis-3.1.2-all-to-all.json";
+    let plain = run(&points(base, &[])[0], 40);
+    for link in [
+        r#"{"range": 10}"#,
+        r#"{"loss_by_distance": {"d50": 1e6, "width": 1}}"#,
+    ] {
+        assert_eq!(
+            plain,
+            run(&points(base, &[("network.link", link)])[0], 40),
+            "{link}"
+        );
+    }
+    // Agents start at 10, 15, 20: with range 7 the pair (10, 20) is out of
+    // range until they close in.
+    let cut = run(&points(base, &[("network.link", r#"{"range": 7}"#)])[0], 40);
+    let total = |m: &[rendezvous::metrics::RunMetrics],
+                 f: fn(&rendezvous::metrics::RunMetrics) -> u64|
+     -> u64 { m.iter().map(f).sum() };
+    assert!(total(&cut, |m| m.messages_lost) > total(&plain, |m| m.messages_lost) + 40);
+    for m in &cut {
+        assert_eq!(
+            m.messages_sent,
+            m.messages_delivered + m.messages_late + m.messages_lost
+        );
+    }
+    let err = rendezvous::experiment::Document::from_value(
+        {
+            let mut d = relocatable("experiments/thesis-3.1.2-central.json");
+            d["network"] = json!({"topology": "central-unit", "link": {"range": 5}});
+            d
+        },
+        "inline",
+        &crate::common::root(),
+    )
+    .and_then(|doc| doc.points().map(|_| ()))
+    .unwrap_err();
+    assert_eq!(err.path, "network.link", "{err:?}");
+}

@@ -4,7 +4,6 @@ use super::Loss;
 use crate::experiment::InputError;
 use crate::experiment::check::Check;
 use crate::rng::Stream;
-use rand::RngExt;
 use serde::{Deserialize, Serialize};
 
 /// Independent losses.
@@ -19,8 +18,8 @@ pub struct Bernoulli {
 impl Loss for Bernoulli {
     fn reset(&mut self, _links: usize) {}
     #[inline]
-    fn lost(&mut self, rng: &mut Stream, _link: usize) -> bool {
-        rng.random::<f64>() < self.p
+    fn step(&mut self, _rng: &mut Stream, _link: usize) -> f64 {
+        self.p
     }
     fn mean_loss(&self) -> f64 {
         self.p

@@ -36,7 +36,7 @@ impl Loss for GilbertElliott {
         self.bad.clear();
         self.bad.resize(links, false);
     }
-    fn lost(&mut self, rng: &mut Stream, link: usize) -> bool {
+    fn step(&mut self, rng: &mut Stream, link: usize) -> f64 {
         let mut bad = self.bad.get(link).copied().unwrap_or(false);
         let u: f64 = rng.random();
         if bad {
@@ -49,8 +49,7 @@ impl Loss for GilbertElliott {
         if let Some(b) = self.bad.get_mut(link) {
             *b = bad;
         }
-        let q = if bad { self.loss_bad } else { self.loss_good };
-        rng.random::<f64>() < q
+        if bad { self.loss_bad } else { self.loss_good }
     }
     fn mean_loss(&self) -> f64 {
         let s = self.p_good_bad + self.p_bad_good;

@@ -10,13 +10,16 @@ use crate::experiment::InputError;
 use crate::experiment::check::Check;
 use crate::registry::tagged_models;
 use crate::rng::Stream;
+use rand::RngExt;
 
 /// A loss model with its per-run state.
 pub trait Loss {
     /// Prepares a run over `links` links (a stateful model resets its state).
     fn reset(&mut self, links: usize);
-    /// Whether the next message on `link` is lost (consumes the model's draws).
-    fn lost(&mut self, rng: &mut Stream, link: usize) -> bool;
+    /// The next message on `link`'s loss probability q, after the model's
+    /// own draws (a state transition); [`LossModel::lost`] then draws the
+    /// message's loss uniform.
+    fn step(&mut self, rng: &mut Stream, link: usize) -> f64;
     /// The long-run loss probability.
     fn mean_loss(&self) -> f64;
     /// Checks the parameters; `path` is the model's JSON path.
@@ -30,6 +33,23 @@ tagged_models! {
         Bernoulli(bernoulli::Bernoulli) = "bernoulli",
         /// Bursty per-link losses.
         GilbertElliott(gilbert_elliott::GilbertElliott) = "gilbert-elliott",
+    }
+}
+
+impl LossModel {
+    /// Whether the next message on `link` is lost: the model's draws, then
+    /// one loss uniform u, lost iff u < 1 − (1 − q)(1 − p_link) with
+    /// p_link the link's own loss probability (SPEC §16; 0 without a link
+    /// model, which leaves u < q exactly, 1 out of range).
+    #[inline]
+    pub fn lost(&mut self, rng: &mut Stream, link: usize, p_link: f64) -> bool {
+        let q = self.get_mut().step(rng, link);
+        let u: f64 = rng.random();
+        if p_link == 0.0 {
+            return u < q;
+        }
+        // q + p(1 − q) is 1 − (1 − q)(1 − p).
+        p_link >= 1.0 || u < q + p_link * (1.0 - q)
     }
 }
 
@@ -61,7 +81,7 @@ mod tests {
             m.get_mut().reset(1);
             let mut rng = stream(3, k as u64, Purpose::Network, 0);
             let n = 200_000;
-            let lost = (0..n).filter(|_| m.get_mut().lost(&mut rng, 0)).count();
+            let lost = (0..n).filter(|_| m.lost(&mut rng, 0, 0.0)).count();
             let rate = lost as f64 / n as f64;
             let expect = m.get().mean_loss();
             assert!((rate - expect).abs() < 0.01, "{m:?}: {rate} vs {expect}");
