@@ -236,6 +236,9 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
     if let Some(link) = &net.link {
         link.validate(&c, "network.link")?;
     }
+    if let Some(medium) = &net.medium {
+        medium.validate(&c, "network.medium", count, dc)?;
+    }
     e.disturbance.get().validate(&c, "disturbance")?;
     let limits = match &e.actuation {
         Some(cfg) => Some(Limits::validate(cfg, &c)?),

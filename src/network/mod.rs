@@ -5,6 +5,7 @@
 //! * [`loss`] — loss models, one file each; stateful ones own their state.
 //! * [`fusion`] — fusion tables and rules (SPEC §4).
 //! * [`link`] — range and distance loss of agent-to-agent links (SPEC §16).
+//! * [`medium`] — ideal, shared and TDMA media (SPEC §16).
 //!
 //! A message is classified when it is sent (lost, late, delivered); only
 //! delivered messages are scheduled. The network owns its random stream and
@@ -15,6 +16,7 @@ pub mod delay;
 pub mod fusion;
 pub mod link;
 pub mod loss;
+pub mod medium;
 
 use crate::kernel::streams::{Keyed, Streams};
 use crate::kernel::{Key, Kind};
@@ -63,6 +65,9 @@ pub struct NetworkModel {
     /// Distance-dependent links (all-to-all and graph topologies).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub link: Option<link::LinkModel>,
+    /// The medium, default `ideal`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub medium: Option<medium::Medium>,
 }
 
 /// A node of the network: an agent, or an infrastructure node (the
@@ -262,6 +267,8 @@ pub struct Net<'a> {
     pub(crate) streams: &'a mut Streams<Msg>,
     /// Timers the handler asks for, applied after it returns.
     pub(crate) timers: &'a mut Vec<TimerRequest>,
+    /// The medium's state.
+    pub(crate) channel: &'a mut medium::Channel,
 }
 
 impl Net<'_> {
@@ -273,8 +280,8 @@ impl Net<'_> {
 
     /// Sends a counted message from agent `from` to `to` on link `link` at
     /// time `t` in round `round`: one loss draw then one delay draw (always
-    /// both, SPEC §4), classified as lost, late (later than `out.timeout`)
-    /// or delivered; delivered ones are queued, and late ones too when
+    /// both, SPEC §4), then the medium's wait, classified as lost, late
+    /// (wait + delay later than `out.timeout`) or delivered; delivered ones are queued, and late ones too when
     /// `out.keep_late`.
     #[inline(always)]
     pub fn send(&mut self, t: Time, round: u32, from: usize, to: NodeId, link: usize, out: Out) {
@@ -287,6 +294,10 @@ impl Net<'_> {
                 to: to.agent(),
             },
         );
+        // Waiting for the medium counts against the timeout, and a lost
+        // message occupies a shared channel too (SPEC §16).
+        let wait = self.channel.wait(t.0, from);
+        let h = h.map(|h| wait + h);
         self.counters.sent += 1;
         let (h, late) = match h {
             _ if lost => return self.counters.lost += 1,

@@ -20,6 +20,7 @@ use crate::kernel::Queue;
 use crate::kernel::streams::Streams;
 use crate::network::delay::DelayModel;
 use crate::network::loss::LossModel;
+use crate::network::medium::{Channel, Medium};
 use crate::network::{Counters, Msg, Net, TimerRequest};
 use crate::rng::{Purpose, Stream, stream};
 use crate::time::Time;
@@ -44,22 +45,28 @@ pub(crate) struct NetState {
     pub(crate) counters: Counters,
     pub(crate) streams: Streams<Msg>,
     pub(crate) timers: Vec<TimerRequest>,
+    pub(crate) channel: Channel,
 }
 
 impl NetState {
-    pub(crate) fn new(loss: &LossModel) -> NetState {
+    /// The state of a network with loss model `loss` and `medium`, whose
+    /// TDMA frames start at `t0`.
+    pub(crate) fn new(loss: &LossModel, medium: Medium, t0: f64) -> NetState {
         NetState {
             loss: loss.clone(),
             rng: stream(0, 0, Purpose::Network, 0),
             counters: Counters::default(),
             streams: Streams::default(),
             timers: Vec::new(),
+            channel: Channel::new(medium, t0),
         }
     }
 
-    /// Resets for a run with the given stream over `links` links.
-    pub(crate) fn reset(&mut self, rng: Stream, links: usize) {
+    /// Resets for a run of `agents` agents with the given stream over
+    /// `links` links.
+    pub(crate) fn reset(&mut self, rng: Stream, links: usize, agents: usize) {
         self.rng = rng;
+        self.channel.reset(agents);
         self.loss.get_mut().reset(links);
         self.counters = Counters::default();
         self.streams.clear();
@@ -76,6 +83,7 @@ impl NetState {
             counters: &mut self.counters,
             streams: &mut self.streams,
             timers: &mut self.timers,
+            channel: &mut self.channel,
         }
     }
 

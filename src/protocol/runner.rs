@@ -212,7 +212,11 @@ impl<'a> Runner<'a> {
             sc,
             agents: Vec::new(),
             queue: Queue::new(),
-            net: NetState::new(&sc.network.loss),
+            net: NetState::new(
+                &sc.network.loss,
+                sc.network.medium.unwrap_or_default(),
+                sc.clock.t0,
+            ),
             topology: AnyTopology::new(&sc.network, &sc.topology_setup()),
             estimator: AnyEstimator::new(sc.estimator, &sc.estimator_setup()),
             dist_rngs: Vec::new(),
@@ -258,8 +262,11 @@ impl<'a> Runner<'a> {
             }
         }
         let links = self.topology.links(n_agents);
-        self.net
-            .reset(stream(id.seed, id.run, Purpose::Network, 0), links);
+        self.net.reset(
+            stream(id.seed, id.run, Purpose::Network, 0),
+            links,
+            n_agents,
+        );
         self.first_arrival = None;
         self.miss.clear();
         self.miss.resize(n_agents, 0.0);

@@ -85,6 +85,7 @@ mod tests {
     use crate::network::delay::DelayModel;
     use crate::network::link::{DistanceLoss, LinkModel};
     use crate::network::loss::{LossModel, bernoulli::Bernoulli};
+    use crate::network::medium::Medium;
     use crate::network::fusion::{Fallback, Rule};
     use crate::protocol::NetState;
     use crate::rng::{Purpose, stream};
@@ -100,16 +101,23 @@ mod tests {
             link,
             ..NetworkModel::default()
         };
+        rounds_of(&model, x.len(), rounds, x)
+    }
+
+    /// `rounds` rounds (Δc = 4) of all-to-all over `n` agents at `x` (on
+    /// axis 0, or all at 0) under `model`, with h_max 0.6.
+    fn rounds_of(model: &NetworkModel, n: usize, rounds: u32, x: &[f64]) -> (Vec<(NodeId, NodeId, u64)>, crate::network::Counters) {
+        let model = model.clone();
         let setup = Setup::thesis(Rule::Min, Fallback::LastReceived, 0.6);
         let mut topo = AllToAll::new(&model, &setup);
-        topo.reset(x.len(), 20.0);
+        topo.reset(n, 20.0);
         let mut fleet = Fake {
-            frozen: vec![false; x.len()],
+            frozen: vec![false; n],
             positions: x.iter().map(|&p| [p, 0.0, 0.0]).collect(),
             ..Fake::default()
         };
-        let mut state = NetState::new(&model.loss);
-        state.reset(stream(5, 0, Purpose::Network, 0), x.len() * x.len());
+        let mut state = NetState::new(&model.loss, model.medium.unwrap_or_default(), 0.0);
+        state.reset(stream(5, 0, Purpose::Network, 0), n * n, n);
         let delay: DelayModel = model.delay.clone();
         let mut net = state.net(&delay, 0.6);
         for k in 1..=rounds {
@@ -164,5 +172,53 @@ mod tests {
         let (_, c) = round(&[0.0, 5.0], Some(link), 20_000);
         let rate = c.lost as f64 / c.sent as f64;
         assert!((rate - 0.65).abs() < 0.01, "{rate}");
+    }
+
+    /// SPEC §16 shared medium: with no delay, the n-th message of a
+    /// round's burst (send order) arrives no earlier than n/R after the
+    /// send; a rate beyond any burst is the ideal medium exactly; late
+    /// messages appear once the burst outlasts h_max.
+    #[test]
+    fn a_shared_medium_queues_each_round_in_send_order() {
+        let quiet = NetworkModel::default();
+        let shared = |rate: f64| NetworkModel {
+            medium: Some(Medium::Shared { rate }),
+            ..NetworkModel::default()
+        };
+        // 6 agents: 30 messages a round.
+        let (ideal, c0) = rounds_of(&quiet, 6, 1, &[]);
+        assert_eq!(rounds_of(&shared(1e300), 6, 1, &[]), (ideal, c0));
+        let (sent, c) = rounds_of(&shared(100.0), 6, 1, &[]);
+        assert_eq!(c.delivered, 30);
+        for (n, m) in sent.iter().enumerate() {
+            let delay = f64::from_bits(m.2) - 4.0;
+            assert!(delay >= (n + 1) as f64 / 100.0 * (1.0 - 1e-12), "message {n}: {delay}");
+            assert!((delay - (n + 1) as f64 / 100.0).abs() < 1e-12);
+        }
+        // At R = 40 the burst takes 0.75 s: 6 of the 30 exceed h_max 0.6.
+        let (_, c) = rounds_of(&shared(40.0), 6, 1, &[]);
+        assert_eq!((c.delivered, c.late), (24, 6));
+    }
+
+    /// SPEC §16 TDMA: every message leaves at the start of its sender's
+    /// own next slot (no delay here, so it arrives then), and no two
+    /// agents' slots overlap.
+    #[test]
+    fn tdma_messages_leave_in_their_senders_slots() {
+        let tdma = NetworkModel {
+            medium: Some(Medium::Tdma { slot: 0.05 }),
+            ..NetworkModel::default()
+        };
+        let (sent, c) = rounds_of(&tdma, 5, 3, &[]);
+        assert_eq!(c.delivered, 60);
+        for m in &sent {
+            let at = f64::from_bits(m.2);
+            let slot = at / 0.05;
+            assert!((slot - slot.round()).abs() < 1e-9, "{at}");
+            assert_eq!(slot.round() as usize % 5, m.1.agent().unwrap(), "{m:?}");
+            // Round k sends at 4k; the wait is under one frame of 0.25 s.
+            let send = (at / 4.0).floor() * 4.0;
+            assert!(at >= send && at - send < 0.25, "{at}");
+        }
     }
 }

@@ -228,6 +228,16 @@ pub(crate) fn reject_foreign_settings(model: &NetworkModel, c: &Check) -> Result
             "links depend on the distance between two agents: only the all-to-all and graph topologies have them (the central unit has no position)",
         ));
     }
+    if model
+        .medium
+        .is_some_and(|m| m != crate::network::medium::Medium::Ideal)
+        && model.topology == TopologyKind::None
+    {
+        return Err(c.err(
+            "network.medium",
+            "topology \"none\" sends no messages: it has no medium",
+        ));
+    }
     if model.graph.is_some() && model.topology != TopologyKind::Graph {
         return Err(c.err(
             "network.graph",

@@ -272,7 +272,7 @@ pub(crate) mod tests {
         };
         let mut peers = Peers::new(&setup, None);
         peers.reset(2, 20.0, |_| 2);
-        let mut state = NetState::new(&LossModel::default());
+        let mut state = NetState::new(&LossModel::default(), Default::default(), 0.0);
         let delay = DelayModel::default();
         let mut net = state.net(&delay, 0.5);
         let late = Msg {

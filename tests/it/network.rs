@@ -649,3 +649,45 @@ fn links_by_distance_end_to_end() {
     .unwrap_err();
     assert_eq!(err.path, "network.link", "{err:?}");
 }
+
+/// SPEC §16 media end to end: a shared channel of 10³⁰⁰ messages/s is
+/// the ideal medium bit for bit; in the shipped sweeps success falls from
+/// the ample end to the saturated end; a TDMA frame longer than Δc is
+/// refused.
+#[test]
+fn media_end_to_end() {
+    let base = "experiments/thesis-3.1.2-all-to-all.json";
+    let plain = run(&points(base, &[])[0], 40);
+    let fast = points(
+        base,
+        &[("network.medium", r#"{"model": "shared", "rate": 1e300}"#)],
+    );
+    assert_eq!(plain, run(&fast[0], 40));
+    for file in [
+        "experiments/medium-shared-all-to-all-30.json",
+        "experiments/medium-tdma-all-to-all-30.json",
+    ] {
+        let p = points(file, &[]);
+        let success =
+            |m: Vec<rendezvous::metrics::RunMetrics>| m.iter().filter(|m| m.success).count();
+        let (ample, saturated) = (success(run(&p[0], 60)), success(run(&p[p.len() - 1], 60)));
+        assert!(
+            ample >= 45 && saturated <= 15,
+            "{file}: {ample} vs {saturated} of 60"
+        );
+    }
+    let err = rendezvous::experiment::Document::from_value(
+        {
+            let mut d = relocatable(base);
+            d["network"] =
+                json!({"topology": "all-to-all", "medium": {"model": "tdma", "slot": 1.5}});
+            d
+        },
+        "inline",
+        &crate::common::root(),
+    )
+    .and_then(|doc| doc.points().map(|_| ()))
+    .unwrap_err();
+    assert_eq!(err.path, "network.medium.slot", "{err:?}");
+    assert!(err.to_string().contains("Δc"), "{err}");
+}
