@@ -108,7 +108,18 @@ impl ScenarioBuilder {
 
     /// Fusion rule and fallback.
     pub fn fusion(mut self, rule: Rule, fallback: Fallback) -> Self {
-        self.doc.protocol.fusion = FusionCfg { rule, fallback };
+        self.doc.protocol.fusion = FusionCfg {
+            rule,
+            fallback,
+            epsilon: None,
+        };
+        self
+    }
+
+    /// Consensus fusion with gain ε (SPEC §16).
+    pub fn consensus(mut self, epsilon: f64) -> Self {
+        self.doc.protocol.fusion.rule = Rule::Consensus;
+        self.doc.protocol.fusion.epsilon = Some(epsilon);
         self
     }
 

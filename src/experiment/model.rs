@@ -114,6 +114,9 @@ pub struct FusionCfg {
     /// Fallback, default `last-received`.
     #[serde(default)]
     pub fallback: Fallback,
+    /// The consensus gain ε (rule `consensus` only; 0 < ε·deg < 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub epsilon: Option<f64>,
 }
 
 /// Protocol parameters (SPEC §3).

@@ -5,16 +5,19 @@
 
 use super::check::Check;
 use super::dynamics::{self, Horizons};
-use super::model::ExperimentDoc;
+use super::model::{ExperimentDoc, FusionCfg};
 use super::scenario::{Batch, Scenario};
 use super::{Document, InputError, defaults};
 use crate::actuation::limits::Limits;
 use crate::estimate::Setup;
+use crate::network::NetworkModel;
 use crate::network::delay::LinkShape;
+use crate::network::fusion::Rule;
 use crate::plant::chain::MAX_ORDER;
 use crate::plant::{AnyPlant, AnyState, MAX_AXES, Plant};
 use crate::protocol::delayed::Delayed;
 use crate::time::Clock;
+use crate::topology::TopologyKind;
 
 /// Largest fleet.
 pub const MAX_AGENTS: usize = 1_000_000;
@@ -186,7 +189,8 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
         }
         None => dc,
     };
-    let delayed = Delayed::validate(&p.delayed, &c, h_max, m.map(|m| m as f64 * du))?;
+    let mut delayed = Delayed::validate(&p.delayed, &c, h_max, m.map(|m| m as f64 * du))?;
+    delayed.consensus = consensus(&p.fusion, &c, net, &delayed)?;
     if delayed.commit.is_some() && net.decision.is_some() {
         return Err(c.err(
             "protocol.delayed.commit",
@@ -213,6 +217,19 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
             spec.resolve(&positions)
                 .map_err(|e| c.err("network.graph", e))?,
         );
+    }
+    if let Some(eps) = delayed.consensus {
+        // deg: the entries an agent holds (itself and its in-neighbours).
+        let deg = match &network.graph {
+            Some(g) => g.max_held(count),
+            None => count,
+        };
+        if !(eps * (deg as f64) < 1.0) {
+            return Err(c.err(
+                "protocol.fusion.epsilon",
+                format!("expected 0 < ε·deg < 1 (a convex update), with deg = {deg} entries at the best-connected agent: ε < {}", 1.0 / deg as f64),
+            ));
+        }
     }
 
     // Target.
@@ -394,5 +411,42 @@ fn agents(
                 })
                 .collect())
         }
+    }
+}
+
+/// The consensus gain ε of `fusion` (SPEC §16), `None` for the other
+/// rules; ε·deg < 1 is checked once the graph is known.
+fn consensus(
+    fusion: &FusionCfg,
+    c: &Check,
+    net: &NetworkModel,
+    delayed: &Delayed,
+) -> Result<Option<f64>, InputError> {
+    match (fusion.rule, fusion.epsilon) {
+        (Rule::Consensus, None) => Err(c.err(
+            "protocol.fusion.epsilon",
+            "missing: the consensus rule needs its gain, e.g. \"epsilon\": 0.1",
+        )),
+        (Rule::Consensus, Some(eps)) => {
+            c.positive("protocol.fusion.epsilon", eps)?;
+            if !matches!(net.topology, TopologyKind::AllToAll | TopologyKind::Graph) {
+                return Err(c.err(
+                    "protocol.fusion.rule",
+                    "consensus runs between peers: use the all-to-all or graph topology",
+                ));
+            }
+            if delayed.predict {
+                return Err(c.err(
+                    "protocol.delayed.missing",
+                    "consensus sums only the entries refreshed this round: predicting the others has no effect",
+                ));
+            }
+            Ok(Some(eps))
+        }
+        (_, Some(_)) => Err(c.err(
+            "protocol.fusion.epsilon",
+            "only the consensus rule has a gain ε",
+        )),
+        (_, None) => Ok(None),
     }
 }

@@ -6,6 +6,7 @@
 //! | `max` | largest entry (thesis eq. 2.5) |
 //! | `median` | lower median, sorted[(N−1) div 2] |
 //! | `mean` | sum in index order / N |
+//! | `consensus` | t_f + ε·Σ_{refreshed j}(K[j] − t_f), at the commit instant only (SPEC §16) |
 //!
 //! Min and max are maintained incrementally (O(1) per update unless the
 //! current extreme is overwritten by a worse value), so an all-to-all round
@@ -30,6 +31,9 @@ pub enum Rule {
     Median,
     /// Arithmetic mean.
     Mean,
+    /// Coordination-variable consensus (SPEC §16, `fusion.epsilon` ε):
+    /// applied once a round at the commit instant, never on arrival.
+    Consensus,
 }
 
 /// What a table entry holds when no timely message arrived.
@@ -136,6 +140,26 @@ impl Table {
                 }
                 self.v.iter().sum::<f64>() / self.v.len() as f64
             }
+            // Needs the receiver's t_f and what was refreshed: see
+            // [`Table::consensus`]; nothing applies this (NaN is never
+            // proposed).
+            Rule::Consensus => f64::NAN,
+        }
+    }
+
+    /// The consensus update t_f + ε·Σ_{j refreshed}(K[j] − t_f), summed in
+    /// index order over the entries for which `refreshed(j)`, raised to the
+    /// largest earliest arrival when limited (SPEC §16, §14).
+    pub fn consensus(&self, tf: f64, epsilon: f64, refreshed: impl Fn(usize) -> bool) -> f64 {
+        let sum: f64 = (0..self.v.len())
+            .filter(|&j| refreshed(j))
+            .map(|j| self.v[j] - tf)
+            .sum();
+        let f = tf + epsilon * sum;
+        if self.floor.is_empty() {
+            f
+        } else {
+            f.max(self.floor_max)
         }
     }
 
@@ -166,7 +190,7 @@ impl Table {
                 let to = self.sorted.partition_point(|x| x.total_cmp(&value).is_lt());
                 self.sorted.insert(to, value);
             }
-            Rule::Mean => {}
+            Rule::Mean | Rule::Consensus => {}
         }
         self.fused()
     }
@@ -212,6 +236,42 @@ mod tests {
         }
     }
 
+    /// With ε·deg < 1 the consensus update is a convex combination of t_f
+    /// and the refreshed entries: it stays inside their range (SPEC §16).
+    #[test]
+    fn a_convex_consensus_step_stays_inside_the_values() {
+        let mut state = 11u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for case in 0..2000 {
+            let n = 1 + case % 9;
+            let mut t = Table::new(n, 20.0, Rule::Consensus);
+            for i in 0..n {
+                t.set(i, 10.0 + 20.0 * next());
+            }
+            let fresh: Vec<bool> = (0..n).map(|_| next() < 0.6).collect();
+            let tf = 10.0 + 20.0 * next();
+            // Up to the largest gain allowed, 1/deg (exclusive).
+            let eps = next() * (1.0 - 1e-9) / n as f64;
+            let f = t.consensus(tf, eps, |j| fresh[j]);
+            let vals: Vec<f64> = (0..n)
+                .filter(|&j| fresh[j])
+                .map(|j| t.entries()[j])
+                .chain([tf])
+                .collect();
+            let lo = vals.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            assert!(
+                f >= lo - 1e-12 && f <= hi + 1e-12,
+                "{f} outside [{lo}, {hi}]"
+            );
+        }
+    }
+
     /// The incremental rules agree with recomputing F from scratch after
     /// every update (a slow, obviously-correct reference).
     #[test]
@@ -243,6 +303,7 @@ mod tests {
                         Rule::Max => sorted[n - 1],
                         Rule::Median => sorted[(n - 1) / 2],
                         Rule::Mean => t.entries().iter().sum::<f64>() / n as f64,
+                        Rule::Consensus => unreachable!("not in the list"),
                     };
                     assert_eq!(got, expect, "{rule:?} n={n} step {step}");
                 }

@@ -161,6 +161,11 @@ pub struct Delayed {
     pub predict: bool,
     /// Adaptive timeout: (quantile, window, upper bound min(b, Δc)).
     pub adaptive: Option<(f64, usize, f64)>,
+    /// Consensus fusion with gain ε (SPEC §16): values are applied only
+    /// at the commit instant (t_k + d, or the timeout under immediate
+    /// commit), as the consensus update over the entries refreshed this
+    /// round.
+    pub consensus: Option<f64>,
 }
 
 impl Delayed {
@@ -265,9 +270,24 @@ impl Delayed {
     }
 
     /// Whether receivers track each entry's round (late messages must not
-    /// replace newer entries; predictions need to know what is fresh).
+    /// replace newer entries; predictions and consensus need to know what
+    /// is fresh).
     fn tracks_rounds(&self) -> bool {
-        self.late_accept || self.predict
+        self.late_accept || self.predict || self.consensus.is_some()
+    }
+
+    /// Whether values wait for a commit instant instead of applying when
+    /// fused.
+    #[inline]
+    pub fn defers(&self) -> bool {
+        self.commit.is_some() || self.consensus.is_some()
+    }
+
+    /// The commit instant's offset from t_k for a receiver whose timeout
+    /// this round is `timeout` (`None`: immediate commit, no consensus).
+    #[inline]
+    pub fn commit_after(&self, timeout: f64) -> Option<f64> {
+        self.commit.or(self.consensus.map(|_| timeout))
     }
 }
 
@@ -378,7 +398,7 @@ impl Inbox {
     ) {
         self.k = k;
         self.t_k = t_k;
-        self.committed = policy.commit.is_none();
+        self.committed = !policy.defers();
         self.skipped = false;
         if let Some((q, _, cap)) = policy.adaptive
             && !self.window.is_empty()
@@ -445,7 +465,7 @@ impl Inbox {
             sent_at: self.t_k,
         };
         let fused = self.enter(slot, last, earliest, self.k, policy);
-        policy.commit.is_none().then_some(fused)
+        (!policy.defers()).then_some(fused)
     }
 
     /// Skips this round (the receiver would be frozen at its commit
@@ -481,7 +501,9 @@ impl Inbox {
         if msg.late {
             counters.late_applied += 1;
         }
-        if msg.round == self.k && (!self.committed || self.skipped) {
+        // Consensus applies only at commit instants.
+        if policy.consensus.is_some() || (msg.round == self.k && (!self.committed || self.skipped))
+        {
             Receipt::Waiting
         } else {
             Receipt::Apply(fused)
@@ -489,12 +511,23 @@ impl Inbox {
     }
 
     /// The commit (or, under immediate commit, the timeout) of the current
-    /// round: predicts the entries not refreshed this round (`predict`,
-    /// skipping senders for which `gone(slot)`), marks the round committed
-    /// and returns F(K). `None` when the commit was skipped.
-    pub fn commit(&mut self, policy: &Delayed, gone: impl Fn(usize) -> bool) -> Option<f64> {
-        if policy.commit.is_some() && self.committed {
+    /// round of a receiver whose t_f is `tf`: predicts the entries not
+    /// refreshed this round (`predict`, skipping senders for which
+    /// `gone(slot)`), marks the round committed and returns F(K), or the
+    /// consensus update. `None` when the commit was skipped.
+    pub fn commit(
+        &mut self,
+        policy: &Delayed,
+        tf: f64,
+        gone: impl Fn(usize) -> bool,
+    ) -> Option<f64> {
+        if policy.defers() && self.committed {
             return None;
+        }
+        if let Some(eps) = policy.consensus {
+            self.committed = true;
+            let (rounds, k) = (&self.rounds, self.k);
+            return Some(self.table.consensus(tf, eps, |j| rounds[j] == k));
         }
         if policy.predict {
             let at = self.t_k + policy.commit.unwrap_or(self.timeout);
@@ -623,7 +656,7 @@ mod tests {
             let m = msg(0, 2, 4.0, 4.0 + d, eta(4.0), rho, false);
             // Arrives exactly at the commit instant: waits for it.
             assert_eq!(inbox.receive(0, &m, &policy, &mut c), Receipt::Waiting);
-            assert_eq!(inbox.commit(&policy, |_| false), Some(eta(4.0 + d)));
+            assert_eq!(inbox.commit(&policy, 20.0, |_| false), Some(eta(4.0 + d)));
             values.push(inbox.table.entries()[0]);
         }
         assert!((values[0] - eta(4.0 + d)).abs() < 1e-12);
@@ -647,12 +680,12 @@ mod tests {
             let m = msg(s, 1, 2.0, 2.1, 10.0, -0.5, false);
             inbox.receive(s as usize, &m, &policy, &mut c);
         }
-        inbox.commit(&policy, |_| false);
+        inbox.commit(&policy, 20.0, |_| false);
         inbox.begin_round(2, 4.0, &policy, 0.5, None);
         let m = msg(0, 2, 4.0, 4.1, 9.0, -0.5, false);
         inbox.receive(0, &m, &policy, &mut c);
         // Sender 2 has arrived: not predicted.
-        inbox.commit(&policy, |s| s == 2);
+        inbox.commit(&policy, 20.0, |s| s == 2);
         // Entry 1: 10 − 0.5 × (4 + 1 − 2) = 8.5.
         assert_eq!(inbox.table.entries(), &[9.0, 8.5, 10.0]);
     }

@@ -124,6 +124,12 @@ pub fn parse(text: &str, file: &str) -> Result<FuseInput, InputError> {
             "expected central-unit or all-to-all".into(),
         ));
     }
+    if input.rule == Rule::Consensus {
+        return Err(err(
+            "rule".into(),
+            "fuse replays the rules applied on arrival (min, max, median, mean); consensus is applied at commit instants".into(),
+        ));
+    }
     if !(input.h_max.is_finite() && input.h_max > 0.0) {
         return Err(err("h_max".into(), "expected a finite number > 0".into()));
     }

@@ -290,7 +290,9 @@ impl Topology for CentralUnit {
             return;
         }
         let policy = self.setup.delayed;
-        self.inbox.commit(&policy, |s| !fleet.en_route(s));
+        // (No consensus here: validation refuses it, so the t_f argument
+        // is unused.)
+        self.inbox.commit(&policy, f64::NAN, |s| !fleet.en_route(s));
         self.decide(t, fleet, net);
     }
 }

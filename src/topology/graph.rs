@@ -112,6 +112,16 @@ impl GraphSpec {
         })
     }
 
+    /// The most entries an agent of a fleet of `n` holds: itself and its
+    /// in-neighbours.
+    pub fn max_held(&self, n: usize) -> usize {
+        let mut held = vec![1usize; n];
+        for (_, j) in self.arcs(n) {
+            held[j] += 1;
+        }
+        held.into_iter().max().unwrap_or(1)
+    }
+
     /// Directed edges (sender, receiver), sorted and without duplicates.
     fn arcs(&self, n: usize) -> Vec<(usize, usize)> {
         let mut arcs = Vec::new();

@@ -125,7 +125,7 @@ impl Peers {
                 }
                 // The freeze rule: an agent that would be frozen at its
                 // commit instant skips the round.
-                None => match policy.commit {
+                None => match policy.commit_after(inbox.timeout()) {
                     Some(d) if t.0 + d < fleet.tf(i) - s.t_freeze => {
                         net.set_timer(i as u32, i as u32, Time(t.0 + d));
                     }
@@ -213,7 +213,8 @@ impl Peers {
             return;
         }
         let policy = &self.setup.delayed;
-        if let Some(fused) = self.inboxes[r].commit(policy, |s| !fleet.en_route(sender(s))) {
+        let tf = fleet.tf(r);
+        if let Some(fused) = self.inboxes[r].commit(policy, tf, |s| !fleet.en_route(sender(s))) {
             fleet.propose(r, fused, t);
         }
     }
@@ -236,6 +237,8 @@ pub(crate) mod tests {
         pub(crate) frozen: Vec<bool>,
         pub(crate) proposed: Vec<(usize, f64)>,
         pub(crate) positions: Vec<[f64; MAX_AXES]>,
+        /// Per-agent ETAs (20 where missing).
+        pub(crate) etas: Vec<f64>,
     }
 
     impl Fleet for Fake {
@@ -251,8 +254,8 @@ pub(crate) mod tests {
         fn tf(&self, _i: usize) -> f64 {
             20.0
         }
-        fn eta(&mut self, _i: usize, _k: u32, _t: Time) -> f64 {
-            20.0
+        fn eta(&mut self, i: usize, _k: u32, _t: Time) -> f64 {
+            self.etas.get(i).copied().unwrap_or(20.0)
         }
         fn propose(&mut self, i: usize, value: f64, _t: Time) {
             self.proposed.push((i, value));
@@ -301,5 +304,61 @@ pub(crate) mod tests {
         peers.deliver(1, Some(0), &late, &mut fleet, &mut net);
         assert_eq!(fleet.proposed, vec![(1, 12.0)]);
         assert_eq!(net.counters().late_applied, 1);
+    }
+
+    /// Consensus (SPEC §16): arrivals only refresh entries; at the commit
+    /// instant (the timeout under immediate commit) the agent moves by
+    /// ε·Σ(K[j] − t_f) over the entries refreshed this round, its own ETA
+    /// included, and entries not refreshed count nothing.
+    #[test]
+    fn consensus_applies_once_a_round_over_the_refreshed_entries() {
+        let mut setup = Setup::thesis(Rule::Consensus, Fallback::LastReceived, 0.5);
+        setup.delayed.consensus = Some(0.2);
+        let mut peers = Peers::new(&setup, None);
+        peers.reset(3, 20.0, |_| 3);
+        let mut state = NetState::new(&LossModel::default(), Default::default(), 0.0);
+        let delay = DelayModel::default();
+        let mut net = state.net(&delay, 0.5);
+        let mut fleet = Fake {
+            frozen: vec![false; 3],
+            etas: vec![19.0, 25.0, 21.0],
+            ..Fake::default()
+        };
+        peers.round(1, Time(4.0), &mut fleet, &mut net, |i| i, |_, _, _, _| {});
+        assert!(fleet.proposed.is_empty(), "nothing applies at the round");
+        assert!(
+            net.timers.contains(&(2, 2, Some(Time(4.5)))),
+            "{:?}",
+            net.timers
+        );
+        let msg = Msg {
+            time: Time(4.2),
+            seq: 0,
+            to: NodeId::of_agent(2),
+            sender: NodeId::of_agent(0),
+            origin: NodeId::of_agent(0),
+            round: 1,
+            sent_at: Time(4.0),
+            rho: 0.0,
+            hops: 1,
+            late: false,
+            stamp: 0,
+            value: 18.0,
+            earliest: f64::NEG_INFINITY,
+        };
+        peers.deliver(2, Some(0), &msg, &mut fleet, &mut net);
+        assert!(fleet.proposed.is_empty(), "nothing applies on arrival");
+        peers.timer(2, Time(4.5), &mut fleet, |s| s);
+        // 20 + 0.2·((18 − 20) + (21 − 20)); agent 1's entry is stale.
+        assert_eq!(fleet.proposed.len(), 1);
+        assert_eq!(fleet.proposed[0].0, 2);
+        assert!(
+            (fleet.proposed[0].1 - 19.8).abs() < 1e-12,
+            "{:?}",
+            fleet.proposed
+        );
+        // Once a round: a second timer changes nothing.
+        peers.timer(2, Time(4.6), &mut fleet, |s| s);
+        assert_eq!(fleet.proposed.len(), 1);
     }
 }

@@ -691,3 +691,73 @@ fn media_end_to_end() {
     assert_eq!(err.path, "network.medium.slot", "{err:?}");
     assert!(err.to_string().contains("Δc"), "{err}");
 }
+
+/// SPEC §16 consensus end to end: without disturbance every ETA equals
+/// t_f, so consensus changes nothing (no t_f update at all); on the
+/// shipped comparison a small gain narrows the arrival spread below min
+/// fusion's; validation refuses a missing gain, a gain on another rule, a
+/// non-convex gain (ε·deg ≥ 1) and the central unit.
+#[test]
+fn consensus_fusion_end_to_end() {
+    let base = "experiments/fusion-consensus-vs-min-k-nearest.json";
+    let mut quiet = relocatable(base);
+    quiet.as_object_mut().unwrap().remove("sweep");
+    quiet["disturbance"] = json!({"model": "none"});
+    quiet["protocol"]["fusion"] = json!({"rule": "consensus", "epsilon": 0.1});
+    quiet["protocol"]["estimator"] = json!("plan");
+    for m in run(&inline_points(quiet)[0], 5) {
+        assert_eq!(m.tf_updates, 0, "{m:?}");
+        assert!(m.success, "{m:?}");
+    }
+    let p = points(base, &[]);
+    let label = |i: usize| format!("{:?}", p[i].params);
+    let spread = |i: usize| {
+        let mut s: Vec<f64> = run(&p[i], 100)
+            .iter()
+            .map(|m| m.arrival_spread.unwrap_or(f64::INFINITY))
+            .collect();
+        s.sort_by(f64::total_cmp);
+        s[50]
+    };
+    // Point 0: min at μ = 0.1; point 10: consensus ε = 0.05 at μ = 0.1.
+    assert!(
+        label(0).contains("min") && label(10).contains("consensus-0.05"),
+        "{} {}",
+        label(0),
+        label(10)
+    );
+    let (min, cons) = (spread(0), spread(10));
+    assert!(
+        cons < 0.5 * min,
+        "median spread: consensus {cons} vs min {min}"
+    );
+    for (fusion, path) in [
+        (r#"{"rule": "consensus"}"#, "protocol.fusion.epsilon"),
+        (
+            r#"{"rule": "min", "epsilon": 0.1}"#,
+            "protocol.fusion.epsilon",
+        ),
+        (
+            r#"{"rule": "consensus", "epsilon": 0.3}"#,
+            "protocol.fusion.epsilon",
+        ),
+        (
+            r#"{"rule": "consensus", "epsilon": -0.1}"#,
+            "protocol.fusion.epsilon",
+        ),
+    ] {
+        let mut d = relocatable(base);
+        d.as_object_mut().unwrap().remove("sweep");
+        d["protocol"]["fusion"] = serde_json::from_str(fusion).unwrap();
+        let err = rendezvous::experiment::Document::from_value(d, "inline", &crate::common::root())
+            .and_then(|doc| doc.points().map(|_| ()))
+            .unwrap_err();
+        assert_eq!(err.path, path, "{fusion}: {err:?}");
+    }
+    let mut d = relocatable("experiments/thesis-3.1.2-central.json");
+    d["protocol"]["fusion"] = json!({"rule": "consensus", "epsilon": 0.1});
+    let err = rendezvous::experiment::Document::from_value(d, "inline", &crate::common::root())
+        .and_then(|doc| doc.points().map(|_| ()))
+        .unwrap_err();
+    assert_eq!(err.path, "protocol.fusion.rule", "{err:?}");
+}

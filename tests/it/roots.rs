@@ -64,9 +64,18 @@ fn recorded_polynomials_of_every_shipped_experiment_give_the_reference_decisions
             // root may differ beyond 1e-9 only where the reference itself is
             // that far off: clusters of nearly multiple roots, whose members
             // an eigenvalue method gets only to about ε^(1/3). Those must
-            // be rare and still within 1e-8.
+            // be rare, and within 1e-8 unless both are roots to working
+            // precision (a near-triple root spans about ε^(1/3) ≈ 6e-6).
+            let both_roots = match (a, b) {
+                (AxisRoot::At(x), AxisRoot::At(y)) => {
+                    (x - y).abs() <= 1e-5 * x.abs().max(1.0)
+                        && root_to_working_precision(&call.c, x)
+                        && root_to_working_precision(&call.c, y)
+                }
+                _ => false,
+            };
             assert!(
-                same(a, b, 1e-8),
+                same(a, b, 1e-8) || both_roots,
                 "{}: {:?} (H {}, zero scale {}): {a:?} vs reference {b:?}",
                 file.display(),
                 call.c,
@@ -95,6 +104,17 @@ fn recorded_polynomials_of_every_shipped_experiment_give_the_reference_decisions
         "{} kept roots differ beyond 1e-9",
         beyond.len()
     );
+}
+
+/// Whether p(x) (coefficients lowest first) vanishes to working precision:
+/// within Horner's rounding bound 2n·ε·Σ|c_i||x|^i.
+fn root_to_working_precision(c: &[f64], x: f64) -> bool {
+    let (mut p, mut s) = (0.0f64, 0.0f64);
+    for &ci in c.iter().rev() {
+        p = p * x + ci;
+        s = s * x.abs() + ci.abs();
+    }
+    p.abs() <= 2.0 * c.len() as f64 * f64::EPSILON * s
 }
 
 /// Coefficients (lowest first) of lead · Π (x − r_i) over complex roots
