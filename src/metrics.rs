@@ -154,6 +154,9 @@ run_metrics! {
     /// Σ over agents of the time during which some input component was
     /// clipped (s; SPEC §14, defined with actuator limits).
     saturated_time: Option<f64>,
+    /// Connected components of the communication graph at t0, edges taken
+    /// both ways (graph topology, SPEC §16).
+    graph_components: Option<u64>,
 }
 
 /// A value that must be finite: a NaN or infinity fails loudly in debug
@@ -183,6 +186,7 @@ impl RunMetrics {
     }
 
     /// Collects the metrics from the agents at the end of a run.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn collect(
         sc: &Scenario,
         agents: &[Agent],
@@ -191,6 +195,7 @@ impl RunMetrics {
         c: &Counters,
         events: u64,
         min_separation: Option<f64>,
+        graph_components: Option<u64>,
     ) -> RunMetrics {
         let all_arrived = agents.iter().all(|a| a.arrived);
         let arrivals = agents.iter().filter(|a| a.arrived).map(|a| a.arrival_time);
@@ -250,6 +255,7 @@ impl RunMetrics {
                     .map(|_| agents.iter().map(|a| a.spend.saturated).sum()),
                 &mut finite,
             ),
+            graph_components,
         };
         m.success = finite
             && m.numerical_failures.is_none_or(|f| f == 0)
@@ -292,6 +298,7 @@ mod tests {
             min_separation: Some(0.5),
             infeasible_updates: Some(2),
             saturated_time: None,
+            graph_components: Some(4),
         };
         let cells: Vec<String> = m
             .values()

@@ -45,6 +45,8 @@ pub enum Purpose {
     Disturbance = 1,
     /// Network losses and delays (index 0).
     Network = 2,
+    /// Random communication graphs (index 0; SPEC §16, rev. 4).
+    Graph = 3,
 }
 
 /// The stream for (seed, run, purpose, index).

@@ -248,6 +248,7 @@ impl<'a> Runner<'a> {
         let n_agents = sc.agents();
         let d = sc.axes();
         self.queue.clear();
+        self.topology.draw(n_agents, id.seed, id.run);
         self.topology.reset(n_agents, sc.tf0);
         self.estimator.reset(n_agents);
         self.agents.clear();
@@ -438,6 +439,7 @@ impl<'a> Runner<'a> {
             &self.net.counters,
             events,
             self.sep.value(),
+            self.topology.components(),
         )
     }
 }

@@ -5,14 +5,15 @@
 //! timeouts are those of all-to-all, which a complete graph reproduces
 //! exactly (same sends in the same order, so the same streams).
 //!
-//! Graph kinds here: `ring`, explicit `edges` (directed or not), and the
+//! Graph kinds here: `ring`, explicit `edges` (directed or not),
+//! `erdos-renyi`, and the
 //! static position-dependent kinds `k-nearest` and `geometric`, which
 //! validation resolves into an edge list from the initial positions
 //! ([`GraphSpec::resolve`], through a grid of cells: 100 000 agents take
-//! a fraction of a second). Per-agent state is O(degree): adjacency in
-//! compressed rows, one table per agent. Relaying, dynamic geometric graphs
-//! and Erdős–Rényi graphs are not implemented yet and are refused at
-//! validation.
+//! a fraction of a second); `erdos-renyi` is drawn at the start of every
+//! run from the run's `graph` stream. Per-agent state is O(degree):
+//! adjacency in compressed rows, one table per agent. Relaying and dynamic
+//! geometric graphs are not implemented yet and are refused at validation.
 
 use super::neighbours::CellGrid;
 use super::peers::{Peers, Sends};
@@ -21,7 +22,9 @@ use crate::experiment::InputError;
 use crate::experiment::check::Check;
 use crate::network::fusion::Table;
 use crate::network::{Msg, Net, NetworkModel, NodeId};
+use crate::rng::{Purpose, Stream, stream};
 use crate::time::Time;
+use rand::RngExt;
 use serde::{Deserialize, Serialize};
 
 /// Which graph (the `graph` field of a network model).
@@ -46,6 +49,13 @@ pub enum GraphSpec {
         #[serde(default)]
         dynamic: bool,
     },
+    /// An Erdős–Rényi graph G(N, p), drawn per run from the run's `graph`
+    /// stream: one uniform per pair (i < j) in lexicographic order, an
+    /// undirected edge when it is below p.
+    ErdosRenyi {
+        /// Edge probability p ∈ [0, 1].
+        p: f64,
+    },
     /// An explicit edge list.
     Edges {
         /// Pairs [i, j] of agent indices, i ≠ j.
@@ -59,6 +69,9 @@ pub enum GraphSpec {
 /// Most undirected edges a position-dependent graph may have (its edge
 /// list is built at validation; each edge costs two table entries).
 pub const MAX_EDGES: usize = 20_000_000;
+
+/// Largest fleet for Erdős–Rényi graphs (N(N − 1)/2 draws every run).
+pub const MAX_RANDOM_AGENTS: usize = 10_000;
 
 impl GraphSpec {
     /// Whether the graph depends on the agents' positions (see
@@ -113,8 +126,11 @@ impl GraphSpec {
     }
 
     /// The most entries an agent of a fleet of `n` holds: itself and its
-    /// in-neighbours.
+    /// in-neighbours (n for a random graph, which may be complete).
     pub fn max_held(&self, n: usize) -> usize {
+        if matches!(self, GraphSpec::ErdosRenyi { .. }) {
+            return n;
+        }
         let mut held = vec![1usize; n];
         for (_, j) in self.arcs(n) {
             held[j] += 1;
@@ -143,8 +159,8 @@ impl GraphSpec {
                     }
                 }
             }
-            // Resolved into edges at validation.
-            GraphSpec::KNearest { .. } | GraphSpec::Geometric { .. } => {}
+            // Resolved into edges at validation; drawn per run.
+            GraphSpec::KNearest { .. } | GraphSpec::Geometric { .. } | GraphSpec::ErdosRenyi { .. } => {}
         }
         arcs.sort_unstable();
         arcs.dedup();
@@ -165,12 +181,52 @@ pub struct Graph {
     held: Vec<usize>,
     peers: Peers,
     n: usize,
+    /// Connected components at t0.
+    components: u64,
+}
+
+/// Draws G(n, p) from `rng`: one uniform per pair (i < j) in
+/// lexicographic order; both arcs of each edge, sorted.
+fn erdos_renyi(n: usize, p: f64, rng: &mut Stream) -> Vec<(usize, usize)> {
+    let mut arcs = Vec::new();
+    for i in 0..n {
+        for j in i + 1..n {
+            if rng.random::<f64>() < p {
+                arcs.push((i, j));
+                arcs.push((j, i));
+            }
+        }
+    }
+    arcs.sort_unstable();
+    arcs
+}
+
+/// Connected components of the graph on `n` nodes with arcs `arcs`, each
+/// taken both ways (union–find).
+fn components(n: usize, arcs: &[(usize, usize)]) -> u64 {
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn root(parent: &mut [usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
+        }
+        i
+    }
+    let mut count = n as u64;
+    for &(a, b) in arcs {
+        let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
+        if ra != rb {
+            parent[ra.max(rb)] = ra.min(rb);
+            count -= 1;
+        }
+    }
+    count
 }
 
 impl Graph {
-    fn build(&mut self, n: usize) {
+    fn build(&mut self, n: usize, arcs: Vec<(usize, usize)>) {
         self.n = n;
-        let arcs = self.spec.arcs(n);
+        self.components = components(n, &arcs);
         self.out_off.clear();
         self.out.clear();
         self.out_off.push(0);
@@ -237,6 +293,16 @@ impl Topology for Graph {
                 }
                 Ok(())
             }
+            Some(GraphSpec::ErdosRenyi { p }) => {
+                c.prob("network.graph.p", *p)?;
+                if agents > MAX_RANDOM_AGENTS {
+                    return Err(c.err(
+                        "network.graph",
+                        format!("an Erdős–Rényi graph draws every pair each run: at most {MAX_RANDOM_AGENTS} agents (this fleet has {agents})"),
+                    ));
+                }
+                Ok(())
+            }
             Some(GraphSpec::Edges { edges, .. }) => {
                 for (k, &[i, j]) in edges.iter().enumerate() {
                     let path = format!("network.graph.edges.{k}");
@@ -264,6 +330,7 @@ impl Topology for Graph {
             held: Vec::new(),
             peers: Peers::new(setup, model.link),
             n: usize::MAX,
+            components: 0,
         }
     }
 
@@ -271,9 +338,25 @@ impl Topology for Graph {
         self.out.len()
     }
 
+    fn components(&self) -> Option<u64> {
+        Some(self.components)
+    }
+
+    fn draw(&mut self, n: usize, seed: u64, run: u64) {
+        if let GraphSpec::ErdosRenyi { p } = self.spec {
+            let arcs = erdos_renyi(n, p, &mut stream(seed, run, Purpose::Graph, 0));
+            self.build(n, arcs);
+        }
+    }
+
     fn reset(&mut self, n: usize, tf0: f64) {
         if self.n != n {
-            self.build(n);
+            let arcs = match self.spec {
+                // Without a draw (a replay): no edges.
+                GraphSpec::ErdosRenyi { .. } => Vec::new(),
+                _ => self.spec.arcs(n),
+            };
+            self.build(n, arcs);
         }
         let off = &self.held_off;
         self.peers.reset(n, tf0, |r| off[r + 1] - off[r]);
@@ -351,5 +434,38 @@ mod tests {
             directed: false,
         };
         assert_eq!(undirected.arcs(2), vec![(0, 1), (1, 0)]);
+    }
+
+    /// G(n, p) takes one uniform per pair (i < j) in lexicographic order
+    /// from the run's `graph` stream; its edge count is binomial.
+    #[test]
+    fn erdos_renyi_draws_each_pair_once_in_order() {
+        let mut rng = stream(3, 8, Purpose::Graph, 0);
+        let arcs = erdos_renyi(200, 0.1, &mut rng);
+        let mut again = stream(3, 8, Purpose::Graph, 0);
+        let mut want = Vec::new();
+        for i in 0..200 {
+            for j in i + 1..200 {
+                if again.random::<f64>() < 0.1 {
+                    want.extend([(i, j), (j, i)]);
+                }
+            }
+        }
+        want.sort_unstable();
+        assert_eq!(arcs, want);
+        // 19 900 pairs: mean 1 990 edges, σ ≈ 42.
+        let edges = arcs.len() / 2;
+        assert!((edges as f64 - 1990.0).abs() < 5.0 * 42.3, "{edges}");
+        assert_eq!(erdos_renyi(50, 0.0, &mut rng), Vec::new());
+        assert_eq!(erdos_renyi(50, 1.0, &mut rng).len(), 50 * 49);
+    }
+
+    #[test]
+    fn components_count_edges_both_ways() {
+        assert_eq!(components(5, &[(0, 1), (3, 2)]), 3);
+        assert_eq!(components(4, &[(0, 1), (1, 2), (3, 2)]), 1);
+        assert_eq!(components(3, &[]), 3);
+        let ring = GraphSpec::Ring.arcs(7);
+        assert_eq!(components(7, &ring), 1);
     }
 }

@@ -5,7 +5,7 @@
 //! | `none` — no communication at all (no rounds) | [`none`] |
 //! | `all-to-all` — every agent fuses what reached it | [`all_to_all`] |
 //! | `central-unit` — one unit fuses and broadcasts | [`central_unit`] |
-//! | `graph` — neighbours in a communication graph (ring, edge list, k-nearest, geometric) | [`graph`] |
+//! | `graph` — neighbours in a communication graph (ring, edge list, k-nearest, geometric, Erdős–Rényi) | [`graph`] |
 //!
 //! `peers` is the protocol of the topologies whose agents fuse for
 //! themselves (all-to-all, graph).
@@ -105,8 +105,16 @@ pub trait Topology: Sized {
     fn new(model: &NetworkModel, setup: &Setup) -> Self;
     /// Number of links the topology uses (for per-link loss state).
     fn links(&self, n: usize) -> usize;
+    /// Draws what is random per run before [`Topology::reset`] (a random
+    /// graph, from the run's `graph` stream of (seed, run), SPEC §8).
+    fn draw(&mut self, _n: usize, _seed: u64, _run: u64) {}
     /// Prepares for a run of `n` agents starting from `tf0`.
     fn reset(&mut self, n: usize, tf0: f64);
+    /// Connected components of the communication graph at t0 (graph
+    /// topology; `None` for the others).
+    fn components(&self) -> Option<u64> {
+        None
+    }
     /// Communication round `k` at `t`.
     fn round<F: Fleet>(&mut self, k: u32, t: Time, fleet: &mut F, net: &mut Net);
     /// A delivered message reaches its receiver.
@@ -161,9 +169,17 @@ macro_rules! topologies {
             pub fn links(&self, n: usize) -> usize {
                 match self { $(Self::$name(t) => t.links(n),)* }
             }
+            /// See [`Topology::draw`].
+            pub fn draw(&mut self, n: usize, seed: u64, run: u64) {
+                match self { $(Self::$name(t) => t.draw(n, seed, run),)* }
+            }
             /// See [`Topology::reset`].
             pub fn reset(&mut self, n: usize, tf0: f64) {
                 match self { $(Self::$name(t) => t.reset(n, tf0),)* }
+            }
+            /// See [`Topology::components`].
+            pub fn components(&self) -> Option<u64> {
+                match self { $(Self::$name(t) => t.components(),)* }
             }
             /// See [`Topology::round`].
             #[inline]

@@ -106,12 +106,15 @@ fn a_loose_limit_reproduces_the_unlimited_runs() {
         let b = run(&free[0], 40);
         for (x, y) in a.iter().zip(&b) {
             // Every metric but the two defined only with limits.
-            let common = RunMetrics::NAMES.len() - 2;
-            assert_eq!(
-                x.values()[..common],
-                y.values()[..common],
-                "{file}: {x:?} vs {y:?}"
-            );
+            let common = |m: &RunMetrics| -> Vec<Option<f64>> {
+                RunMetrics::NAMES
+                    .iter()
+                    .zip(m.values())
+                    .filter(|(name, _)| !matches!(**name, "infeasible_updates" | "saturated_time"))
+                    .map(|(_, v)| v)
+                    .collect()
+            };
+            assert_eq!(common(x), common(y), "{file}: {x:?} vs {y:?}");
             assert_eq!(x.saturated_time, Some(0.0));
             assert_eq!(x.infeasible_updates, Some(0));
             assert_eq!(y.saturated_time, None);

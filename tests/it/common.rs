@@ -141,3 +141,13 @@ pub fn lcg(state: &mut u64) -> f64 {
         .wrapping_add(1442695040888963407);
     (*state >> 11) as f64 / (1u64 << 53) as f64
 }
+
+/// Runs' metrics with graph_components cleared (to compare a graph
+/// topology with all-to-all, which has no graph), checking that each graph
+/// was connected.
+pub fn connected(mut m: Vec<RunMetrics>) -> Vec<RunMetrics> {
+    for m in &mut m {
+        assert_eq!(m.graph_components.take(), Some(1), "{m:?}");
+    }
+    m
+}

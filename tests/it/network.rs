@@ -295,7 +295,7 @@ fn a_complete_graph_reproduces_all_to_all_exactly() {
         with_graph.push(("network.topology", "\"graph\""));
         with_graph.push(("network.graph", &graph));
         let g = points("experiments/thesis-3.1.2-all-to-all.json", &with_graph);
-        let (ra, rg) = (run(&a2a[0], 60), run(&g[0], 60));
+        let (ra, rg) = (run(&a2a[0], 60), crate::common::connected(run(&g[0], 60)));
         assert_eq!(ra, rg, "{rule} {fallback} {loss}");
         assert!(ra.iter().any(|m| m.messages_late > 0 && m.tf_updates > 0));
     }
@@ -488,7 +488,7 @@ fn k_nearest_and_geometric_graphs_are_built_from_initial_positions() {
                 ("network.graph", graph),
             ],
         );
-        assert_eq!(ra, run(&g[0], 40), "{graph}");
+        assert_eq!(ra, crate::common::connected(run(&g[0], 40)), "{graph}");
     }
     let alone = points(
         "experiments/thesis-3.1.2-all-to-all.json",
@@ -760,4 +760,70 @@ fn consensus_fusion_end_to_end() {
         .and_then(|doc| doc.points().map(|_| ()))
         .unwrap_err();
     assert_eq!(err.path, "protocol.fusion.rule", "{err:?}");
+}
+
+/// SPEC §16 Erdős–Rényi graphs, drawn per run from the `graph` stream: p = 1
+/// is the complete graph, so all-to-all exactly (the network stream is
+/// untouched by the draw); p = 0 leaves every agent alone (N components, no
+/// message); in between the graph changes from run to run and the run's
+/// graph_components reports it; static graphs report theirs too.
+#[test]
+fn erdos_renyi_graphs_are_drawn_per_run() {
+    let base = "experiments/thesis-3.1.2-all-to-all.json";
+    let lossy = ("network.loss", r#"{"model": "bernoulli", "p": 0.1}"#);
+    let a2a = run(&points(base, &[lossy])[0], 30);
+    let graph = |p: &str| {
+        let g = format!(r#"{{"kind": "erdos-renyi", "p": {p}}}"#);
+        run(
+            &points(
+                base,
+                &[
+                    lossy,
+                    ("network.topology", "\"graph\""),
+                    ("network.graph", &g),
+                ],
+            )[0],
+            30,
+        )
+    };
+    assert_eq!(a2a, crate::common::connected(graph("1")));
+    for m in graph("0") {
+        assert_eq!((m.graph_components, m.messages_sent), (Some(3), 0));
+    }
+    let half = graph("0.5");
+    let comps: std::collections::BTreeSet<_> =
+        half.iter().map(|m| m.graph_components.unwrap()).collect();
+    assert!(comps.len() >= 2, "the graph is drawn per run: {comps:?}");
+    assert_eq!(half, graph("0.5"), "and reproducibly");
+    let two = points(
+        base,
+        &[
+            ("network.topology", "\"graph\""),
+            ("network.graph", r#"{"kind": "edges", "edges": [[0, 1]]}"#),
+        ],
+    );
+    assert_eq!(run(&two[0], 1)[0].graph_components, Some(2));
+    assert_eq!(a2a[0].graph_components, None);
+}
+
+/// The shipped geometric range sweep goes from disconnected (12
+/// components: nobody sends) to complete, and success rises with it.
+#[test]
+fn the_geometric_range_sweep_connects_the_fleet() {
+    let p = points("experiments/graph-geometric-range-sweep.json", &[]);
+    let first = run(&p[0], 20);
+    assert!(
+        first
+            .iter()
+            .all(|m| m.graph_components == Some(12) && m.messages_sent == 0)
+    );
+    let success = |i: usize| run(&p[i], 80).iter().filter(|m| m.success).count();
+    for m in run(&p[1], 5) {
+        assert_eq!(m.graph_components, Some(1), "range 8 is a ring");
+    }
+    let (ring, complete) = (success(1), success(p.len() - 1));
+    assert!(
+        complete > ring + 20,
+        "complete {complete} vs ring {ring} of 80"
+    );
 }
