@@ -157,6 +157,11 @@ run_metrics! {
     /// Connected components of the communication graph at t0, edges taken
     /// both ways (graph topology, SPEC §16).
     graph_components: Option<u64>,
+    /// Forwards of relayed entries (SPEC §16; counted in messages_sent too;
+    /// defined with relaying).
+    messages_relayed: Option<u64>,
+    /// The largest hop count of an accepted entry (defined with relaying).
+    max_hops: Option<u64>,
 }
 
 /// A value that must be finite: a NaN or infinity fails loudly in debug
@@ -219,6 +224,7 @@ impl RunMetrics {
         } else {
             None
         };
+        let relaying = sc.network.relay.is_some_and(|r| r.hops > 0);
         let mut finite = true;
         let mut m = RunMetrics {
             success: false,
@@ -256,6 +262,8 @@ impl RunMetrics {
                 &mut finite,
             ),
             graph_components,
+            messages_relayed: relaying.then_some(c.relayed),
+            max_hops: relaying.then_some(c.max_hops),
         };
         m.success = finite
             && m.numerical_failures.is_none_or(|f| f == 0)
@@ -299,6 +307,8 @@ mod tests {
             infeasible_updates: Some(2),
             saturated_time: None,
             graph_components: Some(4),
+            messages_relayed: None,
+            max_hops: Some(3),
         };
         let cells: Vec<String> = m
             .values()

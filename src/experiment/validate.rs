@@ -191,6 +191,12 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
     };
     let mut delayed = Delayed::validate(&p.delayed, &c, h_max, m.map(|m| m as f64 * du))?;
     delayed.consensus = consensus(&p.fusion, &c, net, &delayed)?;
+    if net.relay.is_some_and(|r| r.hops > 0) && !delayed.is_thesis() {
+        return Err(c.err(
+            "network.relay",
+            "relaying runs the thesis message handling (newest entry per origin, applied on arrival): it cannot be combined with protocol.delayed variants or consensus fusion yet",
+        ));
+    }
     if delayed.commit.is_some() && net.decision.is_some() {
         return Err(c.err(
             "protocol.delayed.commit",

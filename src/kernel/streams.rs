@@ -68,6 +68,13 @@ impl<M: Keyed> Streams<M> {
         &self.outbox
     }
 
+    /// Takes the messages sent since the last flush (tests that deliver
+    /// by hand).
+    #[cfg(test)]
+    pub(crate) fn take_outbox(&mut self) -> Vec<M> {
+        std::mem::take(&mut self.outbox)
+    }
+
     /// Turns the outbox into one sorted stream with a queue slot.
     pub fn flush(&mut self, q: &mut Queue) {
         if self.outbox.is_empty() {

@@ -195,6 +195,25 @@ impl Table {
         self.fused()
     }
 
+    /// Inserts a new entry `value` before entry `i` (a relayed origin held
+    /// from now on; its sender's earliest arrival not known yet).
+    pub fn insert(&mut self, i: usize, value: f64) {
+        let i = i.min(self.v.len());
+        self.v.insert(i, value);
+        match self.rule {
+            Rule::Min => self.fused = self.fused.min(value),
+            Rule::Max => self.fused = self.fused.max(value),
+            Rule::Median => {
+                let to = self.sorted.partition_point(|x| x.total_cmp(&value).is_lt());
+                self.sorted.insert(to, value);
+            }
+            Rule::Mean | Rule::Consensus => {}
+        }
+        if !self.floor.is_empty() {
+            self.floor.insert(i, f64::NEG_INFINITY);
+        }
+    }
+
     /// Sets every entry except `own` to `value` (fallback previous-final-time).
     pub fn reset_except(&mut self, own: Option<usize>, value: f64) {
         for (i, e) in self.v.iter_mut().enumerate() {

@@ -65,9 +65,21 @@ pub struct NetworkModel {
     /// Distance-dependent links (all-to-all and graph topologies).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub link: Option<link::LinkModel>,
+    /// Multi-hop relaying (graph topology), default none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relay: Option<RelayCfg>,
     /// The medium, default `ideal`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub medium: Option<medium::Medium>,
+}
+
+/// Multi-hop relaying (SPEC §16), the `relay` of a network model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RelayCfg {
+    /// An entry is forwarded while it has travelled at most this many hops
+    /// (0: no relaying; an origin's own message has travelled 1).
+    pub hops: u8,
 }
 
 /// A node of the network: an agent, or an infrastructure node (the
@@ -224,6 +236,10 @@ pub struct Counters {
     pub downlinks_lost: u64,
     /// Late messages that entered a table (SPEC §17, `late: accept`).
     pub late_applied: u64,
+    /// Forwards of relayed entries (SPEC §16; also counted in `sent`).
+    pub relayed: u64,
+    /// The largest hop count of an accepted entry (relaying).
+    pub max_hops: u64,
 }
 
 /// What one ETA message carries besides its addresses, and how its
@@ -281,10 +297,44 @@ impl Net<'_> {
     /// Sends a counted message from agent `from` to `to` on link `link` at
     /// time `t` in round `round`: one loss draw then one delay draw (always
     /// both, SPEC §4), then the medium's wait, classified as lost, late
-    /// (wait + delay later than `out.timeout`) or delivered; delivered ones are queued, and late ones too when
-    /// `out.keep_late`.
+    /// (wait + delay later than `out.timeout`) or delivered; delivered ones
+    /// are queued, and late ones too when `out.keep_late`.
     #[inline(always)]
     pub fn send(&mut self, t: Time, round: u32, from: usize, to: NodeId, link: usize, out: Out) {
+        let origin = NodeId::of_agent(from as u32);
+        self.transmit(t, from, to, link, out, (origin, round, t, 1));
+    }
+
+    /// Forwards entry `msg` from agent `from` (which just received it) to
+    /// `to` on link `link` (SPEC §16 relaying): counted as sent and
+    /// relayed, with its own loss and delay draws; it keeps its origin,
+    /// round and send time, travels one hop more, and is late when its age
+    /// at arrival exceeds `out.timeout`.
+    pub fn relay(&mut self, msg: &Msg, from: usize, to: NodeId, link: usize, out: Out) {
+        self.counters.relayed += 1;
+        let head = (
+            msg.origin,
+            msg.round,
+            msg.sent_at,
+            msg.hops.saturating_add(1),
+        );
+        self.transmit(msg.time, from, to, link, out, head);
+    }
+
+    /// [`Net::send`] and [`Net::relay`]: `head` is the entry's (origin,
+    /// origin round, origin send time, hops); the timeout applies to the
+    /// age since the origin's send.
+    #[inline(always)]
+    fn transmit(
+        &mut self,
+        t: Time,
+        from: usize,
+        to: NodeId,
+        link: usize,
+        out: Out,
+        head: (NodeId, u32, Time, u8),
+    ) {
+        let (origin, round, sent_at, hops) = head;
         let lost = self.loss.lost(self.rng, link, out.link_loss);
         let h = self.delay.get().sample(
             self.rng,
@@ -298,11 +348,13 @@ impl Net<'_> {
         // message occupies a shared channel too (SPEC §16).
         let wait = self.channel.wait(t.0, from);
         let h = h.map(|h| wait + h);
+        // Age already spent before this hop (0 for an origin's own send).
+        let spent = t.0 - sent_at.0;
         self.counters.sent += 1;
         let (h, late) = match h {
             _ if lost => return self.counters.lost += 1,
             None => return self.counters.lost += 1,
-            Some(h) if !(h <= out.timeout) => {
+            Some(h) if !(spent + h <= out.timeout) => {
                 self.counters.late += 1;
                 if !out.keep_late {
                     return;
@@ -319,7 +371,9 @@ impl Net<'_> {
             rho: out.rho,
             late,
             earliest: out.earliest,
-            ..Msg::direct(Time(t.0 + h), t, round, sender, to, out.value)
+            origin,
+            hops,
+            ..Msg::direct(Time(t.0 + h), sent_at, round, sender, to, out.value)
         });
     }
 

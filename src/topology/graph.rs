@@ -12,8 +12,12 @@
 //! ([`GraphSpec::resolve`], through a grid of cells: 100 000 agents take
 //! a fraction of a second); `erdos-renyi` is drawn at the start of every
 //! run from the run's `graph` stream. Per-agent state is O(degree):
-//! adjacency in compressed rows, one table per agent. Relaying and dynamic
-//! geometric graphs are not implemented yet and are refused at validation.
+//! adjacency in compressed rows, one table per agent. With `relay` (hops
+//! H > 0) an agent also holds one entry per relayed origin from its first
+//! accepted entry, keeps the newest entry per origin (origin round, then
+//! origin send time) and forwards newer entries that have travelled at
+//! most H hops to its other neighbours. Dynamic geometric graphs are not
+//! implemented yet and are refused at validation.
 
 use super::neighbours::CellGrid;
 use super::peers::{Peers, Sends};
@@ -183,6 +187,31 @@ pub struct Graph {
     n: usize,
     /// Connected components at t0.
     components: u64,
+    /// Multi-hop relaying (SPEC §16; `None`: hops 0).
+    relay: Option<Relay>,
+}
+
+/// Relaying state: each agent's held origins grow as relayed entries are
+/// first accepted, each with the (origin round, origin send time) of the
+/// newest entry accepted for it.
+#[derive(Clone, Debug, Default)]
+struct Relay {
+    /// Forward entries that have travelled at most this many hops.
+    hops: u8,
+    /// Per agent, the origins whose entries it holds, ascending.
+    held: Vec<Vec<usize>>,
+    /// Per agent, parallel to `held`: the newest entry's (round, send time).
+    newest: Vec<Vec<(u32, f64)>>,
+}
+
+/// The origins agent `r` holds: the relaying lists when relaying, else the
+/// static compressed rows.
+#[inline]
+fn held_of<'a>(relay: &'a Option<Relay>, held: &'a [usize], off: &'a [usize], r: usize) -> &'a [usize] {
+    match relay {
+        Some(rel) => &rel.held[r],
+        None => &held[off[r]..off[r + 1]],
+    }
 }
 
 /// Draws G(n, p) from `rng`: one uniform per pair (i < j) in
@@ -252,7 +281,65 @@ impl Graph {
     }
 
     fn held_by(&self, r: usize) -> &[usize] {
-        &self.held[self.held_off[r]..self.held_off[r + 1]]
+        held_of(&self.relay, &self.held, &self.held_off, r)
+    }
+
+    /// A relaying receiver `r` (listening) gets `msg`: entries about itself
+    /// and entries not newer than the one held are ignored; a newer one is
+    /// entered (its origin first held from now on), fused and applied, and
+    /// forwarded to every out-neighbour but its sender while it has
+    /// travelled at most H hops.
+    fn relay_deliver<F: Fleet>(&mut self, r: usize, origin: usize, msg: &Msg, fleet: &mut F, net: &mut Net) {
+        let Some(rel) = self.relay.as_mut() else {
+            return;
+        };
+        if origin == r || !fleet.listening(r, msg.time) {
+            return;
+        }
+        let stamp = (msg.round, msg.sent_at.0);
+        let (held, newest) = (&mut rel.held[r], &mut rel.newest[r]);
+        let slot = match held.binary_search(&origin) {
+            Ok(slot) => {
+                if stamp <= newest[slot] {
+                    return;
+                }
+                newest[slot] = stamp;
+                slot
+            }
+            Err(slot) => {
+                held.insert(slot, origin);
+                newest.insert(slot, stamp);
+                self.peers.inboxes[r].table.insert(slot, msg.value);
+                slot
+            }
+        };
+        let c = net.counters();
+        c.max_hops = c.max_hops.max(u64::from(msg.hops));
+        let table = &mut self.peers.inboxes[r].table;
+        table.set_floor(slot, msg.earliest);
+        let fused = table.set(slot, msg.value);
+        fleet.propose(r, fused, msg.time);
+        if msg.hops > rel.hops || !fleet.listening(r, msg.time) {
+            return;
+        }
+        let from = msg.sender.agent();
+        let out = crate::network::Out {
+            value: msg.value,
+            rho: msg.rho,
+            timeout: net.h_max(),
+            keep_late: false,
+            earliest: msg.earliest,
+            link_loss: 0.0,
+        };
+        for e in self.out_off[r]..self.out_off[r + 1] {
+            let j = self.out[e];
+            if Some(j) == from {
+                continue;
+            }
+            let mut out = out;
+            out.link_loss = self.peers.link_loss(fleet, r, j, msg.time);
+            net.relay(msg, r, NodeId::of_agent(j as u32), e, out);
+        }
     }
 
     /// The slot of agent `j`'s entry in receiver `r`'s table.
@@ -331,6 +418,10 @@ impl Topology for Graph {
             peers: Peers::new(setup, model.link),
             n: usize::MAX,
             components: 0,
+            relay: model.relay.filter(|r| r.hops > 0).map(|r| Relay {
+                hops: r.hops,
+                ..Relay::default()
+            }),
         }
     }
 
@@ -359,18 +450,25 @@ impl Topology for Graph {
             self.build(n, arcs);
         }
         let off = &self.held_off;
+        if let Some(rel) = self.relay.as_mut() {
+            // Each run starts from the graph's own neighbourhoods.
+            rel.held.resize_with(n, Vec::new);
+            rel.newest.resize_with(n, Vec::new);
+            for r in 0..n {
+                rel.held[r].clear();
+                rel.held[r].extend_from_slice(&self.held[off[r]..off[r + 1]]);
+                rel.newest[r].clear();
+                rel.newest[r].resize(off[r + 1] - off[r], (0, f64::NEG_INFINITY));
+            }
+        }
         self.peers.reset(n, tf0, |r| off[r + 1] - off[r]);
     }
 
     fn round<F: Fleet>(&mut self, k: u32, t: Time, fleet: &mut F, net: &mut Net) {
         let (out, out_off) = (&self.out, &self.out_off);
-        let (held, held_off) = (&self.held, &self.held_off);
+        let (held, held_off, relay) = (&self.held, &self.held_off, &self.relay);
         // Every agent holds its own entry.
-        let own = |i: usize| {
-            held[held_off[i]..held_off[i + 1]]
-                .binary_search(&i)
-                .unwrap_or(0)
-        };
+        let own = |i: usize| held_of(relay, held, held_off, i).binary_search(&i).unwrap_or(0);
         let send = |i: usize, mut o: crate::network::Out, sends: &Sends, net: &mut Net| {
             for (e, &j) in out.iter().enumerate().take(out_off[i + 1]).skip(out_off[i]) {
                 sends.to(i, j, &mut o);
@@ -384,6 +482,9 @@ impl Topology for Graph {
         let (Some(r), Some(from)) = (msg.to.agent(), msg.origin.agent()) else {
             return;
         };
+        if self.relay.is_some() {
+            return self.relay_deliver(r, from, msg, fleet, net);
+        }
         let slot = self.slot(r, from);
         self.peers.deliver(r, slot, msg, fleet, net);
     }
@@ -393,7 +494,7 @@ impl Topology for Graph {
         if r >= self.n {
             return;
         }
-        let held = &self.held[self.held_off[r]..self.held_off[r + 1]];
+        let held = held_of(&self.relay, &self.held, &self.held_off, r);
         self.peers.timer(r, t, fleet, |s| held[s]);
     }
 }
@@ -467,5 +568,118 @@ mod tests {
         assert_eq!(components(3, &[]), 3);
         let ring = GraphSpec::Ring.arcs(7);
         assert_eq!(components(7, &ring), 1);
+    }
+
+    mod relaying {
+        use super::*;
+        use crate::network::RelayCfg;
+        use crate::network::delay::DelayModel;
+        use crate::protocol::NetState;
+        use crate::topology::peers::tests::Fake;
+
+        const ETAS: [f64; 8] = [20.0, 19.0, 22.0, 18.5, 21.0, 23.0, 19.5, 20.5];
+
+        /// A ring of 8 relaying `hops` hops, one round at t = 4 under
+        /// `delay` with timeout `h_max`, every message delivered by hand
+        /// in arrival order until none is left (forwards included).
+        fn ring_round(hops: u8, delay: &str, h_max: f64) -> (Graph, Fake, crate::network::Counters) {
+            let model = NetworkModel {
+                graph: Some(GraphSpec::Ring),
+                relay: Some(RelayCfg { hops }),
+                ..NetworkModel::default()
+            };
+            let mut g = Graph::new(&model, &Setup::thesis(Rule::Min, Fallback::LastReceived, h_max));
+            g.reset(8, 30.0);
+            let mut fleet = Fake {
+                frozen: vec![false; 8],
+                etas: ETAS.to_vec(),
+                ..Fake::default()
+            };
+            let mut state = NetState::new(&model.loss, Default::default(), 0.0);
+            state.reset(stream(1, 0, Purpose::Network, 0), 16, 8);
+            let delay: DelayModel = serde_json::from_str(delay).unwrap();
+            let mut net = state.net(&delay, h_max);
+            g.round(1, Time(4.0), &mut fleet, &mut net);
+            loop {
+                let mut batch = net.streams.take_outbox();
+                if batch.is_empty() {
+                    break;
+                }
+                batch.sort_by(|a, b| a.time.0.total_cmp(&b.time.0).then(a.seq.cmp(&b.seq)));
+                for m in batch {
+                    g.deliver(&m, &mut fleet, &mut net);
+                }
+            }
+            let c = *net.counters();
+            (g, fleet, c)
+        }
+
+        /// With hops ≥ N/2 and no delay every agent ends the round holding
+        /// every origin, in index order, and applies the fleet's min (the
+        /// all-to-all value); with hops 1 each sees two hops each way.
+        #[test]
+        fn a_ring_relaying_half_way_reaches_everyone() {
+            let (g, fleet, c) = ring_round(4, r#"{"model": "none"}"#, 1.0);
+            for r in 0..8 {
+                assert_eq!(g.held_by(r), &[0, 1, 2, 3, 4, 5, 6, 7]);
+                assert_eq!(g.table(r).entries(), &ETAS, "agent {r}");
+                let last = fleet.proposed.iter().rev().find(|p| p.0 == r).unwrap();
+                assert_eq!(last.1, 18.5, "agent {r}");
+            }
+            assert!(c.relayed > 0 && c.sent == c.delivered + c.late + c.lost);
+            assert_eq!(c.max_hops, 4);
+            let (g, _, c) = ring_round(1, r#"{"model": "none"}"#, 1.0);
+            assert_eq!(g.held_by(0), &[0, 1, 2, 6, 7]);
+            assert_eq!(c.max_hops, 2);
+        }
+
+        /// The timeout applies to the entry's age: with 0.3 s per hop and
+        /// h_max 0.5 every forward arrives 0.6 s after its origin sent it,
+        /// late although each hop was fast.
+        #[test]
+        fn a_relayed_entry_older_than_h_max_is_late() {
+            let (g, _, c) = ring_round(3, r#"{"model": "constant", "value": 0.3}"#, 0.5);
+            assert_eq!(c.delivered, 16, "the direct messages");
+            assert_eq!(c.late, c.relayed);
+            assert!(c.relayed > 0);
+            assert_eq!(c.max_hops, 1);
+            assert_eq!(g.held_by(0), &[0, 1, 7]);
+        }
+
+        /// An entry is never replaced by an older one (by origin round,
+        /// then origin send time), and entries about oneself are ignored.
+        #[test]
+        fn an_older_entry_never_replaces_a_newer_one() {
+            let (mut g, mut fleet, _) = ring_round(2, r#"{"model": "none"}"#, 1.0);
+            let state_model = NetworkModel::default();
+            let mut state = NetState::new(&state_model.loss, Default::default(), 0.0);
+            state.reset(stream(1, 0, Purpose::Network, 0), 16, 8);
+            let delay = DelayModel::default();
+            let mut net = state.net(&delay, 1.0);
+            let msg = |origin: u32, round: u32, sent: f64, value: f64| Msg {
+                time: Time(sent + 0.1),
+                seq: 0,
+                to: NodeId::of_agent(0),
+                sender: NodeId::of_agent(1),
+                origin: NodeId::of_agent(origin),
+                round,
+                sent_at: Time(sent),
+                rho: 0.0,
+                hops: 2,
+                late: false,
+                stamp: 0,
+                value,
+                earliest: f64::NEG_INFINITY,
+            };
+            // Agent 0 holds origin 2 from round 1 (sent at 4).
+            let slot = g.slot(0, 2).unwrap();
+            g.deliver(&msg(2, 2, 8.0, 17.0), &mut fleet, &mut net);
+            assert_eq!(g.table(0).entries()[slot], 17.0, "newer round: entered");
+            g.deliver(&msg(2, 1, 4.0, 16.0), &mut fleet, &mut net);
+            g.deliver(&msg(2, 2, 8.0, 15.0), &mut fleet, &mut net);
+            assert_eq!(g.table(0).entries()[slot], 17.0, "older or same: ignored");
+            g.deliver(&msg(0, 9, 30.0, 1.0), &mut fleet, &mut net);
+            assert_eq!(g.table(0).entries()[0], 20.0, "about itself: ignored");
+        }
     }
 }

@@ -254,6 +254,12 @@ pub(crate) fn reject_foreign_settings(model: &NetworkModel, c: &Check) -> Result
             "topology \"none\" sends no messages: it has no medium",
         ));
     }
+    if model.relay.is_some() && model.topology != TopologyKind::Graph {
+        return Err(c.err(
+            "network.relay",
+            "only the graph topology relays (all-to-all already reaches everyone; set \"topology\": \"graph\")",
+        ));
+    }
     if model.graph.is_some() && model.topology != TopologyKind::Graph {
         return Err(c.err(
             "network.graph",

@@ -62,6 +62,15 @@ impl Peers {
         }
     }
 
+    /// The link's own loss between agents i and j at `t` (0 without a link
+    /// model), for messages sent outside the round (relayed entries).
+    pub(crate) fn link_loss<F: Fleet>(&self, fleet: &F, i: usize, j: usize, t: Time) -> f64 {
+        match &self.link {
+            Some(link) => link.loss(dist2(&fleet.position(i, t), &fleet.position(j, t))),
+            None => 0.0,
+        }
+    }
+
     /// Prepares for a run of `n` agents; agent r holds `entries(r)` entries.
     pub(crate) fn reset(&mut self, n: usize, tf0: f64, entries: impl Fn(usize) -> usize) {
         let s = &self.setup;

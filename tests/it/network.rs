@@ -827,3 +827,80 @@ fn the_geometric_range_sweep_connects_the_fleet() {
         "complete {complete} vs ring {ring} of 80"
     );
 }
+
+/// SPEC §16 relaying end to end: hops 0 is the graph without relaying,
+/// exactly; a ring of 12 relaying 6 hops with no delay fuses the whole
+/// fleet every round, so it meets as all-to-all does (the same arrivals
+/// to rounding: only the order of equal-time proposals differs); in the
+/// shipped sweeps success rises with the hop budget; relaying is refused
+/// outside the graph topology and with protocol variants.
+#[test]
+fn relaying_end_to_end() {
+    let ring = "experiments/graph-relay-ring-12.json";
+    let p = points(ring, &[]);
+    let plain = points(ring, &[("network.relay", "null")]);
+    let strip = |mut m: Vec<rendezvous::metrics::RunMetrics>| {
+        for m in &mut m {
+            assert_eq!((m.messages_relayed, m.max_hops), (None, None));
+        }
+        m
+    };
+    assert_eq!(strip(run(&p[0], 30)), run(&plain[0], 30));
+    let mut doc = relocatable(ring);
+    doc.as_object_mut().unwrap().remove("sweep");
+    doc["network"]["delay"] = json!({"model": "none"});
+    doc["network"]["relay"] = json!({"hops": 6});
+    let relayed = run(&inline_points(doc.clone())[0], 30);
+    doc["network"] = json!({"topology": "all-to-all", "delay": {"model": "none"}, "h_max": 0.5});
+    let a2a = run(&inline_points(doc)[0], 30);
+    for (r, a) in relayed.iter().zip(&a2a) {
+        assert!(r.messages_relayed.unwrap() > 0);
+        assert_eq!(r.success, a.success);
+        let close = |x: Option<f64>, y: Option<f64>| {
+            (x.unwrap() - y.unwrap()).abs() <= 1e-6 * y.unwrap().abs().max(1.0)
+        };
+        assert!(
+            close(r.rendezvous_time, a.rendezvous_time),
+            "{r:?} vs {a:?}"
+        );
+        assert!(close(r.arrival_spread, a.arrival_spread), "{r:?} vs {a:?}");
+    }
+    for (file, min_gain) in [
+        (ring, 50),
+        ("experiments/graph-relay-k-nearest-12.json", 60),
+    ] {
+        let p = points(file, &[]);
+        let success = |i: usize| run(&p[i], 150).iter().filter(|m| m.success).count();
+        let (none, most) = (success(0), success(p.len() - 1));
+        assert!(
+            most > none + min_gain * 150 / 300,
+            "{file}: {none} → {most} of 150"
+        );
+    }
+    for (network, path) in [
+        (
+            json!({"topology": "all-to-all", "relay": {"hops": 2}}),
+            "network.relay",
+        ),
+        (
+            json!({"topology": "graph", "graph": {"kind": "ring"}, "relay": {"hops": 300}}),
+            "network.relay.hops",
+        ),
+    ] {
+        let mut d = relocatable(ring);
+        d.as_object_mut().unwrap().remove("sweep");
+        d["network"] = network;
+        let err = rendezvous::experiment::Document::from_value(d, "inline", &crate::common::root())
+            .and_then(|doc| doc.points().map(|_| ()))
+            .unwrap_err();
+        assert_eq!(err.path, path, "{err:?}");
+    }
+    let mut d = relocatable(ring);
+    d.as_object_mut().unwrap().remove("sweep");
+    d["network"]["relay"] = json!({"hops": 2});
+    d["protocol"]["delayed"] = json!({"late": "accept"});
+    let err = rendezvous::experiment::Document::from_value(d, "inline", &crate::common::root())
+        .and_then(|doc| doc.points().map(|_| ()))
+        .unwrap_err();
+    assert_eq!(err.path, "network.relay", "{err:?}");
+}
