@@ -1,7 +1,7 @@
 //! Time per run and events per second as the fleet grows: all-to-all with
 //! N = 10, 100, 1 000, central unit with N = 10, 1 000, 100 000 and a
-//! k-nearest graph (k = 8, 2-D grid) with N = 10 000, 100 000
-//! (experiments/scale-*.json).
+//! k-nearest graph (k = 8, 2-D grid) with N = 10 000, 100 000, and the
+//! complete graph at N = 1 000 beside all-to-all (experiments/scale-*.json).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rendezvous::experiment::Document;
@@ -19,6 +19,7 @@ fn scaling(c: &mut Criterion) {
         "scale-central-10",
         "scale-central-1000",
         "scale-central-100000",
+        "scale-graph-complete-1000",
         "scale-k-nearest-10000",
         "scale-k-nearest-100000",
     ] {

@@ -344,7 +344,13 @@ impl Graph {
 
     /// The slot of agent `j`'s entry in receiver `r`'s table.
     fn slot(&self, r: usize, j: usize) -> Option<usize> {
-        self.held_by(r).binary_search(&j).ok()
+        let held = self.held_by(r);
+        // An agent holding every origin holds j at slot j (dense graphs:
+        // no search through a long list per message).
+        if held.len() == self.n {
+            return (j < self.n).then_some(j);
+        }
+        held.binary_search(&j).ok()
     }
 
     /// Receiver r's table (for tests and traces).
