@@ -6,9 +6,9 @@
 //! exactly (same sends in the same order, so the same streams).
 //!
 //! Graph kinds here: `ring`, explicit `edges` (directed or not),
-//! `erdos-renyi`, and the
-//! static position-dependent kinds `k-nearest` and `geometric`, which
-//! validation resolves into an edge list from the initial positions
+//! `erdos-renyi`, and the position-dependent kinds `k-nearest` and
+//! (static) `geometric`, which validation resolves into an edge list from
+//! the initial positions
 //! ([`GraphSpec::resolve`], through a grid of cells: 100 000 agents take
 //! a fraction of a second); `erdos-renyi` is drawn at the start of every
 //! run from the run's `graph` stream. Per-agent state is O(degree):
@@ -16,8 +16,10 @@
 //! H > 0) an agent also holds one entry per relayed origin from its first
 //! accepted entry, keeps the newest entry per origin (origin round, then
 //! origin send time) and forwards newer entries that have travelled at
-//! most H hops to its other neighbours. Dynamic geometric graphs are not
-//! implemented yet and are refused at validation.
+//! most H hops to its other neighbours. A dynamic geometric graph
+//! rebuilds its out-neighbours from the current positions at every round
+//! and, like relaying, grows each agent's held origins from first accepted
+//! entries.
 
 use super::neighbours::CellGrid;
 use super::peers::{Peers, Sends};
@@ -48,10 +50,15 @@ pub enum GraphSpec {
     Geometric {
         /// The range r > 0 (length units).
         range: f64,
-        /// Re-evaluate from the current positions at every round (not
-        /// implemented yet: refused).
+        /// Re-evaluate from the current positions at every round (fleets
+        /// up to [`MAX_DYNAMIC_AGENTS`]).
         #[serde(default)]
         dynamic: bool,
+        /// A dynamic graph's edges at t0 (filled at validation from the
+        /// initial positions; not part of the file format).
+        #[serde(skip)]
+        #[schemars(skip)]
+        initial: Vec<[usize; 2]>,
     },
     /// An Erdős–Rényi graph G(N, p), drawn per run from the run's `graph`
     /// stream: one uniform per pair (i < j) in lexicographic order, an
@@ -76,6 +83,10 @@ pub const MAX_EDGES: usize = 20_000_000;
 
 /// Largest fleet for Erdős–Rényi graphs (N(N − 1)/2 draws every run).
 pub const MAX_RANDOM_AGENTS: usize = 10_000;
+
+/// Largest fleet for dynamic geometric graphs (a link state per ordered
+/// pair, as all-to-all).
+pub const MAX_DYNAMIC_AGENTS: usize = 2_000;
 
 impl GraphSpec {
     /// Whether the graph depends on the agents' positions (see
@@ -106,6 +117,23 @@ impl GraphSpec {
                     edges.extend(near.iter().map(|&j| [i.min(j), i.max(j)]));
                 }
             }
+            GraphSpec::Geometric { range, dynamic: true, .. } => {
+                let grid = CellGrid::new(positions, *range);
+                let mut initial = Vec::new();
+                for i in 0..n {
+                    grid.within(i, *range, |j| {
+                        if j > i {
+                            initial.push([i, j]);
+                        }
+                    });
+                }
+                initial.sort_unstable();
+                return Ok(GraphSpec::Geometric {
+                    range: *range,
+                    dynamic: true,
+                    initial,
+                });
+            }
             GraphSpec::Geometric { range, .. } => {
                 let grid = CellGrid::new(positions, *range);
                 for i in 0..n {
@@ -130,9 +158,10 @@ impl GraphSpec {
     }
 
     /// The most entries an agent of a fleet of `n` holds: itself and its
-    /// in-neighbours (n for a random graph, which may be complete).
+    /// in-neighbours (n for a random or dynamic graph, which may become
+    /// complete).
     pub fn max_held(&self, n: usize) -> usize {
-        if matches!(self, GraphSpec::ErdosRenyi { .. }) {
+        if matches!(self, GraphSpec::ErdosRenyi { .. } | GraphSpec::Geometric { dynamic: true, .. }) {
             return n;
         }
         let mut held = vec![1usize; n];
@@ -163,8 +192,13 @@ impl GraphSpec {
                     }
                 }
             }
+            GraphSpec::Geometric { initial, .. } => {
+                for &[i, j] in initial {
+                    arcs.extend([(i, j), (j, i)]);
+                }
+            }
             // Resolved into edges at validation; drawn per run.
-            GraphSpec::KNearest { .. } | GraphSpec::Geometric { .. } | GraphSpec::ErdosRenyi { .. } => {}
+            GraphSpec::KNearest { .. } | GraphSpec::ErdosRenyi { .. } => {}
         }
         arcs.sort_unstable();
         arcs.dedup();
@@ -187,13 +221,19 @@ pub struct Graph {
     n: usize,
     /// Connected components at t0.
     components: u64,
-    /// Multi-hop relaying (SPEC §16; `None`: hops 0).
+    /// Multi-hop relaying or a dynamic graph (SPEC §16): held origins that
+    /// grow during a run.
     relay: Option<Relay>,
+    /// A dynamic geometric graph's range: edges from the current positions
+    /// at every round.
+    dynamic: Option<f64>,
+    /// Scratch: positions at the current round (dynamic graphs).
+    positions: Vec<Vec<f64>>,
 }
 
-/// Relaying state: each agent's held origins grow as relayed entries are
-/// first accepted, each with the (origin round, origin send time) of the
-/// newest entry accepted for it.
+/// Relaying (or dynamic-graph) state: each agent's held origins grow as
+/// entries from new origins are first accepted, each with the (origin
+/// round, origin send time) of the newest entry accepted for it.
 #[derive(Clone, Debug, Default)]
 struct Relay {
     /// Forward entries that have travelled at most this many hops.
@@ -284,6 +324,27 @@ impl Graph {
         held_of(&self.relay, &self.held, &self.held_off, r)
     }
 
+    /// A dynamic graph's out-neighbours from the agents' positions at `t`:
+    /// every other agent within `range` (the held entries stay).
+    fn rewire<F: Fleet>(&mut self, range: f64, t: Time, fleet: &F) {
+        let n = self.n;
+        self.positions.resize_with(n, Vec::new);
+        for (i, p) in self.positions.iter_mut().enumerate() {
+            p.clear();
+            p.extend_from_slice(&fleet.position(i, t));
+        }
+        let grid = CellGrid::new(&self.positions, range);
+        self.out.clear();
+        self.out_off.clear();
+        self.out_off.push(0);
+        for i in 0..n {
+            let from = self.out.len();
+            grid.within(i, range, |j| self.out.push(j));
+            self.out[from..].sort_unstable();
+            self.out_off.push(self.out.len());
+        }
+    }
+
     /// A relaying receiver `r` (listening) gets `msg`: entries about itself
     /// and entries not newer than the one held are ignored; a newer one is
     /// entered (its origin first held from now on), fused and applied, and
@@ -338,7 +399,8 @@ impl Graph {
             }
             let mut out = out;
             out.link_loss = self.peers.link_loss(fleet, r, j, msg.time);
-            net.relay(msg, r, NodeId::of_agent(j as u32), e, out);
+            let link = if self.dynamic.is_some() { r * self.n + j } else { e };
+            net.relay(msg, r, NodeId::of_agent(j as u32), link, out);
         }
     }
 
@@ -376,12 +438,12 @@ impl Topology for Graph {
                 }
                 Ok(())
             }
-            Some(GraphSpec::Geometric { range, dynamic }) => {
+            Some(GraphSpec::Geometric { range, dynamic, .. }) => {
                 c.positive("network.graph.range", *range)?;
-                if *dynamic {
+                if *dynamic && agents > MAX_DYNAMIC_AGENTS {
                     return Err(c.err(
                         "network.graph.dynamic",
-                        "dynamic geometric graphs (edges from the current positions at every round) are not implemented yet; use a static one",
+                        format!("a dynamic graph keeps a link state per ordered pair: at most {MAX_DYNAMIC_AGENTS} agents (this fleet has {agents})"),
                     ));
                 }
                 Ok(())
@@ -415,6 +477,11 @@ impl Topology for Graph {
     }
 
     fn new(model: &NetworkModel, setup: &Setup) -> Self {
+        let relay_hops = model.relay.map_or(0, |r| r.hops);
+        let dynamic = match &model.graph {
+            Some(GraphSpec::Geometric { range, dynamic: true, .. }) => Some(*range),
+            _ => None,
+        };
         Graph {
             spec: model.graph.clone().unwrap_or(GraphSpec::Ring),
             out_off: Vec::new(),
@@ -424,15 +491,18 @@ impl Topology for Graph {
             peers: Peers::new(setup, model.link),
             n: usize::MAX,
             components: 0,
-            relay: model.relay.filter(|r| r.hops > 0).map(|r| Relay {
-                hops: r.hops,
+            relay: (relay_hops > 0 || dynamic.is_some()).then(|| Relay {
+                hops: relay_hops,
                 ..Relay::default()
             }),
+            dynamic,
+            positions: Vec::new(),
         }
     }
 
-    fn links(&self, _n: usize) -> usize {
-        self.out.len()
+    fn links(&self, n: usize) -> usize {
+        // A dynamic graph's edges change: one link per ordered pair.
+        if self.dynamic.is_some() { n * n } else { self.out.len() }
     }
 
     fn components(&self) -> Option<u64> {
@@ -471,6 +541,11 @@ impl Topology for Graph {
     }
 
     fn round<F: Fleet>(&mut self, k: u32, t: Time, fleet: &mut F, net: &mut Net) {
+        if let Some(range) = self.dynamic {
+            self.rewire(range, t, fleet);
+        }
+        let n = self.n;
+        let dynamic = self.dynamic.is_some();
         let (out, out_off) = (&self.out, &self.out_off);
         let (held, held_off, relay) = (&self.held, &self.held_off, &self.relay);
         // Every agent holds its own entry.
@@ -478,7 +553,8 @@ impl Topology for Graph {
         let send = |i: usize, mut o: crate::network::Out, sends: &Sends, net: &mut Net| {
             for (e, &j) in out.iter().enumerate().take(out_off[i + 1]).skip(out_off[i]) {
                 sends.to(i, j, &mut o);
-                net.send(t, k, i, NodeId::of_agent(j as u32), e, o);
+                let link = if dynamic { i * n + j } else { e };
+                net.send(t, k, i, NodeId::of_agent(j as u32), link, o);
             }
         };
         self.peers.round(k, t, fleet, net, own, send);

@@ -519,10 +519,6 @@ fn k_nearest_and_geometric_graphs_are_built_from_initial_positions() {
             json!({"kind": "geometric", "range": -1}),
             "network.graph.range",
         ),
-        (
-            json!({"kind": "geometric", "range": 2, "dynamic": true}),
-            "network.graph.dynamic",
-        ),
     ] {
         let mut d = doc.clone();
         d["network"]["graph"] = graph;
@@ -903,4 +899,61 @@ fn relaying_end_to_end() {
         .and_then(|doc| doc.points().map(|_| ()))
         .unwrap_err();
     assert_eq!(err.path, "network.relay", "{err:?}");
+}
+
+/// SPEC §16 dynamic geometric graphs: with a range covering the fleet at
+/// every round the graph is complete throughout, so the run is
+/// all-to-all's exactly (bursty per-link losses included: a dynamic graph
+/// keys link states by ordered pair, as all-to-all); with a range below
+/// the initial spacing the graph starts disconnected and gains edges as
+/// the agents close in on the target, so it carries more messages than
+/// the static graph of the same range.
+#[test]
+fn dynamic_geometric_graphs_follow_the_agents() {
+    let base = "experiments/thesis-3.1.2-all-to-all.json";
+    let ge = (
+        "network.loss",
+        r#"{"model": "gilbert-elliott", "p_good_bad": 0.1, "p_bad_good": 0.3, "loss_bad": 0.5}"#,
+    );
+    let a2a = run(&points(base, &[ge])[0], 30);
+    let wide = points(
+        base,
+        &[
+            ge,
+            ("network.topology", "\"graph\""),
+            (
+                "network.graph",
+                r#"{"kind": "geometric", "range": 100, "dynamic": true}"#,
+            ),
+        ],
+    );
+    assert_eq!(a2a, crate::common::connected(run(&wide[0], 30)));
+    // Agents at 10, 15, 20: range 4 links nobody at t0.
+    let graph = |dynamic: bool| {
+        let g = format!(r#"{{"kind": "geometric", "range": 4, "dynamic": {dynamic}}}"#);
+        run(
+            &points(
+                base,
+                &[("network.topology", "\"graph\""), ("network.graph", &g)],
+            )[0],
+            30,
+        )
+    };
+    let (fixed, moving) = (graph(false), graph(true));
+    for (f, m) in fixed.iter().zip(&moving) {
+        assert_eq!((f.graph_components, m.graph_components), (Some(3), Some(3)));
+        assert_eq!(f.messages_sent, 0);
+        assert!(
+            m.messages_sent > 0,
+            "edges appear as the agents converge: {m:?}"
+        );
+    }
+    let mut d = relocatable("experiments/scale-all-to-all-1000.json");
+    d["fleet"]["count"] = json!(3000);
+    d["network"] =
+        json!({"topology": "graph", "graph": {"kind": "geometric", "range": 1, "dynamic": true}});
+    let err = rendezvous::experiment::Document::from_value(d, "inline", &crate::common::root())
+        .and_then(|doc| doc.points().map(|_| ()))
+        .unwrap_err();
+    assert_eq!(err.path, "network.graph.dynamic", "{err:?}");
 }
