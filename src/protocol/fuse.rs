@@ -1,10 +1,11 @@
 //! `rendezvous fuse`: replays the fusion of SPEC §4 from recorded ETAs and
 //! delays, through the same topology code the simulator runs.
 //!
-//! Input: `{"topology", "rule", "fallback", "decision"?, "h_max",
-//! "initial_tf", "rounds": [{"eta": [N], "delay": [N] | [[N×N]]}]}`; a
-//! `null` delay is a lost message; each round's messages resolve before the
-//! next round. Output: `{"rounds": [{"tf": [N]}]}`, the final time each
+//! Input: `{"topology", "graph"?, "rule", "fallback", "decision"?,
+//! "h_max", "initial_tf", "rounds": [{"eta": [N], "delay": [N] |
+//! [[N×N]]}]}`; a `null` delay is a lost message; each round's messages
+//! resolve before the next round. The graph topology takes a `ring` or an
+//! `edges` graph and an N×N delay matrix (entries off the graph unused). Output: `{"rounds": [{"tf": [N]}]}`, the final time each
 //! agent uses after each round. Agents never freeze or clamp here.
 
 use super::{NetEvent, NetState, network_event};
@@ -18,6 +19,7 @@ use crate::network::medium::Medium;
 use crate::rng::{Purpose, stream};
 use crate::time::Time;
 use crate::topology::central_unit::Decision;
+use crate::topology::graph::GraphSpec;
 use crate::topology::{AnyTopology, Fleet, TopologyKind};
 use serde::{Deserialize, Serialize};
 
@@ -35,8 +37,11 @@ pub struct RoundIn {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FuseInput {
-    /// `central-unit` or `all-to-all`.
+    /// `central-unit`, `all-to-all` or `graph`.
     pub topology: TopologyKind,
+    /// The graph of topology `graph`: `ring` or `edges`.
+    #[serde(default)]
+    pub graph: Option<GraphSpec>,
     /// Fusion rule, default min.
     #[serde(default)]
     pub rule: Rule,
@@ -121,8 +126,29 @@ pub fn parse(text: &str, file: &str) -> Result<FuseInput, InputError> {
     if input.topology == TopologyKind::None {
         return Err(err(
             "topology".into(),
-            "expected central-unit or all-to-all".into(),
+            "expected central-unit, all-to-all or graph".into(),
         ));
+    }
+    match (&input.graph, input.topology) {
+        (None, TopologyKind::Graph) => {
+            return Err(err(
+                "graph".into(),
+                "missing: topology \"graph\" needs a graph, e.g. {\"kind\": \"ring\"}".into(),
+            ));
+        }
+        (Some(GraphSpec::Ring | GraphSpec::Edges { .. }), TopologyKind::Graph) | (None, _) => {}
+        (Some(_), TopologyKind::Graph) => {
+            return Err(err(
+                "graph".into(),
+                "fuse replays a ring or an explicit edge list (it has no positions and no random draws)".into(),
+            ));
+        }
+        (Some(_), _) => {
+            return Err(err(
+                "graph".into(),
+                "only the graph topology has a graph".into(),
+            ));
+        }
     }
     if input.rule == Rule::Consensus {
         return Err(err(
@@ -143,7 +169,19 @@ pub fn parse(text: &str, file: &str) -> Result<FuseInput, InputError> {
             "expected at least one round with at least one ETA".into(),
         ));
     }
-    let all = input.topology == TopologyKind::AllToAll;
+    if let Some(GraphSpec::Edges { edges, .. }) = &input.graph
+        && let Some((e, _)) = edges
+            .iter()
+            .enumerate()
+            .find(|(_, [i, j])| *i >= n || *j >= n || i == j)
+    {
+        return Err(err(
+            format!("graph.edges.{e}"),
+            format!("expected two different agent indices below {n}"),
+        ));
+    }
+    // Per-link delays (a matrix) for the topologies whose agents fuse.
+    let all = input.topology.per_link_delays();
     for (k, r) in input.rounds.iter().enumerate() {
         if r.eta.len() != n {
             return Err(err(
@@ -201,6 +239,7 @@ pub fn replay(input: &FuseInput) -> FuseOutput {
         }),
         h_max: Some(input.h_max),
         decision: (input.topology == TopologyKind::CentralUnit).then_some(input.decision),
+        graph: input.graph.clone(),
         ..NetworkModel::default()
     };
     let setup = crate::topology::Setup::thesis(input.rule, input.fallback, input.h_max);

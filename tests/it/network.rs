@@ -957,3 +957,57 @@ fn dynamic_geometric_graphs_follow_the_agents() {
         .unwrap_err();
     assert_eq!(err.path, "network.graph.dynamic", "{err:?}");
 }
+
+/// `fuse` replays graph topologies through the same code (SPEC §16): on a
+/// ring of 5 with no delay each agent fuses only itself and its two
+/// neighbours; a complete edge list replays as all-to-all; a position- or
+/// draw-dependent graph is refused.
+#[test]
+fn fuse_replays_graphs() {
+    use rendezvous::protocol::fuse::{parse, replay};
+    let zeros = json!(vec![vec![0.0; 5]; 5]);
+    let doc = |topology: &str, graph: serde_json::Value| {
+        let mut d = json!({"topology": topology, "rule": "min", "h_max": 1.0, "initial_tf": 25.0,
+            "rounds": [{"eta": [20.0, 18.0, 22.0, 19.0, 21.0], "delay": zeros},
+                       {"eta": [17.0, 24.0, 24.0, 24.0, 24.0], "delay": zeros}]});
+        if !graph.is_null() {
+            d["graph"] = graph;
+        }
+        d.to_string()
+    };
+    let ring = replay(&parse(&doc("graph", json!({"kind": "ring"})), "ring").unwrap());
+    assert_eq!(ring.rounds[0].tf, [18.0, 18.0, 18.0, 19.0, 19.0]);
+    // Round 2: every entry refreshed; only 0's neighbours see its 17.
+    assert_eq!(ring.rounds[1].tf, [17.0, 17.0, 24.0, 24.0, 17.0]);
+    let pairs: Vec<[usize; 2]> = (0..5)
+        .flat_map(|i| (i + 1..5).map(move |j| [i, j]))
+        .collect();
+    let complete = replay(
+        &parse(
+            &doc("graph", json!({"kind": "edges", "edges": pairs})),
+            "complete",
+        )
+        .unwrap(),
+    );
+    let a2a = replay(&parse(&doc("all-to-all", serde_json::Value::Null), "a2a").unwrap());
+    assert_eq!(complete, a2a);
+    for (graph, path) in [
+        (json!({"kind": "k-nearest", "k": 2}), "graph"),
+        (json!({"kind": "edges", "edges": [[0, 7]]}), "graph.edges.0"),
+    ] {
+        let err = parse(&doc("graph", graph), "bad").unwrap_err();
+        assert_eq!(err.path, path, "{err:?}");
+    }
+    assert_eq!(
+        parse(&doc("graph", serde_json::Value::Null), "none")
+            .unwrap_err()
+            .path,
+        "graph"
+    );
+    assert_eq!(
+        parse(&doc("all-to-all", json!({"kind": "ring"})), "a2a")
+            .unwrap_err()
+            .path,
+        "graph"
+    );
+}
