@@ -665,6 +665,18 @@ mod tests {
         /// `delay` with timeout `h_max`, every message delivered by hand
         /// in arrival order until none is left (forwards included).
         fn ring_round(hops: u8, delay: &str, h_max: f64) -> (Graph, Fake, crate::network::Counters) {
+            ring_rounds(hops, delay, h_max, &[ETAS], |_, _, _| {})
+        }
+
+        /// [`ring_round`] over one round per ETA set (round k at 4k),
+        /// calling `check(k, graph, fleet)` after each round resolved.
+        fn ring_rounds(
+            hops: u8,
+            delay: &str,
+            h_max: f64,
+            etas: &[[f64; 8]],
+            mut check: impl FnMut(usize, &Graph, &Fake),
+        ) -> (Graph, Fake, crate::network::Counters) {
             let model = NetworkModel {
                 graph: Some(GraphSpec::Ring),
                 relay: Some(RelayCfg { hops }),
@@ -674,26 +686,48 @@ mod tests {
             g.reset(8, 30.0);
             let mut fleet = Fake {
                 frozen: vec![false; 8],
-                etas: ETAS.to_vec(),
                 ..Fake::default()
             };
             let mut state = NetState::new(&model.loss, Default::default(), 0.0);
             state.reset(stream(1, 0, Purpose::Network, 0), 16, 8);
             let delay: DelayModel = serde_json::from_str(delay).unwrap();
             let mut net = state.net(&delay, h_max);
-            g.round(1, Time(4.0), &mut fleet, &mut net);
-            loop {
-                let mut batch = net.streams.take_outbox();
-                if batch.is_empty() {
-                    break;
+            for (k, set) in etas.iter().enumerate() {
+                fleet.etas = set.to_vec();
+                g.round(k as u32 + 1, Time(4.0 * (k + 1) as f64), &mut fleet, &mut net);
+                loop {
+                    let mut batch = net.streams.take_outbox();
+                    if batch.is_empty() {
+                        break;
+                    }
+                    batch.sort_by(|a, b| a.time.0.total_cmp(&b.time.0).then(a.seq.cmp(&b.seq)));
+                    for m in batch {
+                        g.deliver(&m, &mut fleet, &mut net);
+                    }
                 }
-                batch.sort_by(|a, b| a.time.0.total_cmp(&b.time.0).then(a.seq.cmp(&b.seq)));
-                for m in batch {
-                    g.deliver(&m, &mut fleet, &mut net);
-                }
+                check(k, &g, &fleet);
             }
             let c = *net.counters();
             (g, fleet, c)
+        }
+
+        /// In every round (here three, the minimum moving from agent to
+        /// agent and rising), every agent of the ring relaying N/2 hops
+        /// applies that round's fleet minimum, the all-to-all value.
+        #[test]
+        fn a_ring_relaying_half_way_fuses_the_fleet_in_every_round() {
+            let mut second = ETAS;
+            second.reverse();
+            let third = second.map(|v| v + 2.0);
+            let sets = [ETAS, second, third];
+            ring_rounds(4, r#"{"model": "none"}"#, 1.0, &sets, |k, g, fleet| {
+                let min = sets[k].iter().copied().fold(f64::INFINITY, f64::min);
+                for r in 0..8 {
+                    assert_eq!(g.table(r).entries(), &sets[k], "round {k} agent {r}");
+                    let last = fleet.proposed.iter().rev().find(|p| p.0 == r).unwrap();
+                    assert_eq!(last.1, min, "round {k} agent {r}");
+                }
+            });
         }
 
         /// With hops ≥ N/2 and no delay every agent ends the round holding
