@@ -6,7 +6,7 @@
 //! | `max` | largest entry (thesis eq. 2.5) |
 //! | `median` | lower median, sorted[(N−1) div 2] |
 //! | `mean` | sum in index order / N |
-//! | `consensus` | t_f + ε·Σ_{refreshed j}(K[j] − t_f), at the commit instant only (SPEC §16) |
+//! | `consensus` | t_f + ε·Σ_{refreshed j}(K\[j\] − t_f), at the commit instant only (SPEC §16) |
 //!
 //! Min and max are maintained incrementally (O(1) per update unless the
 //! current extreme is overwritten by a worse value), so an all-to-all round
@@ -147,7 +147,7 @@ impl Table {
         }
     }
 
-    /// The consensus update t_f + ε·Σ_{j refreshed}(K[j] − t_f), summed in
+    /// The consensus update t_f + ε·Σ_{j refreshed}(K\[j\] − t_f), summed in
     /// index order over the entries for which `refreshed(j)`, raised to the
     /// largest earliest arrival when limited (SPEC §16, §14).
     pub fn consensus(&self, tf: f64, epsilon: f64, refreshed: impl Fn(usize) -> bool) -> f64 {
