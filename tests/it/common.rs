@@ -107,6 +107,14 @@ pub fn inline_points(doc: serde_json::Value) -> Vec<Point> {
         .unwrap()
 }
 
+/// The validation error of an in-memory experiment document that must be
+/// refused (model paths relative to the repository root).
+pub fn inline_error(doc: serde_json::Value) -> rendezvous::experiment::InputError {
+    Document::from_value(doc, "inline", &root())
+        .and_then(|d| d.points())
+        .unwrap_err()
+}
+
 /// A JSON file's value.
 pub fn read_json(p: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()

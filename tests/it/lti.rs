@@ -541,9 +541,7 @@ fn an_unstable_plant_with_held_input_never_panics_or_writes_nan() {
     );
     assert!(ms.iter().any(|m| m.tf_updates > 0));
     doc["protocol"]["t_max"] = json!(200.0);
-    let err = rendezvous::experiment::Document::from_value(doc, "inline", &root())
-        .and_then(|d| d.points())
-        .unwrap_err();
+    let err = crate::common::inline_error(doc);
     assert_eq!(err.path, "dynamics", "{err:?}");
     assert!(err.msg.contains("reciprocal condition number"), "{err:?}");
 }

@@ -522,9 +522,7 @@ fn k_nearest_and_geometric_graphs_are_built_from_initial_positions() {
     ] {
         let mut d = doc.clone();
         d["network"]["graph"] = graph;
-        let err = rendezvous::experiment::Document::from_value(d, "inline", &crate::common::root())
-            .and_then(|doc| doc.points().map(|_| ()))
-            .unwrap_err();
+        let err = inline_error(d);
         assert_eq!(err.path, path, "{err:?}");
     }
     // A graph too large for memory is refused before it is built.
@@ -532,9 +530,7 @@ fn k_nearest_and_geometric_graphs_are_built_from_initial_positions() {
     d.as_object_mut().unwrap().remove("agents");
     d["fleet"] = json!({"count": 100_000, "from": [0], "to": [1]});
     d["network"]["graph"] = json!({"kind": "k-nearest", "k": 500});
-    let err = rendezvous::experiment::Document::from_value(d, "inline", &crate::common::root())
-        .and_then(|doc| doc.points().map(|_| ()))
-        .unwrap_err();
+    let err = inline_error(d);
     assert_eq!(err.path, "network.graph", "{err:?}");
     assert!(err.to_string().contains("edges"), "{err}");
 }
@@ -586,16 +582,12 @@ fn a_generated_fleet_fills_a_grid_row_by_row() {
     ] {
         let mut d = doc.clone();
         d["fleet"] = fleet;
-        let err = rendezvous::experiment::Document::from_value(d, "inline", &crate::common::root())
-            .and_then(|doc| doc.points().map(|_| ()))
-            .unwrap_err();
+        let err = inline_error(d);
         assert_eq!(err.path, path, "{err:?}");
     }
     let mut d = relocatable("experiments/scale-all-to-all-10.json");
     d["fleet"]["columns"] = json!(2);
-    let err = rendezvous::experiment::Document::from_value(d, "inline", &crate::common::root())
-        .and_then(|doc| doc.points().map(|_| ()))
-        .unwrap_err();
+    let err = inline_error(d);
     assert_eq!(err.path, "fleet.columns", "{err:?}");
 }
 
@@ -632,17 +624,11 @@ fn links_by_distance_end_to_end() {
             m.messages_delivered + m.messages_late + m.messages_lost
         );
     }
-    let err = rendezvous::experiment::Document::from_value(
-        {
-            let mut d = relocatable("experiments/thesis-3.1.2-central.json");
-            d["network"] = json!({"topology": "central-unit", "link": {"range": 5}});
-            d
-        },
-        "inline",
-        &crate::common::root(),
-    )
-    .and_then(|doc| doc.points().map(|_| ()))
-    .unwrap_err();
+    let err = inline_error({
+        let mut d = relocatable("experiments/thesis-3.1.2-central.json");
+        d["network"] = json!({"topology": "central-unit", "link": {"range": 5}});
+        d
+    });
     assert_eq!(err.path, "network.link", "{err:?}");
 }
 
@@ -672,18 +658,11 @@ fn media_end_to_end() {
             "{file}: {ample} vs {saturated} of 60"
         );
     }
-    let err = rendezvous::experiment::Document::from_value(
-        {
-            let mut d = relocatable(base);
-            d["network"] =
-                json!({"topology": "all-to-all", "medium": {"model": "tdma", "slot": 1.5}});
-            d
-        },
-        "inline",
-        &crate::common::root(),
-    )
-    .and_then(|doc| doc.points().map(|_| ()))
-    .unwrap_err();
+    let err = inline_error({
+        let mut d = relocatable(base);
+        d["network"] = json!({"topology": "all-to-all", "medium": {"model": "tdma", "slot": 1.5}});
+        d
+    });
     assert_eq!(err.path, "network.medium.slot", "{err:?}");
     assert!(err.to_string().contains("Δc"), "{err}");
 }
@@ -745,16 +724,12 @@ fn consensus_fusion_end_to_end() {
         let mut d = relocatable(base);
         d.as_object_mut().unwrap().remove("sweep");
         d["protocol"]["fusion"] = serde_json::from_str(fusion).unwrap();
-        let err = rendezvous::experiment::Document::from_value(d, "inline", &crate::common::root())
-            .and_then(|doc| doc.points().map(|_| ()))
-            .unwrap_err();
+        let err = inline_error(d);
         assert_eq!(err.path, path, "{fusion}: {err:?}");
     }
     let mut d = relocatable("experiments/thesis-3.1.2-central.json");
     d["protocol"]["fusion"] = json!({"rule": "consensus", "epsilon": 0.1});
-    let err = rendezvous::experiment::Document::from_value(d, "inline", &crate::common::root())
-        .and_then(|doc| doc.points().map(|_| ()))
-        .unwrap_err();
+    let err = inline_error(d);
     assert_eq!(err.path, "protocol.fusion.rule", "{err:?}");
 }
 
@@ -886,18 +861,14 @@ fn relaying_end_to_end() {
         let mut d = relocatable(ring);
         d.as_object_mut().unwrap().remove("sweep");
         d["network"] = network;
-        let err = rendezvous::experiment::Document::from_value(d, "inline", &crate::common::root())
-            .and_then(|doc| doc.points().map(|_| ()))
-            .unwrap_err();
+        let err = inline_error(d);
         assert_eq!(err.path, path, "{err:?}");
     }
     let mut d = relocatable(ring);
     d.as_object_mut().unwrap().remove("sweep");
     d["network"]["relay"] = json!({"hops": 2});
     d["protocol"]["delayed"] = json!({"late": "accept"});
-    let err = rendezvous::experiment::Document::from_value(d, "inline", &crate::common::root())
-        .and_then(|doc| doc.points().map(|_| ()))
-        .unwrap_err();
+    let err = inline_error(d);
     assert_eq!(err.path, "network.relay", "{err:?}");
 }
 
@@ -952,9 +923,7 @@ fn dynamic_geometric_graphs_follow_the_agents() {
     d["fleet"]["count"] = json!(3000);
     d["network"] =
         json!({"topology": "graph", "graph": {"kind": "geometric", "range": 1, "dynamic": true}});
-    let err = rendezvous::experiment::Document::from_value(d, "inline", &crate::common::root())
-        .and_then(|doc| doc.points().map(|_| ()))
-        .unwrap_err();
+    let err = inline_error(d);
     assert_eq!(err.path, "network.graph.dynamic", "{err:?}");
 }
 
