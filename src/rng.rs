@@ -59,6 +59,18 @@ pub fn stream(seed: u64, run: u64, purpose: Purpose, index: u64) -> ChaCha8Rng {
     ChaCha8Rng::from_seed(key)
 }
 
+/// Uniforms in [0, 1) from a 64-bit LCG seeded with `seed`: a cheap,
+/// fixed stream of random cases for unit tests (not a simulation stream).
+#[cfg(test)]
+pub(crate) fn test_uniforms(mut seed: u64) -> impl FnMut() -> f64 {
+    move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

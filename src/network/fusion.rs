@@ -259,13 +259,7 @@ mod tests {
     /// and the refreshed entries: it stays inside their range (SPEC §16).
     #[test]
     fn a_convex_consensus_step_stays_inside_the_values() {
-        let mut state = 11u64;
-        let mut next = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = crate::rng::test_uniforms(11);
         for case in 0..2000 {
             let n = 1 + case % 9;
             let mut t = Table::new(n, 20.0, Rule::Consensus);
@@ -295,13 +289,7 @@ mod tests {
     /// every update (a slow, obviously-correct reference).
     #[test]
     fn incremental_rules_match_a_full_recomputation() {
-        let mut state = 5u64;
-        let mut next = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 33) as f64 / (1u64 << 31) as f64
-        };
+        let mut next = crate::rng::test_uniforms(5);
         for rule in [Rule::Min, Rule::Max, Rule::Median, Rule::Mean] {
             for n in [1usize, 2, 5, 8] {
                 let mut t = Table::new(n, 20.0, rule);

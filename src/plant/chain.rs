@@ -534,14 +534,10 @@ mod tests {
     use super::*;
     use nalgebra::DVector;
 
-    /// Uniforms in [−1, 1) from a 64-bit LCG seeded with `seed`.
-    fn signed_uniforms(mut seed: u64) -> impl FnMut() -> f64 {
-        move || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        }
+    /// Uniforms in [−1, 1) from the test LCG seeded with `seed`.
+    fn signed_uniforms(seed: u64) -> impl FnMut() -> f64 {
+        let mut u = crate::rng::test_uniforms(seed);
+        move || u() * 2.0 - 1.0
     }
 
     fn state(v: &[f64]) -> AxisState {

@@ -210,13 +210,7 @@ mod tests {
     /// Deterministic pseudo-random points: a grid with ties, duplicates
     /// and a cluster, in `d` dimensions.
     fn points(n: usize, d: usize, seed: u64) -> Vec<Vec<f64>> {
-        let mut x = seed;
-        let mut next = || {
-            x = x
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = crate::rng::test_uniforms(seed);
         (0..n)
             .map(|i| {
                 (0..d)
