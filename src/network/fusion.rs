@@ -119,11 +119,7 @@ impl Table {
     /// limited.
     pub fn fused(&mut self) -> f64 {
         let f = self.rule_value();
-        if self.floor.is_empty() {
-            f
-        } else {
-            f.max(self.floor_max)
-        }
+        self.floored(f)
     }
 
     /// F(K) of the rule alone.
@@ -155,7 +151,12 @@ impl Table {
             .filter(|&j| refreshed(j))
             .map(|j| self.v[j] - tf)
             .sum();
-        let f = tf + epsilon * sum;
+        self.floored(tf + epsilon * sum)
+    }
+
+    /// `f` raised to the largest earliest arrival when limited (SPEC §14).
+    #[inline]
+    fn floored(&self, f: f64) -> f64 {
         if self.floor.is_empty() {
             f
         } else {
