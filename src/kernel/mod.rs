@@ -23,6 +23,22 @@
 
 pub mod streams;
 
+/// Asks the processor to bring the cache line holding `x` closer (a hint:
+/// no effect on results, nothing on other architectures).
+#[inline(always)]
+pub fn prefetch<T>(x: &T) {
+    // SAFETY: SSE is part of the x86_64 baseline, and a prefetch reads
+    // nothing (any address is allowed; this one is a live reference).
+    #[cfg(target_arch = "x86_64")]
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+            (x as *const T).cast(),
+        )
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
+}
+
 use crate::time::Time;
 use priority_queue::PriorityQueue;
 use std::cmp::Reverse;
@@ -254,11 +270,22 @@ mod tests {
         value: f64,
     }
     impl Keyed for M {
-        fn key(&self) -> Key {
-            self.key
+        type Head = M;
+        type Body = ();
+        fn body(&self) {}
+        fn head(&self, seq: u64, _body: u32) -> M {
+            let mut m = *self;
+            m.key.seq = seq;
+            m
         }
-        fn set_seq(&mut self, seq: u64) {
-            self.key.seq = seq;
+        fn key(head: &M) -> Key {
+            head.key
+        }
+        fn body_index(_: &M) -> usize {
+            0
+        }
+        fn join(head: &M, _: &()) -> M {
+            *head
         }
     }
     fn msg(t: f64, order: u32, value: f64) -> M {

@@ -18,7 +18,7 @@ pub mod link;
 pub mod loss;
 pub mod medium;
 
-use crate::kernel::streams::{Keyed, Streams};
+use crate::kernel::streams::{Keyed, SameBits, Streams};
 use crate::kernel::{Key, Kind};
 use crate::rng::Stream;
 use crate::time::Time;
@@ -197,25 +197,114 @@ impl Msg {
     /// for an uplink to an infrastructure node (SPEC §3).
     #[inline]
     pub fn order(&self) -> u32 {
-        let (to, sender) = (self.to.0, self.sender.0);
-        if to & INFRA == 0 {
-            to
-        } else if sender & INFRA == 0 {
-            sender
-        } else {
-            0
-        }
+        order(self.to, self.sender)
+    }
+}
+
+/// [`Msg::order`] of a message from `sender` to `to`.
+#[inline]
+fn order(to: NodeId, sender: NodeId) -> u32 {
+    let (to, sender) = (to.0, sender.0);
+    if to & INFRA == 0 {
+        to
+    } else if sender & INFRA == 0 {
+        sender
+    } else {
+        0
+    }
+}
+
+/// A message's head in flight (32 bytes): what orders it and who
+/// receives it.
+#[derive(Clone, Copy, Debug)]
+pub struct MsgHead {
+    time: Time,
+    seq: u64,
+    to: NodeId,
+    sender: NodeId,
+    body: u32,
+    hops: u8,
+    late: bool,
+}
+
+/// A message's payload in flight, shared by consecutive sends of the same
+/// payload (an agent's ETA to each of its neighbours).
+#[derive(Clone, Copy, Debug)]
+pub struct MsgBody {
+    origin: NodeId,
+    round: u32,
+    sent_at: Time,
+    rho: f64,
+    stamp: u32,
+    value: f64,
+    earliest: f64,
+}
+
+impl SameBits for MsgBody {
+    #[inline]
+    fn same_bits(&self, o: &Self) -> bool {
+        self.origin == o.origin
+            && self.round == o.round
+            && self.stamp == o.stamp
+            && self.sent_at.0.to_bits() == o.sent_at.0.to_bits()
+            && self.rho.to_bits() == o.rho.to_bits()
+            && self.value.to_bits() == o.value.to_bits()
+            && self.earliest.to_bits() == o.earliest.to_bits()
     }
 }
 
 impl Keyed for Msg {
+    type Head = MsgHead;
+    type Body = MsgBody;
     #[inline]
-    fn key(&self) -> Key {
-        Key::new(self.time, Kind::Message, self.order(), self.seq)
+    fn body(&self) -> MsgBody {
+        MsgBody {
+            origin: self.origin,
+            round: self.round,
+            sent_at: self.sent_at,
+            rho: self.rho,
+            stamp: self.stamp,
+            value: self.value,
+            earliest: self.earliest,
+        }
     }
     #[inline]
-    fn set_seq(&mut self, seq: u64) {
-        self.seq = seq;
+    fn head(&self, seq: u64, body: u32) -> MsgHead {
+        MsgHead {
+            time: self.time,
+            seq,
+            to: self.to,
+            sender: self.sender,
+            body,
+            hops: self.hops,
+            late: self.late,
+        }
+    }
+    #[inline]
+    fn key(h: &MsgHead) -> Key {
+        Key::new(h.time, Kind::Message, order(h.to, h.sender), h.seq)
+    }
+    #[inline]
+    fn body_index(h: &MsgHead) -> usize {
+        h.body as usize
+    }
+    #[inline]
+    fn join(h: &MsgHead, b: &MsgBody) -> Msg {
+        Msg {
+            time: h.time,
+            seq: h.seq,
+            to: h.to,
+            sender: h.sender,
+            origin: b.origin,
+            round: b.round,
+            sent_at: b.sent_at,
+            rho: b.rho,
+            hops: h.hops,
+            late: h.late,
+            stamp: b.stamp,
+            value: b.value,
+            earliest: b.earliest,
+        }
     }
 }
 
@@ -422,5 +511,70 @@ impl Net<'_> {
     /// Cancels timer `id`.
     pub fn cancel_timer(&mut self, id: u32) {
         self.timers.push((id, 0, None));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::Queue;
+
+    /// Messages come out of a stream exactly as sent (every field, bit for
+    /// bit), in key order, whether consecutive sends share a body (an
+    /// agent's ETA to each neighbour) or differ only in a zero's sign.
+    #[test]
+    fn streams_return_every_message_exactly_with_shared_bodies() {
+        let mut sent = Vec::new();
+        for (i, value) in [12.5, 12.5, -0.0, 0.0, 0.0, f64::NAN, f64::NAN, 7.25]
+            .into_iter()
+            .enumerate()
+        {
+            let sender = NodeId::of_agent((i / 2) as u32);
+            let to = if i == 4 {
+                NodeId::of_infra(0)
+            } else {
+                NodeId::of_agent(9 - i as u32)
+            };
+            let mut m = Msg::direct(Time(10.0 - i as f64 * 0.5), Time(1.0), 3, sender, to, value);
+            m.hops = (i % 3) as u8 + 1;
+            m.late = i % 2 == 0;
+            m.rho = if i < 4 { 0.25 } else { -0.25 };
+            sent.push(m);
+        }
+        let mut streams = Streams::default();
+        let mut q = Queue::new();
+        for m in &sent {
+            streams.send(*m);
+        }
+        streams.flush(&mut q);
+        let mut got = Vec::new();
+        while let Some((slot, _)) = q.pop() {
+            let crate::kernel::Slot::Stream(id) = slot else {
+                panic!("{slot:?}")
+            };
+            got.push(streams.take(id, &mut q).unwrap());
+        }
+        assert_eq!(got.len(), sent.len());
+        // Sent at decreasing times: they arrive in reverse order.
+        for (g, s) in got.iter().zip(sent.iter().rev()) {
+            let bits = |m: &Msg| {
+                (
+                    m.time.0.to_bits(),
+                    m.to,
+                    m.sender,
+                    m.origin,
+                    m.round,
+                    m.sent_at.0.to_bits(),
+                    m.rho.to_bits(),
+                    m.hops,
+                    m.late,
+                    m.stamp,
+                    m.value.to_bits(),
+                    m.earliest.to_bits(),
+                )
+            };
+            assert_eq!(bits(g), bits(s));
+        }
+        assert!(got.windows(2).all(|w| w[0].seq > w[1].seq));
     }
 }

@@ -19,6 +19,11 @@ use crate::rng::{Purpose, Stream, stream};
 use crate::time::Time;
 use crate::topology::{AnyTopology, Fleet};
 
+/// How many messages ahead of a delivery its topology gets a prefetch hint
+/// (a stream's next messages are delivered in order unless another event
+/// comes between).
+const PREFETCH_AHEAD: usize = 4;
+
 /// Which run: the experiment seed and the run index (SPEC §8).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct RunId {
@@ -320,6 +325,9 @@ impl<'a> Runner<'a> {
             match slot {
                 Slot::Stream(id) => {
                     if let Some(msg) = net.streams.take(id, fleet.queue) {
+                        if let Some(soon) = net.streams.peek(id, PREFETCH_AHEAD) {
+                            self.topology.prefetch(&soon);
+                        }
                         let event = NetEvent::Message(msg);
                         network_event(event, &mut self.topology, &mut fleet, &mut net);
                     }

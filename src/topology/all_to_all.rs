@@ -77,6 +77,13 @@ impl Topology for AllToAll {
     fn timer<F: Fleet>(&mut self, id: u32, t: Time, fleet: &mut F, _net: &mut Net) {
         self.peers.timer(id as usize, t, fleet, |s| s);
     }
+
+    #[inline]
+    fn prefetch(&self, msg: &Msg) {
+        if let (Some(r), Some(from)) = (msg.to.agent(), msg.origin.agent()) {
+            self.peers.prefetch(r, from);
+        }
+    }
 }
 
 #[cfg(test)]

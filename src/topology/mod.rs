@@ -121,6 +121,11 @@ pub trait Topology: Sized {
     fn deliver<F: Fleet>(&mut self, msg: &Msg, fleet: &mut F, net: &mut Net);
     /// Timer `id` (one the topology set through [`Net::set_timer`]) fired.
     fn timer<F: Fleet>(&mut self, _id: u32, _t: Time, _fleet: &mut F, _net: &mut Net) {}
+    /// A hint that `msg` will be delivered soon: a topology whose tables
+    /// do not fit in cache may prefetch what delivering it touches. Must
+    /// not change any state.
+    #[inline]
+    fn prefetch(&self, _msg: &Msg) {}
 }
 
 /// Generates [`TopologyKind`] (the `topology` field of a network model)
@@ -190,6 +195,11 @@ macro_rules! topologies {
             #[inline]
             pub fn deliver<F: Fleet>(&mut self, msg: &Msg, fleet: &mut F, net: &mut Net) {
                 match self { $(Self::$name(x) => x.deliver(msg, fleet, net),)* }
+            }
+            /// See [`Topology::prefetch`].
+            #[inline]
+            pub fn prefetch(&self, msg: &Msg) {
+                match self { $(Self::$name(x) => x.prefetch(msg),)* }
             }
             /// See [`Topology::timer`].
             #[inline]

@@ -185,6 +185,20 @@ impl Peers {
         self.deliver_variant(r, slot, msg, fleet, net);
     }
 
+    /// Prefetches entry `slot` of receiver `r`'s table (a hint that a
+    /// message for it comes soon: at N = 1 000 the tables are 8 MB and each
+    /// arrival would otherwise wait for memory).
+    #[inline]
+    pub(crate) fn prefetch(&self, r: usize, slot: usize) {
+        if let Some(e) = self
+            .inboxes
+            .get(r)
+            .and_then(|b| b.table.entries().get(slot))
+        {
+            crate::kernel::prefetch(e);
+        }
+    }
+
     /// [`Peers::deliver`] under a protocol variant.
     #[inline(never)]
     fn deliver_variant<F: Fleet>(
