@@ -571,6 +571,16 @@ impl Topology for Graph {
         self.peers.deliver(r, slot, msg, fleet, net);
     }
 
+    #[inline]
+    fn prefetch(&self, msg: &Msg) {
+        if self.relay.is_none()
+            && let (Some(r), Some(from)) = (msg.to.agent(), msg.origin.agent())
+            && let Some(slot) = self.slot(r, from)
+        {
+            self.peers.prefetch(r, slot);
+        }
+    }
+
     fn timer<F: Fleet>(&mut self, id: u32, t: Time, fleet: &mut F, _net: &mut Net) {
         let r = id as usize;
         if r >= self.n {
