@@ -28,6 +28,7 @@
 //! repeat across agents and runs). A cached value is bit-identical to a
 //! fresh one, so results do not depend on thread count or run order.
 
+use super::expm::{self, Sq};
 use super::{Factors, Goal, MAX_AXES, MAX_INPUTS, Plant, Sign, Spend, Visit, halve};
 use crate::poly::Poly;
 use nalgebra::{DMatrix, SymmetricEigen};
@@ -154,12 +155,49 @@ struct Step {
     phi: Dense,
     /// W_k(τ) = ∫₀^τ e^{Aσ} b_k b_kᵀ e^{Aᵀσ} dσ per input column.
     w: Vec<Dense>,
-    /// Row (j·k + c): b_cᵀ e^{Aᵀ(τ − s_j)} at the peak's sample points
-    /// s_j = jτ/(SAMPLES+1), j = 0…SAMPLES+1, so u_c(s_j) = f_c·row·μ(τ);
-    /// built on first use (flows for estimators never need it).
-    peak: std::cell::OnceCell<Dense>,
+    /// b_cᵀ e^{Aᵀ(τ − s_j)} at the peak's sample points s_j = jτ/(SAMPLES+1),
+    /// j = 0…SAMPLES+1, so u_c(s_j) = f_c·row·μ(τ); built on first use
+    /// (flows for estimators never need it).
+    peak: std::cell::OnceCell<PeakRows>,
     /// τ.
     tau: f64,
+}
+
+/// Points of the sampled peak per segment (both ends and the interior).
+const POINTS: usize = SAMPLES + 2;
+
+/// The rows b_cᵀ e^{Aᵀ(τ − s_j)} of a step's peak samples, stored by
+/// (input c, state i) with the samples j contiguous, so that evaluating
+/// every sample is a few vector sweeps.
+#[derive(Debug)]
+struct PeakRows {
+    m: usize,
+    /// Entry (c, i, j) at (c·m + i)·POINTS + j.
+    v: Vec<f64>,
+}
+
+impl PeakRows {
+    /// u_c(s_j) = f_c Σ_i (c, i, j) μ_i for every input c < f.len() and
+    /// sample j (the sum in index order, as a row's dot product).
+    #[inline]
+    fn inputs(&self, mu: &LtiState, f: &[f64]) -> [[f64; POINTS]; MAX_INPUTS] {
+        let mut out = [[0.0; POINTS]; MAX_INPUTS];
+        let m = self.m;
+        for (c, (o, fc)) in out.iter_mut().zip(f).enumerate() {
+            for (col, w) in self.v[c * m * POINTS..(c + 1) * m * POINTS]
+                .chunks_exact(POINTS)
+                .zip(mu)
+            {
+                for (x, r) in o.iter_mut().zip(col) {
+                    *x += r * w;
+                }
+            }
+            for x in o.iter_mut() {
+                *x *= fc;
+            }
+        }
+        out
+    }
 }
 
 /// The factorised Gramian of one horizon T.
@@ -205,22 +243,26 @@ fn cached<T>(
 /// e^M, or a matrix of NaN when M is not finite (nalgebra's exponential
 /// is only defined for finite input).
 fn expm(m: &DMatrix<f64>) -> DMatrix<f64> {
-    if m.iter().all(|v| v.is_finite()) {
-        m.exp()
-    } else {
-        DMatrix::from_element(m.nrows(), m.ncols(), f64::NAN)
+    let n = m.nrows();
+    if n > expm::N || m.ncols() != n {
+        // Never reached (orders are at most 2·MAX_STATES): nalgebra's.
+        return if m.iter().all(|v| v.is_finite()) {
+            m.exp()
+        } else {
+            DMatrix::from_element(n, m.ncols(), f64::NAN)
+        };
     }
-}
-
-fn symmetrise(w: &mut DMatrix<f64>) {
-    let n = w.nrows();
+    let mut s = Sq::zeros(n);
     for i in 0..n {
-        for j in 0..i {
-            let s = 0.5 * (w[(i, j)] + w[(j, i)]);
-            w[(i, j)] = s;
-            w[(j, i)] = s;
+        for j in 0..n {
+            s.set(i, j, m[(i, j)]);
         }
     }
+    to_dmatrix(&expm::expm(&s))
+}
+
+fn to_dmatrix(s: &Sq) -> DMatrix<f64> {
+    DMatrix::from_fn(s.order(), s.order(), |i, j| s.get(i, j))
 }
 
 impl LtiPlant {
@@ -317,11 +359,12 @@ impl LtiPlant {
 
     /// The reachability Gramian W(T) and e^{AT} by scaling and doubling.
     pub fn gramian(&self, t: f64) -> (DMatrix<f64>, DMatrix<f64>) {
-        self.gramian_of(&self.inner.b, t)
+        let (w, phi) = self.gramian_of(&self.inner.b, t);
+        (to_dmatrix(&w), to_dmatrix(&phi))
     }
 
     /// The Gramian of (A, `b`) over `t` and e^{At}.
-    fn gramian_of(&self, b: &DMatrix<f64>, t: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+    fn gramian_of(&self, b: &DMatrix<f64>, t: f64) -> (Sq, Sq) {
         let p = &self.inner;
         let m = p.m;
         let mut s = 0u32;
@@ -329,20 +372,29 @@ impl LtiPlant {
             s += 1;
         }
         let h = t / 2f64.powi(s as i32);
-        let bbt = b * b.transpose();
-        let mut big = DMatrix::zeros(2 * m, 2 * m);
-        big.view_mut((0, 0), (m, m)).copy_from(&(&p.a * h));
-        big.view_mut((0, m), (m, m)).copy_from(&(&bbt * h));
-        big.view_mut((m, m), (m, m))
-            .copy_from(&(-p.a.transpose() * h));
-        let e = expm(&big);
-        let mut phi = e.view((0, 0), (m, m)).into_owned();
-        let mut w = e.view((0, m), (m, m)) * phi.transpose();
-        for _ in 0..s {
-            w = &w + &phi * &w * phi.transpose();
-            phi = &phi * &phi;
+        let mut big = Sq::zeros(2 * m);
+        for i in 0..m {
+            for j in 0..m {
+                big.set(i, j, p.a[(i, j)] * h);
+                big.set(m + i, m + j, -p.a[(j, i)] * h);
+                let bbt: f64 = (0..b.ncols()).map(|c| b[(i, c)] * b[(j, c)]).sum();
+                big.set(i, m + j, bbt * h);
+            }
         }
-        symmetrise(&mut w);
+        let e = expm::expm(&big);
+        let mut phi = e.block(0, 0, m);
+        let mut w = e.block(0, m, m).mul_t(&phi);
+        for _ in 0..s {
+            w = w.add(&phi.mul(&w).mul_t(&phi));
+            phi = phi.mul(&phi);
+        }
+        for i in 0..m {
+            for j in 0..i {
+                let v = 0.5 * (w.get(i, j) + w.get(j, i));
+                w.set(i, j, v);
+                w.set(j, i, v);
+            }
+        }
         (w, phi)
     }
 
@@ -387,7 +439,8 @@ impl LtiPlant {
 
     fn horizon(&self, t: f64) -> Rc<Horizon> {
         cached(&HORIZONS, (self.inner.id, t.to_bits()), || {
-            let (w, phi) = self.gramian(t);
+            let (w, phi) = self.gramian_of(&self.inner.b, t);
+            let (w, phi) = (to_dmatrix(&w), to_dmatrix(&phi));
             let m = w.nrows();
             let mut dinv = [0.0; MAX_STATES];
             for (i, d) in dinv.iter_mut().enumerate().take(m) {
@@ -413,8 +466,8 @@ impl LtiPlant {
         for c in 0..k {
             let b = p.b.columns(c, 1).into_owned();
             let (wc, ph) = self.gramian_of(&b, tau);
-            w.push(Dense::from(&wc));
-            phi = ph;
+            w.push(Dense::from(&to_dmatrix(&wc)));
+            phi = to_dmatrix(&ph);
         }
         Step {
             phi: Dense::from(&phi),
@@ -425,20 +478,25 @@ impl LtiPlant {
     }
 
     /// The peak's sample rows of step `s` (see [`Step::peak`]).
-    fn peak_rows<'s>(&self, s: &'s Step) -> &'s Dense {
+    fn peak_rows<'s>(&self, s: &'s Step) -> &'s PeakRows {
         s.peak.get_or_init(|| {
             let p = &self.inner;
             let (m, k) = (p.m, p.k);
             // e^{Aᵀ(τ − s_j)} = E^{SAMPLES+1−j}, E = e^{Aᵀτ/(SAMPLES+1)}.
             let e = expm(&(p.a.transpose() * (s.tau / (SAMPLES + 1) as f64)));
             let bt = p.b.transpose();
-            let mut rows = DMatrix::zeros((SAMPLES + 2) * k, m);
+            let mut v = vec![0.0; k * m * POINTS];
             let mut pow = DMatrix::identity(m, m);
-            for j in (0..SAMPLES + 2).rev() {
-                rows.view_mut((j * k, 0), (k, m)).copy_from(&(&bt * &pow));
+            for j in (0..POINTS).rev() {
+                let rows = &bt * &pow;
+                for c in 0..k {
+                    for i in 0..m {
+                        v[(c * m + i) * POINTS + j] = rows[(c, i)];
+                    }
+                }
                 pow = &e * pow;
             }
-            Dense::from(&rows)
+            PeakRows { m, v }
         })
     }
 
@@ -518,10 +576,10 @@ impl LtiPlant {
             spend.energy += 0.5 * fc * fc * wc.quad(mu_end);
         }
         let mut peak = spend.peak;
-        let rows = self.peak_rows(s);
-        for (r, row) in rows.v.chunks_exact(rows.cols).enumerate() {
-            let v: f64 = row.iter().zip(mu_end).map(|(a, b)| a * b).sum();
-            peak = peak.max((u.f[r % k] * v).abs());
+        for uc in &self.peak_rows(s).inputs(mu_end, &u.f[..k])[..k] {
+            for v in uc {
+                peak = peak.max(v.abs());
+            }
         }
         spend.peak = peak;
     }
@@ -572,12 +630,9 @@ impl LtiPlant {
         let f = &u.f[..k];
         let s = self.step(tau);
         let mu_end = self.mu_at(u, tau);
-        let rows = self.peak_rows(&s);
-        let grid = |j: usize, c: usize| -> f64 {
-            let row = &rows.v[(j * k + c) * rows.cols..(j * k + c + 1) * rows.cols];
-            f[c] * row.iter().zip(&mu_end).map(|(a, b)| a * b).sum::<f64>()
-        };
-        let n = SAMPLES + 2;
+        let samples = self.peak_rows(&s).inputs(&mu_end, f);
+        let grid = |j: usize, c: usize| samples[c][j];
+        let n = POINTS;
         let over = (0..n).any(|j| (0..k).any(|c| grid(j, c).abs() > lim));
         if !over {
             self.spend_with(&s, u, &mu_end, spend);

@@ -16,6 +16,7 @@ use crate::poly::Poly;
 use std::fmt::Debug;
 
 pub(crate) mod clip;
+pub(crate) mod expm;
 
 /// Largest number of axes D.
 pub const MAX_AXES: usize = 3;
