@@ -172,31 +172,26 @@ const POINTS: usize = SAMPLES + 2;
 #[derive(Debug)]
 struct PeakRows {
     m: usize,
-    /// Entry (c, i, j) at (c·m + i)·POINTS + j.
-    v: Vec<f64>,
+    /// Entry (c, i) at c·m + i: the samples j of b_cᵀ e^{Aᵀ(τ − s_j)} e_i.
+    v: Vec<[f64; POINTS]>,
 }
 
 impl PeakRows {
-    /// u_c(s_j) = f_c Σ_i (c, i, j) μ_i for every input c < f.len() and
-    /// sample j (the sum in index order, as a row's dot product).
+    /// u_c(s_j) = f_c Σ_i (c, i, j) μ_i at every sample j (the sum in index
+    /// order, as a row's dot product).
     #[inline]
-    fn inputs(&self, mu: &LtiState, f: &[f64]) -> [[f64; POINTS]; MAX_INPUTS] {
-        let mut out = [[0.0; POINTS]; MAX_INPUTS];
+    fn input(&self, c: usize, mu: &LtiState, fc: f64) -> [f64; POINTS] {
+        let mut o = [0.0; POINTS];
         let m = self.m;
-        for (c, (o, fc)) in out.iter_mut().zip(f).enumerate() {
-            for (col, w) in self.v[c * m * POINTS..(c + 1) * m * POINTS]
-                .chunks_exact(POINTS)
-                .zip(mu)
-            {
-                for (x, r) in o.iter_mut().zip(col) {
-                    *x += r * w;
-                }
-            }
-            for x in o.iter_mut() {
-                *x *= fc;
+        for (col, w) in self.v[c * m..(c + 1) * m].iter().zip(mu) {
+            for (x, r) in o.iter_mut().zip(col) {
+                *x += r * w;
             }
         }
-        out
+        for x in o.iter_mut() {
+            *x *= fc;
+        }
+        o
     }
 }
 
@@ -485,13 +480,13 @@ impl LtiPlant {
             // e^{Aᵀ(τ − s_j)} = E^{SAMPLES+1−j}, E = e^{Aᵀτ/(SAMPLES+1)}.
             let e = expm(&(p.a.transpose() * (s.tau / (SAMPLES + 1) as f64)));
             let bt = p.b.transpose();
-            let mut v = vec![0.0; k * m * POINTS];
+            let mut v = vec![[0.0; POINTS]; k * m];
             let mut pow = DMatrix::identity(m, m);
             for j in (0..POINTS).rev() {
                 let rows = &bt * &pow;
                 for c in 0..k {
                     for i in 0..m {
-                        v[(c * m + i) * POINTS + j] = rows[(c, i)];
+                        v[c * m + i][j] = rows[(c, i)];
                     }
                 }
                 pow = &e * pow;
@@ -576,8 +571,9 @@ impl LtiPlant {
             spend.energy += 0.5 * fc * fc * wc.quad(mu_end);
         }
         let mut peak = spend.peak;
-        for uc in &self.peak_rows(s).inputs(mu_end, &u.f[..k])[..k] {
-            for v in uc {
+        let rows = self.peak_rows(s);
+        for (c, fc) in u.f[..k].iter().enumerate() {
+            for v in rows.input(c, mu_end, *fc) {
                 peak = peak.max(v.abs());
             }
         }
@@ -630,7 +626,11 @@ impl LtiPlant {
         let f = &u.f[..k];
         let s = self.step(tau);
         let mu_end = self.mu_at(u, tau);
-        let samples = self.peak_rows(&s).inputs(&mu_end, f);
+        let rows = self.peak_rows(&s);
+        let mut samples = [[0.0; POINTS]; MAX_INPUTS];
+        for (c, out) in samples.iter_mut().enumerate().take(k) {
+            *out = rows.input(c, &mu_end, f[c]);
+        }
         let grid = |j: usize, c: usize| samples[c][j];
         let n = POINTS;
         let over = (0..n).any(|j| (0..k).any(|c| grid(j, c).abs() > lim));
