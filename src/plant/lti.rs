@@ -21,7 +21,9 @@
 //! * **Energy** ½ Σ_k f_k² μ(τ)ᵀ W_k(τ) μ(τ) (exact); **peak** sampled at
 //!   both segment ends and [`SAMPLES`] interior points.
 //!
-//! Dense linear algebra is nalgebra's (dynamic size, m ≤ [`MAX_STATES`]).
+//! Exponentials are `plant::expm`'s fixed-degree Padé (no norm
+//! estimation, compact storage); Cholesky, SVD and eigenvalues at
+//! validation are nalgebra's (dynamic size, m ≤ [`MAX_STATES`]).
 //! The exponentials of a segment length and the factorised Gramian of a
 //! horizon are pure functions of (A, B, τ): a thread-local cache keyed by
 //! the plant and the bits of τ keeps them (segments repeat Δu, horizons
