@@ -23,6 +23,11 @@
 
 pub mod streams;
 
+use crate::time::Time;
+use priority_queue::PriorityQueue;
+use std::cmp::Reverse;
+use std::hash::{BuildHasherDefault, Hasher};
+
 /// Asks the processor to bring the cache line holding `x` closer (a hint:
 /// no effect on results, nothing on other architectures).
 #[inline(always)]
@@ -38,11 +43,6 @@ pub fn prefetch<T>(x: &T) {
     #[cfg(not(target_arch = "x86_64"))]
     let _ = x;
 }
-
-use crate::time::Time;
-use priority_queue::PriorityQueue;
-use std::cmp::Reverse;
-use std::hash::{BuildHasherDefault, Hasher};
 
 /// Event kinds in same-time processing order (SPEC §3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
