@@ -237,8 +237,7 @@ fn cached<T>(
     v
 }
 
-/// e^M, or a matrix of NaN when M is not finite (nalgebra's exponential
-/// is only defined for finite input).
+/// e^M by `plant::expm` (a matrix of NaN when M is not finite).
 fn expm(m: &DMatrix<f64>) -> DMatrix<f64> {
     let n = m.nrows();
     if n > expm::N || m.ncols() != n {
