@@ -192,16 +192,11 @@ impl Msg {
             earliest: f64::NEG_INFINITY,
         }
     }
-
-    /// The agent it ranks by at equal times: its receiver, or its sender
-    /// for an uplink to an infrastructure node (SPEC §3).
-    #[inline]
-    pub fn order(&self) -> u32 {
-        order(self.to, self.sender)
-    }
 }
 
-/// [`Msg::order`] of a message from `sender` to `to`.
+/// The agent a message from `sender` to `to` ranks by at equal times: its
+/// receiver, or its sender for an uplink to an infrastructure node
+/// (SPEC §3).
 #[inline]
 fn order(to: NodeId, sender: NodeId) -> u32 {
     let (to, sender) = (to.0, sender.0);

@@ -38,6 +38,11 @@ impl Sq {
         self.v[i * self.n + j] = x;
     }
 
+    /// The n×n identity.
+    pub fn identity(n: usize) -> Sq {
+        Sq::combine(&[(0.0, &Sq::zeros(n))], 1.0)
+    }
+
     /// Order.
     pub fn order(&self) -> usize {
         self.n
@@ -228,7 +233,7 @@ mod tests {
                 s += 1;
             }
             let x = Sq::combine(&[(2f64.powi(-s), m)], 0.0);
-            let mut term = Sq::combine(&[(0.0, m)], 1.0);
+            let mut term = Sq::identity(m.n);
             let mut sum = term.clone();
             for k in 1..30 {
                 term = Sq::combine(&[(1.0 / k as f64, &term.mul(&x))], 0.0);

@@ -116,6 +116,14 @@ impl Dense {
             v: (0..rows * cols).map(|i| m[(i / cols, i % cols)]).collect(),
         }
     }
+    fn from_sq(m: &Sq) -> Dense {
+        let n = m.order();
+        Dense {
+            rows: n,
+            cols: n,
+            v: (0..n * n).map(|i| m.get(i / n, i % n)).collect(),
+        }
+    }
     /// out = self · x (the first `cols` entries of x, `rows` of out).
     #[inline]
     fn mul(&self, x: &[f64; MAX_STATES]) -> [f64; MAX_STATES] {
@@ -436,17 +444,16 @@ impl LtiPlant {
     fn horizon(&self, t: f64) -> Rc<Horizon> {
         cached(&HORIZONS, (self.inner.id, t.to_bits()), || {
             let (w, phi) = self.gramian_of(&self.inner.b, t);
-            let (w, phi) = (to_dmatrix(&w), to_dmatrix(&phi));
-            let m = w.nrows();
+            let m = w.order();
             let mut dinv = [0.0; MAX_STATES];
             for (i, d) in dinv.iter_mut().enumerate().take(m) {
-                *d = 1.0 / w[(i, i)].sqrt();
+                *d = 1.0 / w.get(i, i).sqrt();
             }
-            let ws = DMatrix::from_fn(m, m, |i, j| w[(i, j)] * dinv[i] * dinv[j]);
+            let ws = DMatrix::from_fn(m, m, |i, j| w.get(i, j) * dinv[i] * dinv[j]);
             let ok = dinv.iter().all(|v| v.is_finite()) && ws.iter().all(|v| v.is_finite());
             let chol = if ok { ws.cholesky() } else { None };
             Horizon {
-                phi: Dense::from(&phi),
+                phi: Dense::from_sq(&phi),
                 chol: chol.map(|c| Dense::from(&c.l())),
                 dinv,
             }
@@ -458,15 +465,15 @@ impl LtiPlant {
         let p = &self.inner;
         let (m, k) = (p.m, p.k);
         let mut w = Vec::with_capacity(k);
-        let mut phi = DMatrix::identity(m, m);
+        let mut phi = Sq::identity(m);
         for c in 0..k {
             let b = p.b.columns(c, 1).into_owned();
             let (wc, ph) = self.gramian_of(&b, tau);
-            w.push(Dense::from(&to_dmatrix(&wc)));
-            phi = to_dmatrix(&ph);
+            w.push(Dense::from_sq(&wc));
+            phi = ph;
         }
         Step {
-            phi: Dense::from(&phi),
+            phi: Dense::from_sq(&phi),
             w,
             peak: std::cell::OnceCell::new(),
             tau,
