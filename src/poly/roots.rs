@@ -95,7 +95,17 @@ pub fn complex_roots(c: &[f64], out: &mut Vec<Complex<f64>>) {
 /// closed form, and its mean put back from the polynomial (see
 /// `correct_cluster_mean`). The roots agree with [`complex_roots`] to
 /// rounding; a cluster's mean is at least as accurate.
+///
+/// Degrees 3 to 5 (chains of up to three integrators) first try
+/// `factor_near`: Newton's method on the factor holding the roots nearest
+/// the hint, both factors solved in closed form; ≈ 3 steps of a 3×3
+/// solve where the QR iteration takes ≈ 5 sweeps. It refuses
+/// ill-conditioned splits, which then take the QR iteration.
 pub fn complex_roots_near(c: &[f64], hint: f64, out: &mut Vec<Complex<f64>>) {
+    out.clear();
+    if c.iter().all(|v| v.is_finite()) && factor_near(c, hint, out) {
+        return;
+    }
     let hint = hint.is_finite().then_some(hint);
     roots_of_companion(c, out, true, Solver::Hessenberg(hint));
 }
@@ -516,7 +526,13 @@ fn eigenvalues_3x3(b: &[[f64; 3]; 3]) -> [Complex<f64>; 3] {
     let p = a0 * a1 - b[0][1] * b[1][0] + a0 * a2 - b[0][2] * b[2][0] + a1 * a2 - b[1][2] * b[2][1];
     let det = a0 * (a1 * a2 - b[1][2] * b[2][1]) - b[0][1] * (b[1][0] * a2 - b[1][2] * b[2][0])
         + b[0][2] * (b[1][0] * b[2][1] - a1 * b[2][0]);
-    let q = -det;
+    depressed_cubic_roots(mu, p, -det)
+}
+
+/// μ + y for the roots y of y³ + p y + q (Cardano's formula in its
+/// cancellation-free form when there is one real root, the trigonometric
+/// form when three; a triple root at μ when p = q = 0 to rounding).
+fn depressed_cubic_roots(mu: f64, p: f64, q: f64) -> [Complex<f64>; 3] {
     let real = |y: f64| Complex::new(mu + y, 0.0);
     let half_q = 0.5 * q;
     let third_p = p / 3.0;
@@ -549,6 +565,224 @@ fn eigenvalues_3x3(b: &[[f64; 3]; 3]) -> [Complex<f64>; 3] {
     }
 }
 
+/// Largest degree [`factor_near`] handles (the ETA polynomials of chains
+/// of up to three integrators).
+const FACTOR_MAX: usize = 5;
+
+/// The roots of `c` (degree 3 to [`FACTOR_MAX`]) by splitting off the
+/// factor that holds the roots nearest `hint`: with q(s) = c(hint + s)/c_d,
+/// Newton's method on the coefficients of the monic factor A of degree
+/// m = min(3, d − 1) in q = A·Q + R (R = 0 at a factor: the Jacobian's
+/// columns are s^j·Q mod A), started from q's low-order part
+/// (q_0 + … + q_m s^m)/q_m, which holds a tight cluster at the hint to
+/// rounding. A and Q (degree ≤ 2) are then solved in closed form, A about
+/// its mean −a_{m−1}/m, so a cluster's mean is as accurate as the factor's
+/// coefficients. `false` (nothing appended) unless Newton's steps converge
+/// quadratically to a rounding-level last step and A's roots lie at least
+/// [`FACTOR_SEPARATION`] from Q's: a factorization splitting a cluster, or
+/// separating close roots, is ill-conditioned, and the caller takes the
+/// QR iteration instead.
+fn factor_near(c: &[f64], hint: f64, out: &mut Vec<Complex<f64>>) -> bool {
+    let d = c.len().saturating_sub(1);
+    if !(3..=FACTOR_MAX).contains(&d) || !hint.is_finite() || c[d] == 0.0 {
+        return false;
+    }
+    let m = if d == 3 { 2 } else { 3 };
+    let k = d - m;
+    // q(s) = c(hint + s) / c_d, monic, by Horner's shift.
+    let mut q = [0.0f64; FACTOR_MAX + 1];
+    for (qi, ci) in q.iter_mut().zip(c) {
+        *qi = ci / c[d];
+    }
+    for i in 0..d {
+        for j in (i..d).rev() {
+            q[j] += hint * q[j + 1];
+        }
+    }
+    if q[m] == 0.0 || q.iter().any(|v| !v.is_finite()) {
+        return false;
+    }
+    // A = s^m + a_{m−1} s^{m−1} + … + a_0.
+    let mut a = [0.0f64; 3];
+    for j in 0..m {
+        a[j] = q[j] / q[m];
+    }
+    let mut quot = [0.0f64; 3];
+    let mut last = false;
+    let mut done = false;
+    for _ in 0..12 {
+        // q = A·Q + R: Q monic of degree k (< m), R in r[..m].
+        let mut r = q;
+        for i in (0..=k).rev() {
+            let t = r[i + m];
+            quot[i] = t;
+            for j in 0..m {
+                r[i + j] -= t * a[j];
+            }
+        }
+        // Jacobian columns s^j·Q mod A, j = 0..m (Q itself has degree < m).
+        let mut jac = [[0.0f64; 3]; 3]; // jac[row][col]
+        let mut t = [0.0f64; 3];
+        t[..=k].copy_from_slice(&quot[..=k]);
+        for col in 0..m {
+            if col > 0 {
+                let lead = t[m - 1];
+                for row in (1..m).rev() {
+                    t[row] = t[row - 1] - lead * a[row];
+                }
+                t[0] = -lead * a[0];
+            }
+            for (row, v) in jac.iter_mut().zip(&t).take(m) {
+                row[col] = *v;
+            }
+        }
+        let Some(step) = solve_small(jac, [r[0], r[1], r[2]], m) else {
+            return false;
+        };
+        let mut size = 0.0f64;
+        let mut scale = 1.0f64;
+        for j in 0..m {
+            a[j] += step[j];
+            size = size.max(step[j].abs());
+            scale = scale.max(a[j].abs());
+        }
+        if !(size.is_finite() && scale.is_finite()) {
+            return false;
+        }
+        if last {
+            done = size <= 1e-13 * scale;
+            break;
+        }
+        // Quadratic convergence: one more step after this one reaches
+        // rounding level.
+        last = size <= 1e-8 * scale;
+    }
+    if !done {
+        return false;
+    }
+    // Q from the converged A.
+    let mut r = q;
+    for i in (0..=k).rev() {
+        let t = r[i + m];
+        quot[i] = t;
+        for j in 0..m {
+            r[i + j] -= t * a[j];
+        }
+    }
+    let mut found = [Complex::new(0.0, 0.0); FACTOR_MAX];
+    let near = if m == 3 {
+        monic_cubic_roots(a[0], a[1], a[2])
+    } else {
+        let [x, y] = monic_quadratic_roots(a[0], a[1]);
+        [x, y, Complex::new(0.0, 0.0)]
+    };
+    found[..m].copy_from_slice(&near[..m]);
+    if k == 1 {
+        found[m] = Complex::new(-quot[0], 0.0);
+    } else {
+        let [x, y] = monic_quadratic_roots(quot[0], quot[1]);
+        found[m] = x;
+        found[m + 1] = y;
+    }
+    for z in &found[..m] {
+        for w in &found[m..d] {
+            if (z - w).norm_sqr() < FACTOR_SEPARATION * FACTOR_SEPARATION {
+                return false;
+            }
+        }
+    }
+    // A root of A far from the hint relative to its distance from A's
+    // other roots comes out of A's coefficients (in the shifted variable)
+    // with an error amplified by that ratio; near the hint, or well apart
+    // from the others, it is as accurate as from the QR iteration.
+    for (i, z) in found[..m].iter().enumerate() {
+        let gap = found[..m]
+            .iter()
+            .enumerate()
+            .filter(|&(j, _)| j != i)
+            .fold(f64::INFINITY, |g, (_, w)| g.min((z - w).norm()));
+        if !(z.norm() <= (FACTOR_NEAR * hint.abs()).max(FACTOR_GAPS * gap)) {
+            return false;
+        }
+    }
+    if found[..d]
+        .iter()
+        .any(|z| !(z.re.is_finite() && z.im.is_finite()))
+    {
+        return false;
+    }
+    out.extend(found[..d].iter().map(|z| z + hint));
+    true
+}
+
+/// A root of [`factor_near`]'s near factor within this fraction of |hint|
+/// from the hint is accepted as it is (a cluster at the agent's t_f).
+const FACTOR_NEAR: f64 = 0.1;
+
+/// … and one further away when within this many times its distance from
+/// the factor's nearest other root.
+const FACTOR_GAPS: f64 = 4.0;
+/// Least distance (in the polynomial's variable, s = τ/H for the root
+/// rule) between the roots of the two factors [`factor_near`] accepts:
+/// fifty cluster radii (SPEC §6), so no cluster straddles the factors.
+const FACTOR_SEPARATION: f64 = 1e-2;
+
+/// `x` solving the leading m×m block of `a · x = b` by Gaussian
+/// elimination with partial pivoting; `None` for a zero pivot.
+fn solve_small(mut a: [[f64; 3]; 3], mut b: [f64; 3], m: usize) -> Option<[f64; 3]> {
+    for col in 0..m {
+        let p = (col..m)
+            .max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))
+            .unwrap_or(col);
+        if a[p][col] == 0.0 {
+            return None;
+        }
+        a.swap(col, p);
+        b.swap(col, p);
+        let pivot = a[col];
+        for row in col + 1..m {
+            let f = a[row][col] / pivot[col];
+            for (v, p) in a[row][col..m].iter_mut().zip(&pivot[col..m]) {
+                *v -= f * p;
+            }
+            b[row] -= f * b[col];
+        }
+    }
+    let mut x = [0.0f64; 3];
+    for row in (0..m).rev() {
+        let mut s = b[row];
+        for j in row + 1..m {
+            s -= a[row][j] * x[j];
+        }
+        x[row] = s / a[row][row];
+    }
+    Some(x)
+}
+
+/// Roots of s² + a1 s + a0: a real pair without cancellation (the larger
+/// one first, the other from the product), or a conjugate pair.
+fn monic_quadratic_roots(a0: f64, a1: f64) -> [Complex<f64>; 2] {
+    let p = -0.5 * a1;
+    let disc = p * p - a0;
+    if disc >= 0.0 {
+        let z = p + disc.sqrt().copysign(p);
+        let other = if z != 0.0 { a0 / z } else { p };
+        [Complex::new(z, 0.0), Complex::new(other, 0.0)]
+    } else {
+        let w = (-disc).sqrt();
+        [Complex::new(p, w), Complex::new(p, -w)]
+    }
+}
+
+/// Roots of s³ + a2 s² + a1 s + a0 about their mean μ = −a2/3.
+fn monic_cubic_roots(a0: f64, a1: f64, a2: f64) -> [Complex<f64>; 3] {
+    let mu = -a2 / 3.0;
+    // s = μ + y: y³ + p y + q with p = a1 − a2²/3, q = a0 − a1 a2/3 + 2 a2³/27.
+    let p = a1 + a2 * mu;
+    let q = a0 + mu * (a1 + 2.0 * a2 * mu / 3.0);
+    depressed_cubic_roots(mu, p, q)
+}
+
 /// Coefficients (lowest first) of Π (x − r_i) for real roots (tests).
 #[cfg(test)]
 pub(crate) fn from_roots(roots: &[f64]) -> Vec<f64> {
@@ -567,6 +801,68 @@ pub(crate) fn from_roots(roots: &[f64]) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// (x − a)(x − b)… times x² + px + q, lowest coefficient first.
+    fn with_quadratic(real: &[f64], p: f64, q: f64) -> Vec<f64> {
+        let c = from_roots(real);
+        let mut out = vec![0.0; c.len() + 2];
+        for (i, a) in c.iter().enumerate() {
+            for (j, b) in [q, p, 1.0].iter().enumerate() {
+                out[i + j] += a * b;
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_factorization_splits_off_a_cluster_at_the_hint_and_refuses_ill_conditioned_splits() {
+        // A rest-to-rest ETA polynomial in units of the horizon: a triple
+        // root at 0.4 split by 1e-6, times a pair −0.15 ± 0.1i.
+        let c = with_quadratic(&[0.4 - 1e-6, 0.4 + 5e-7, 0.4 + 5e-7], 0.3, 0.0325);
+        let mut out = Vec::new();
+        assert!(factor_near(&c, 0.401, &mut out));
+        assert_eq!(out.len(), 5);
+        let near: Vec<_> = out.iter().filter(|z| (z.re - 0.4).abs() < 1e-3).collect();
+        assert_eq!(near.len(), 3);
+        let mean = near.iter().copied().sum::<Complex<f64>>() / 3.0;
+        assert!(
+            (mean.re - 0.4).abs() < 1e-13 && mean.im.abs() < 1e-13,
+            "{mean}"
+        );
+        for w in out.iter().filter(|z| (z.re - 0.4).abs() >= 1e-3) {
+            assert!(
+                (w.re + 0.15).abs() < 1e-13 && (w.im.abs() - 0.1).abs() < 1e-13,
+                "{w}"
+            );
+        }
+        // The same roots as the QR iteration gives, as a multiset.
+        let mut qr = Vec::new();
+        roots_of_companion(&c, &mut qr, true, Solver::Hessenberg(Some(0.401)));
+        for z in &out {
+            assert!(
+                qr.iter().any(|w| (z - w).norm() < 1e-5),
+                "{z} not in {qr:?}"
+            );
+        }
+        // A quartic cluster: a cubic factor would split it, and the split
+        // is ill-conditioned (refused, the QR iteration takes over).
+        let c = from_roots(&[0.4, 0.4 + 1e-5, 0.4 - 1e-5, 0.4 + 2e-5, -0.2]);
+        assert!(!factor_near(&c, 0.4, &mut out));
+        // Roots near 0 seen from a far hint: resolved worse than by the
+        // QR iteration, refused (a case from random_polynomials_give_the_reference_roots).
+        let c = [
+            1.5875159975152742e-6,
+            0.0685747783429851,
+            -0.009253828185370783,
+            -16.788043170551667,
+            -0.3003319946125741,
+        ];
+        assert!(!factor_near(&c, 30.0, &mut out));
+        // Degrees it does not handle, and a non-finite hint.
+        assert!(!factor_near(&from_roots(&[0.1, 0.2]), 0.1, &mut out));
+        assert!(!factor_near(&from_roots(&[0.1; 6]), 0.1, &mut out));
+        assert!(!factor_near(&from_roots(&[0.1; 4]), f64::NAN, &mut out));
+    }
 
     #[test]
     fn balancing_keeps_a_four_fold_root_tight() {
