@@ -10,7 +10,7 @@
 
 use super::clip;
 use super::{Factors, Goal, MAX_AXES, Plant, Spend};
-use crate::poly::{CAP, Poly};
+use crate::poly::{CAP, Poly, RECIPROCALS};
 use nalgebra::DMatrix;
 
 /// Largest supported chain length.
@@ -23,10 +23,10 @@ pub type AxisState = [f64; MAX_ORDER];
 /// constant trip counts).
 #[inline(always)]
 fn free_flow(x: &AxisState, tau: f64, n: usize) -> AxisState {
-    // pw[m] = τ^m/m!, by the recursion pw[m] = pw[m−1]·(τ/m).
+    // pw[m] = τ^m/m!, by the recursion pw[m] = pw[m−1]·τ·(1/m).
     let mut pw = [1.0; MAX_ORDER];
     for m in 1..n {
-        pw[m] = pw[m - 1] * (tau / m as f64);
+        pw[m] = pw[m - 1] * (tau * RECIPROCALS[m - 1]);
     }
     let mut out = [0.0; MAX_ORDER];
     for (i, o) in out.iter_mut().enumerate().take(n) {
@@ -38,6 +38,23 @@ fn free_flow(x: &AxisState, tau: f64, n: usize) -> AxisState {
     }
     out
 }
+
+/// `INTEGRALS[j][k]` = k!/(k+j)!: the j-fold integral from 0 of τ^k is
+/// `INTEGRALS[j][k]`·τ^(k+j).
+const INTEGRALS: [[f64; CAP]; MAX_ORDER + 1] = {
+    let mut t = [[1.0; CAP]; MAX_ORDER + 1];
+    let mut j = 1;
+    while j <= MAX_ORDER {
+        let mut k = 0;
+        while k < CAP {
+            // k!/(k+j)! = (k!/(k+j−1)!)·1/(k+j)
+            t[j][k] = t[j - 1][k] / (k + j) as f64;
+            k += 1;
+        }
+        j += 1;
+    }
+    t
+};
 
 fn factorial(k: usize) -> f64 {
     (1..=k).map(|i| i as f64).product()
@@ -97,13 +114,18 @@ impl Chain {
     /// Exact state after `tau` under input `u` (polynomial in local time).
     pub fn flow(&self, x: &AxisState, u: &Poly, tau: f64) -> AxisState {
         let mut out = self.free_flow(x, tau);
-        // Component n − j gains the j-fold integral of u (each integral
-        // built from the previous one, the same polynomials as
-        // `forced_component`).
-        let mut p = *u;
+        // Component n − j gains the j-fold integral of u at τ:
+        // τ^j Σ_k u_k k!/(k+j)! τ^k, by Horner.
+        let u = u.coeffs();
         for j in 1..=self.n {
-            p = p.integral(0.0);
-            out[self.n - j] += p.eval(tau);
+            let mut acc = 0.0;
+            for (k, uk) in u.iter().enumerate().rev() {
+                acc = acc * tau + uk * INTEGRALS[j][k];
+            }
+            for _ in 0..j {
+                acc *= tau;
+            }
+            out[self.n - j] += acc;
         }
         out
     }
@@ -148,14 +170,15 @@ impl Chain {
 
     #[inline(always)]
     fn plan_n<const N: usize>(&self, x: &AxisState, goal: &AxisState, t: f64) -> (Poly, f64) {
-        const FACT: [f64; MAX_ORDER] = [1.0, 1.0, 2.0, 6.0];
+        const INV_FACT: [f64; MAX_ORDER] = [1.0, 1.0, 0.5, 1.0 / 6.0];
         let phi = free_flow(x, t, N);
-        // T^(n−i−1/2) and T^(−1/2−k) from one square root and integer powers
-        // (powf dominated the profile).
-        let root = t.sqrt();
+        // T^(i+1/2−n) and T^(−1/2−k) from one square root, one division and
+        // integer powers (powf dominated the profile, divisions came next).
+        let inv_root = 1.0 / t.sqrt();
+        let inv = inv_root * inv_root;
         let mut sd = [0.0; N]; // S⁻¹ d
         for i in 0..N {
-            sd[i] = (goal[i] - phi[i]) / (t.powi((N - i - 1) as i32) * root);
+            sd[i] = (goal[i] - phi[i]) * (inv.powi((N - i - 1) as i32) * inv_root);
         }
         let mat_vec = |m: &[[f64; MAX_ORDER]; MAX_ORDER], v: &[f64; N]| -> [f64; N] {
             std::array::from_fn(|i| (0..N).map(|j| m[i][j] * v[j]).sum())
@@ -174,11 +197,11 @@ impl Chain {
             energy += 0.5 * sd[i] * mu[i];
         }
         let mut c = [0.0; N];
-        let mut scale = 1.0 / root; // (−1)^k T^(−1/2−k) / k!
+        let mut scale = inv_root; // (−1)^k T^(−1/2−k) / k!
         for (k, ck) in c.iter_mut().enumerate() {
-            let s: f64 = (0..N - k).map(|i| mu[i] / FACT[N - 1 - i - k]).sum();
+            let s: f64 = (0..N - k).map(|i| mu[i] * INV_FACT[N - 1 - i - k]).sum();
             *ck = scale * s;
-            scale *= -1.0 / (t * (k + 1) as f64);
+            scale *= -inv * RECIPROCALS[k];
         }
         (Poly::new(&c), energy)
     }
@@ -451,7 +474,7 @@ impl Plant for ChainPlant {
             x[ax] = self.chain.flow(&x[ax], &u, tau);
             s.energy += 0.5 * u.integral_of_square(tau);
             s.peak = s.peak.max(u.max_abs_on(tau));
-            plan[ax] = plan[ax].shift(tau);
+            plan[ax].shift_in_place(tau);
         }
     }
     #[inline]
@@ -468,8 +491,8 @@ impl Plant for ChainPlant {
     #[inline]
     fn shift(&self, u: &ChainSignal, tau: f64) -> ChainSignal {
         let mut out = *u;
-        for ax in 0..self.d {
-            out[ax] = u[ax].shift(tau);
+        for p in out.iter_mut().take(self.d) {
+            p.shift_in_place(tau);
         }
         out
     }

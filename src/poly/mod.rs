@@ -9,6 +9,19 @@ pub mod roots;
 /// Maximum number of coefficients (degree + 1).
 pub const CAP: usize = 8;
 
+/// `RECIPROCALS[k]` = 1/(k+1): the antiderivative's factors as
+/// multiplications (a division costs several multiplications' time on the
+/// hot path; the products differ from the quotients by at most an ulp).
+pub const RECIPROCALS: [f64; CAP] = {
+    let mut r = [0.0; CAP];
+    let mut k = 0;
+    while k < CAP {
+        r[k] = 1.0 / (k + 1) as f64;
+        k += 1;
+    }
+    r
+};
+
 /// `c[0] + c[1] τ + … + c[len-1] τ^(len-1)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Poly {
@@ -96,26 +109,37 @@ impl Poly {
     /// `self(τ + s)` as a polynomial in τ (Taylor shift).
     pub fn shift(&self, s: f64) -> Poly {
         let mut out = *self;
+        out.shift_in_place(s);
+        out
+    }
+
+    /// [`Poly::shift`] in place (no copy of the whole polynomial, whose
+    /// coefficients were just stored one by one: reading them back as a
+    /// block stalls on store forwarding).
+    #[inline]
+    pub fn shift_in_place(&mut self, s: f64) {
         if s == 0.0 {
-            return out;
+            return;
         }
         // Repeated synthetic division (Horner's shift), O(len²).
         let n = self.len;
         for i in 0..n {
             for k in (i..n - 1).rev() {
-                out.c[k] += s * out.c[k + 1];
+                self.c[k] += s * self.c[k + 1];
             }
         }
-        out
     }
 
     /// `k · self`.
+    #[inline]
     pub fn scale(&self, k: f64) -> Poly {
-        let mut out = *self;
-        for c in out.coeffs_mut() {
-            *c *= k;
+        // Over the whole array at once (vector multiplies; the unused
+        // coefficients stay zero), not coefficient by coefficient.
+        let len = self.len;
+        Poly {
+            c: std::array::from_fn(|i| if i < len { self.c[i] * k } else { 0.0 }),
+            len,
         }
-        out
     }
 
     /// `self + other`.
@@ -154,7 +178,24 @@ impl Poly {
     /// ∫₀^len self(τ)² dτ, exactly.
     #[inline]
     pub fn integral_of_square(&self, len: f64) -> f64 {
-        self.mul(self).integral(0.0).eval(len)
+        // Σ_m s_m len^(m+1)/(m+1) with s = self², by Horner, without the
+        // intermediate polynomials.
+        let n = self.len;
+        if n == 0 {
+            return 0.0;
+        }
+        assert!(2 * n - 1 <= CAP, "polynomial degree beyond capacity");
+        let mut sq = [0.0; CAP];
+        for i in 0..n {
+            for j in 0..n {
+                sq[i + j] += self.c[i] * self.c[j];
+            }
+        }
+        let mut acc = 0.0;
+        for m in (0..2 * n - 1).rev() {
+            acc = acc * len + sq[m] * RECIPROCALS[m];
+        }
+        acc * len
     }
 
     /// max |self(τ)| over τ ∈ [0, len], exactly for degree ≤ 3 (endpoints and

@@ -583,65 +583,90 @@ const FACTOR_MAX: usize = 5;
 /// separating close roots, is ill-conditioned, and the caller takes the
 /// QR iteration instead.
 fn factor_near(c: &[f64], hint: f64, out: &mut Vec<Complex<f64>>) -> bool {
-    let d = c.len().saturating_sub(1);
-    if !(3..=FACTOR_MAX).contains(&d) || !hint.is_finite() || c[d] == 0.0 {
+    if !hint.is_finite() {
         return false;
     }
-    let m = if d == 3 { 2 } else { 3 };
-    let k = d - m;
+    // One copy per (m, k), so every loop has a constant trip count.
+    match c.len() {
+        4 => split_near::<2, 1>(c, hint, out),
+        5 => split_near::<3, 1>(c, hint, out),
+        6 => split_near::<3, 2>(c, hint, out),
+        _ => false,
+    }
+}
+
+/// [`factor_near`] for a near factor of degree `M` and a far one of
+/// degree `K` (< M, ≤ 2), d = M + K.
+#[inline(always)]
+fn split_near<const M: usize, const K: usize>(
+    c: &[f64],
+    hint: f64,
+    out: &mut Vec<Complex<f64>>,
+) -> bool {
+    let d = M + K;
+    if c[d] == 0.0 {
+        return false;
+    }
     // q(s) = c(hint + s) / c_d, monic, by Horner's shift.
     let mut q = [0.0f64; FACTOR_MAX + 1];
-    for (qi, ci) in q.iter_mut().zip(c) {
-        *qi = ci / c[d];
+    let lead = 1.0 / c[d];
+    for (qi, ci) in q.iter_mut().zip(&c[..d]) {
+        *qi = ci * lead;
     }
+    q[d] = 1.0;
     for i in 0..d {
         for j in (i..d).rev() {
             q[j] += hint * q[j + 1];
         }
     }
-    if q[m] == 0.0 || q.iter().any(|v| !v.is_finite()) {
+    if q[M] == 0.0 || q[..=d].iter().any(|v| !v.is_finite()) {
         return false;
     }
-    // A = s^m + a_{m−1} s^{m−1} + … + a_0.
-    let mut a = [0.0f64; 3];
-    for j in 0..m {
-        a[j] = q[j] / q[m];
+    // A = s^M + a_{M−1} s^{M−1} + … + a_0.
+    let mut a = [0.0f64; M];
+    let inv = 1.0 / q[M];
+    for j in 0..M {
+        a[j] = q[j] * inv;
     }
-    let mut quot = [0.0f64; 3];
-    let mut last = false;
-    let mut done = false;
-    for _ in 0..12 {
-        // q = A·Q + R: Q monic of degree k (< m), R in r[..m].
+    // q = A·Q + R: Q monic of degree K, R of degree < M.
+    let divide = |a: &[f64; M]| -> ([f64; K], [f64; M]) {
         let mut r = q;
-        for i in (0..=k).rev() {
-            let t = r[i + m];
-            quot[i] = t;
-            for j in 0..m {
+        let mut quot = [0.0f64; K];
+        for i in (0..=K).rev() {
+            let t = r[i + M];
+            if i < K {
+                quot[i] = t;
+            }
+            for j in 0..M {
                 r[i + j] -= t * a[j];
             }
         }
-        // Jacobian columns s^j·Q mod A, j = 0..m (Q itself has degree < m).
-        let mut jac = [[0.0f64; 3]; 3]; // jac[row][col]
-        let mut t = [0.0f64; 3];
-        t[..=k].copy_from_slice(&quot[..=k]);
-        for col in 0..m {
-            if col > 0 {
-                let lead = t[m - 1];
-                for row in (1..m).rev() {
-                    t[row] = t[row - 1] - lead * a[row];
-                }
-                t[0] = -lead * a[0];
+        (quot, std::array::from_fn(|j| r[j]))
+    };
+    let mut last = false;
+    let mut done = false;
+    for _ in 0..12 {
+        let (quot, r) = divide(&a);
+        // The Jacobian's columns s^j·Q mod A, j = 0..M (Q has degree < M).
+        let mut jac = [[0.0f64; M]; M]; // jac[col][row]
+        let mut t = [0.0f64; M];
+        t[..K].copy_from_slice(&quot);
+        t[K] = 1.0;
+        jac[0] = t;
+        for column in jac.iter_mut().skip(1) {
+            let lead = t[M - 1];
+            for row in (1..M).rev() {
+                t[row] = t[row - 1] - lead * a[row];
             }
-            for (row, v) in jac.iter_mut().zip(&t).take(m) {
-                row[col] = *v;
-            }
+            t[0] = -lead * a[0];
+            *column = t;
         }
-        let Some(step) = solve_small(jac, [r[0], r[1], r[2]], m) else {
+        let Some(step) = solve_columns(&jac, &r) else {
             return false;
         };
         let mut size = 0.0f64;
         let mut scale = 1.0f64;
-        for j in 0..m {
+        for j in 0..M {
             a[j] += step[j];
             size = size.max(step[j].abs());
             scale = scale.max(a[j].abs());
@@ -660,33 +685,22 @@ fn factor_near(c: &[f64], hint: f64, out: &mut Vec<Complex<f64>>) -> bool {
     if !done {
         return false;
     }
-    // Q from the converged A.
-    let mut r = q;
-    for i in (0..=k).rev() {
-        let t = r[i + m];
-        quot[i] = t;
-        for j in 0..m {
-            r[i + j] -= t * a[j];
-        }
-    }
+    let (quot, _) = divide(&a);
     let mut found = [Complex::new(0.0, 0.0); FACTOR_MAX];
-    let near = if m == 3 {
-        monic_cubic_roots(a[0], a[1], a[2])
+    if M == 3 {
+        found[..3].copy_from_slice(&monic_cubic_roots(a[0], a[1], a[2 % M]));
     } else {
-        let [x, y] = monic_quadratic_roots(a[0], a[1]);
-        [x, y, Complex::new(0.0, 0.0)]
-    };
-    found[..m].copy_from_slice(&near[..m]);
-    if k == 1 {
-        found[m] = Complex::new(-quot[0], 0.0);
-    } else {
-        let [x, y] = monic_quadratic_roots(quot[0], quot[1]);
-        found[m] = x;
-        found[m + 1] = y;
+        found[..2].copy_from_slice(&monic_quadratic_roots(a[0], a[1 % M]));
     }
-    for z in &found[..m] {
-        for w in &found[m..d] {
-            if (z - w).norm_sqr() < FACTOR_SEPARATION * FACTOR_SEPARATION {
+    if K == 1 {
+        found[M] = Complex::new(-quot[0], 0.0);
+    } else {
+        found[M..M + 2].copy_from_slice(&monic_quadratic_roots(quot[0], quot[1 % K]));
+    }
+    let sep = FACTOR_SEPARATION * FACTOR_SEPARATION;
+    for z in &found[..M] {
+        for w in &found[M..d] {
+            if (z - w).norm_sqr() < sep {
                 return false;
             }
         }
@@ -695,13 +709,14 @@ fn factor_near(c: &[f64], hint: f64, out: &mut Vec<Complex<f64>>) -> bool {
     // other roots comes out of A's coefficients (in the shifted variable)
     // with an error amplified by that ratio; near the hint, or well apart
     // from the others, it is as accurate as from the QR iteration.
-    for (i, z) in found[..m].iter().enumerate() {
-        let gap = found[..m]
+    let near = FACTOR_NEAR * FACTOR_NEAR * hint * hint;
+    for (i, z) in found[..M].iter().enumerate() {
+        let gap = found[..M]
             .iter()
             .enumerate()
             .filter(|&(j, _)| j != i)
-            .fold(f64::INFINITY, |g, (_, w)| g.min((z - w).norm()));
-        if !(z.norm() <= (FACTOR_NEAR * hint.abs()).max(FACTOR_GAPS * gap)) {
+            .fold(f64::INFINITY, |g, (_, w)| g.min((z - w).norm_sqr()));
+        if !(z.norm_sqr() <= near.max(FACTOR_GAPS * FACTOR_GAPS * gap)) {
             return false;
         }
     }
@@ -722,39 +737,46 @@ const FACTOR_NEAR: f64 = 0.1;
 /// … and one further away when within this many times its distance from
 /// the factor's nearest other root.
 const FACTOR_GAPS: f64 = 4.0;
+
 /// Least distance (in the polynomial's variable, s = τ/H for the root
 /// rule) between the roots of the two factors [`factor_near`] accepts:
 /// fifty cluster radii (SPEC §6), so no cluster straddles the factors.
 const FACTOR_SEPARATION: f64 = 1e-2;
 
-/// `x` solving the leading m×m block of `a · x = b` by Gaussian
-/// elimination with partial pivoting; `None` for a zero pivot.
-fn solve_small(mut a: [[f64; 3]; 3], mut b: [f64; 3], m: usize) -> Option<[f64; 3]> {
-    for col in 0..m {
-        let p = (col..m)
-            .max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))
-            .unwrap_or(col);
-        if a[p][col] == 0.0 {
+/// `x` with Σ_j x_j·col_j = b for M = 2 or 3 columns, by cofactors (one
+/// division; a Newton step needs no more than a rough solve, its accuracy
+/// comes from the residual); `None` for a singular or non-finite system.
+#[inline(always)]
+fn solve_columns<const M: usize>(col: &[[f64; M]; M], b: &[f64; M]) -> Option<[f64; M]> {
+    let mut x = [0.0f64; M];
+    if M == 2 {
+        let (p, q) = (col[0], col[1 % M]);
+        let det = p[0] * q[1 % M] - q[0] * p[1 % M];
+        if det == 0.0 || !det.is_finite() {
             return None;
         }
-        a.swap(col, p);
-        b.swap(col, p);
-        let pivot = a[col];
-        for row in col + 1..m {
-            let f = a[row][col] / pivot[col];
-            for (v, p) in a[row][col..m].iter_mut().zip(&pivot[col..m]) {
-                *v -= f * p;
-            }
-            b[row] -= f * b[col];
+        let inv = 1.0 / det;
+        x[0] = (b[0] * q[1 % M] - q[0] * b[1 % M]) * inv;
+        x[1 % M] = (p[0] * b[1 % M] - b[0] * p[1 % M]) * inv;
+    } else {
+        let m = |c: usize, r: usize| col[c % M][r % M];
+        // det = col0 · (col1 × col2), and Cramer's rule by triple products.
+        let triple = |u: [f64; 3], v: [f64; 3], w: [f64; 3]| {
+            u[0] * (v[1] * w[2] - v[2] * w[1]) - u[1] * (v[0] * w[2] - v[2] * w[0])
+                + u[2] * (v[0] * w[1] - v[1] * w[0])
+        };
+        let c0 = [m(0, 0), m(0, 1), m(0, 2)];
+        let c1 = [m(1, 0), m(1, 1), m(1, 2)];
+        let c2 = [m(2, 0), m(2, 1), m(2, 2)];
+        let bb = [b[0], b[1 % M], b[2 % M]];
+        let det = triple(c0, c1, c2);
+        if det == 0.0 || !det.is_finite() {
+            return None;
         }
-    }
-    let mut x = [0.0f64; 3];
-    for row in (0..m).rev() {
-        let mut s = b[row];
-        for j in row + 1..m {
-            s -= a[row][j] * x[j];
-        }
-        x[row] = s / a[row][row];
+        let inv = 1.0 / det;
+        x[0] = triple(bb, c1, c2) * inv;
+        x[1 % M] = triple(c0, bb, c2) * inv;
+        x[2 % M] = triple(c0, c1, bb) * inv;
     }
     Some(x)
 }
