@@ -158,18 +158,26 @@ impl Chain {
     /// (−1)^k T^(−1/2−k)/k! · Σ_{i ≤ n−1−k} μ_i/(n−1−i−k)!, which stays well
     /// conditioned as T → 0 (no T-dependent matrix is ever formed).
     pub fn plan(&self, x: &AxisState, goal: &AxisState, t: f64) -> (Poly, f64) {
+        let mut u = Poly::zero();
+        let energy = self.plan_into(x, goal, t, &mut u);
+        (u, energy)
+    }
+
+    /// [`Chain::plan`] written into `u`, returning the energy.
+    #[inline]
+    pub fn plan_into(&self, x: &AxisState, goal: &AxisState, t: f64, u: &mut Poly) -> f64 {
         // One copy per chain length, so every loop below has a constant
         // trip count (the plan runs at every control instant of every agent).
         match self.n {
-            1 => self.plan_n::<1>(x, goal, t),
-            2 => self.plan_n::<2>(x, goal, t),
-            3 => self.plan_n::<3>(x, goal, t),
-            _ => self.plan_n::<MAX_ORDER>(x, goal, t),
+            1 => self.plan_n::<1>(x, goal, t, u),
+            2 => self.plan_n::<2>(x, goal, t, u),
+            3 => self.plan_n::<3>(x, goal, t, u),
+            _ => self.plan_n::<MAX_ORDER>(x, goal, t, u),
         }
     }
 
     #[inline(always)]
-    fn plan_n<const N: usize>(&self, x: &AxisState, goal: &AxisState, t: f64) -> (Poly, f64) {
+    fn plan_n<const N: usize>(&self, x: &AxisState, goal: &AxisState, t: f64, u: &mut Poly) -> f64 {
         const INV_FACT: [f64; MAX_ORDER] = [1.0, 1.0, 0.5, 1.0 / 6.0];
         let phi = free_flow(x, t, N);
         // T^(i+1/2−n) and T^(−1/2−k) from one square root, one division and
@@ -196,14 +204,15 @@ impl Chain {
             mu[i] += fix[i];
             energy += 0.5 * sd[i] * mu[i];
         }
-        let mut c = [0.0; N];
+        let mut c = [0.0; CAP];
         let mut scale = inv_root; // (−1)^k T^(−1/2−k) / k!
-        for (k, ck) in c.iter_mut().enumerate() {
+        for (k, ck) in c.iter_mut().enumerate().take(N) {
             let s: f64 = (0..N - k).map(|i| mu[i] * INV_FACT[N - 1 - i - k]).sum();
             *ck = scale * s;
             scale *= -inv * RECIPROCALS[k];
         }
-        (Poly::new(&c), energy)
+        u.set(c, N);
+        energy
     }
 }
 
@@ -418,15 +427,23 @@ impl Plant for ChainPlant {
     }
     fn plan(&self, x: &ChainState, goal: &Goal, horizon: f64) -> ChainSignal {
         let mut u = [Poly::zero(); MAX_AXES];
-        for ax in 0..self.d {
+        self.plan_into(x, goal, horizon, &mut u);
+        u
+    }
+    #[inline]
+    fn plan_into(&self, x: &ChainState, goal: &Goal, horizon: f64, u: &mut ChainSignal) {
+        for ax in 0..MAX_AXES {
+            if ax >= self.d {
+                u[ax] = Poly::zero();
+                continue;
+            }
             let mut g = [0.0; MAX_ORDER];
             g[0] = goal.position[ax];
             if self.chain.n >= 2 {
                 g[1] = goal.velocity[ax];
             }
-            u[ax] = self.chain.plan(&x[ax], &g, horizon).0;
+            self.chain.plan_into(&x[ax], &g, horizon, &mut u[ax]);
         }
-        u
     }
     #[inline]
     fn applied(&self, u: &ChainSignal, f: &Factors) -> ChainSignal {

@@ -73,6 +73,13 @@ pub trait Plant: Clone + Debug {
     fn zero_signal(&self) -> Self::Signal;
     /// The minimum-energy input from `x` to `goal` over `horizon` > 0.
     fn plan(&self, x: &Self::State, goal: &Goal, horizon: f64) -> Self::Signal;
+    /// [`Plant::plan`] written into `out` (the replan at every control
+    /// instant: a plant may fill the signal in place rather than return a
+    /// copy of it).
+    #[inline]
+    fn plan_into(&self, x: &Self::State, goal: &Goal, horizon: f64, out: &mut Self::Signal) {
+        *out = self.plan(x, goal, horizon);
+    }
     /// peak(T) of SPEC §14: the unconstrained plan's largest |u| from `x`
     /// to `goal` over `horizon` (the default: what [`Plant::spend`] reports
     /// for the plan).
@@ -289,6 +296,14 @@ macro_rules! plants {
                 match (self, x) {
                     $((Self::$name(p), AnyState::$name(x)) => AnySignal::$name(p.plan(x, goal, horizon)),)*
                     _ => self.zero_signal(),
+                }
+            }
+            #[inline]
+            fn plan_into(&self, x: &AnyState, goal: &Goal, horizon: f64, out: &mut AnySignal) {
+                #[allow(unreachable_patterns)]
+                match (self, x, out) {
+                    $((Self::$name(p), AnyState::$name(x), AnySignal::$name(u)) => p.plan_into(x, goal, horizon, u),)*
+                    (p, x, out) => *out = p.plan(x, goal, horizon),
                 }
             }
             fn plan_peak(&self, x: &AnyState, goal: &Goal, horizon: f64) -> f64 {

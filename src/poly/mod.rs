@@ -56,6 +56,14 @@ impl Poly {
         }
     }
 
+    /// Replaces the coefficients by `c[..len]` (`c[len..]` must be zero;
+    /// `len` is clamped to [`CAP`]).
+    #[inline]
+    pub(crate) fn set(&mut self, c: [f64; CAP], len: usize) {
+        self.c = c;
+        self.len = len.min(CAP);
+    }
+
     /// Coefficients, lowest degree first.
     pub fn coeffs(&self) -> &[f64] {
         &self.c[..self.len]

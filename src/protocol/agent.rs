@@ -146,7 +146,7 @@ impl Agent {
     /// Replans from the current state (at `seg_start`) to `goal` at the
     /// current t_f.
     pub(crate) fn replan(&mut self, plant: &AnyPlant, goal: &Goal) {
-        self.plan = plant.plan(&self.x, goal, self.tf - self.seg_start);
+        plant.plan_into(&self.x, goal, self.tf - self.seg_start, &mut self.plan);
         self.failures += u64::from(plant.failed(&self.plan));
     }
 }
