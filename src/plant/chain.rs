@@ -156,7 +156,8 @@ impl Chain {
     ///
     /// With μ = W(1)⁻¹ S⁻¹ d, the input's τ^k coefficient is
     /// (−1)^k T^(−1/2−k)/k! · Σ_{i ≤ n−1−k} μ_i/(n−1−i−k)!, which stays well
-    /// conditioned as T → 0 (no T-dependent matrix is ever formed).
+    /// conditioned as T → 0 (no T-dependent matrix is ever formed). It is
+    /// computed with μ·T^(1/2) and T^(−1−k), which needs no square root.
     pub fn plan(&self, x: &AxisState, goal: &AxisState, t: f64) -> (Poly, f64) {
         let mut u = Poly::zero();
         let energy = self.plan_into(x, goal, t, &mut u);
@@ -180,13 +181,14 @@ impl Chain {
     fn plan_n<const N: usize>(&self, x: &AxisState, goal: &AxisState, t: f64, u: &mut Poly) -> f64 {
         const INV_FACT: [f64; MAX_ORDER] = [1.0, 1.0, 0.5, 1.0 / 6.0];
         let phi = free_flow(x, t, N);
-        // T^(i+1/2−n) and T^(−1/2−k) from one square root, one division and
-        // integer powers (powf dominated the profile, divisions came next).
-        let inv_root = 1.0 / t.sqrt();
-        let inv = inv_root * inv_root;
-        let mut sd = [0.0; N]; // S⁻¹ d
+        // S⁻¹ = T^(−1/2)·diag(T^(i+1−n)) and the input's T^(−1/2−k): the
+        // two T^(−1/2) meet in the product, so one division and integer
+        // powers do (powf dominated the profile, then the square root and
+        // divisions on the critical path).
+        let inv = 1.0 / t;
+        let mut sd = [0.0; N]; // T^(1/2)·S⁻¹ d
         for i in 0..N {
-            sd[i] = (goal[i] - phi[i]) * (inv.powi((N - i - 1) as i32) * inv_root);
+            sd[i] = (goal[i] - phi[i]) * inv.powi((N - i - 1) as i32);
         }
         let mat_vec = |m: &[[f64; MAX_ORDER]; MAX_ORDER], v: &[f64; N]| -> [f64; N] {
             std::array::from_fn(|i| (0..N).map(|j| m[i][j] * v[j]).sum())
@@ -204,8 +206,9 @@ impl Chain {
             mu[i] += fix[i];
             energy += 0.5 * sd[i] * mu[i];
         }
+        energy *= inv;
         let mut c = [0.0; CAP];
-        let mut scale = inv_root; // (−1)^k T^(−1/2−k) / k!
+        let mut scale = inv; // (−1)^k T^(−1−k) / k! (with μ's T^(1/2))
         for (k, ck) in c.iter_mut().enumerate().take(N) {
             let s: f64 = (0..N - k).map(|i| mu[i] * INV_FACT[N - 1 - i - k]).sum();
             *ck = scale * s;
