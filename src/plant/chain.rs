@@ -130,6 +130,38 @@ impl Chain {
         out
     }
 
+    /// [`Chain::flow`] of `x` in place and ∫₀^τ u² for a chain of `N` = n
+    /// integrators and an input of `N` coefficients, with every loop of
+    /// constant trip count: the same operations in the same order as
+    /// `flow` and [`Poly::integral_of_square`], so the same bits.
+    #[inline(always)]
+    fn advance_n<const N: usize>(&self, x: &mut AxisState, u: &Poly, tau: f64) -> f64 {
+        let c = u.coeffs();
+        let mut out = free_flow(x, tau, N);
+        for j in 1..=N {
+            let mut acc = 0.0;
+            for k in (0..N).rev() {
+                acc = acc * tau + c[k] * INTEGRALS[j][k];
+            }
+            for _ in 0..j {
+                acc *= tau;
+            }
+            out[N - j] += acc;
+        }
+        *x = out;
+        let mut sq = [0.0; CAP];
+        for i in 0..N {
+            for j in 0..N {
+                sq[i + j] += c[i] * c[j];
+            }
+        }
+        let mut acc = 0.0;
+        for m in (0..2 * N - 1).rev() {
+            acc = acc * tau + sq[m] * RECIPROCALS[m];
+        }
+        acc * tau
+    }
+
     /// The contribution of `u` to state component `i`: the (n−i)-fold
     /// integral of u from 0, a polynomial in τ.
     fn forced_component(&self, u: &Poly, i: usize) -> Poly {
@@ -491,8 +523,16 @@ impl Plant for ChainPlant {
                 continue;
             }
             let u = plan[ax].scale(f[ax]);
-            x[ax] = self.chain.flow(&x[ax], &u, tau);
-            s.energy += 0.5 * u.integral_of_square(tau);
+            let energy = match (self.chain.n, u.len()) {
+                // The plan's own length: loops of constant trip count.
+                (3, 3) => self.chain.advance_n::<3>(&mut x[ax], &u, tau),
+                (2, 2) => self.chain.advance_n::<2>(&mut x[ax], &u, tau),
+                _ => {
+                    x[ax] = self.chain.flow(&x[ax], &u, tau);
+                    u.integral_of_square(tau)
+                }
+            };
+            s.energy += 0.5 * energy;
             s.peak = s.peak.max(u.max_abs_on(tau));
             plan[ax].shift_in_place(tau);
         }
