@@ -4,8 +4,11 @@
 //! Runs are processed in chunks; each chunk is computed in parallel by
 //! rayon workers (each with its own reusable [`Runner`]), collected by run
 //! index, then handed to the sink in order, so memory stays bounded and the
-//! output never depends on completion order. `--shard I/M` takes the I-th
-//! of M contiguous slices of the run indices.
+//! output never depends on completion order. With two or more threads the
+//! sink takes a chunk while the workers compute the next one (the outputs
+//! no longer wait for the simulation, nor the simulation for the outputs);
+//! with one thread everything runs on it, in turn. `--shard I/M` takes the
+//! I-th of M contiguous slices of the run indices.
 
 use crate::experiment::{Batch, Point};
 use crate::metrics::RunMetrics;
@@ -117,20 +120,14 @@ pub fn execute<E>(
     let mut events = 0u64;
     let mut complete = true;
     let mut done = 0u64;
+    let overlap = opts.threads > 1;
     'points: for (pi, point) in points.iter().enumerate() {
         let sc = &point.scenario;
         let (lo, hi) = opts.shard.range(batch.runs);
         let seed = point.seed;
         let mut agg = PointAgg::new();
-        let mut at = lo;
-        while at < hi {
-            if opts.interrupt.is_some_and(|f| f.load(Ordering::SeqCst)) {
-                complete = false;
-                aggs.push(agg);
-                break 'points;
-            }
-            let end = (at + CHUNK).min(hi);
-            let work = || {
+        let work = |at: u64, end: u64| {
+            let runs = || {
                 (at..end)
                     .into_par_iter()
                     .map_init(
@@ -139,22 +136,58 @@ pub fn execute<E>(
                     )
                     .collect::<Vec<_>>()
             };
-            let results = match &pool {
-                Some(p) => p.install(work),
-                None => work(),
-            };
-            for (k, m) in results.iter().enumerate() {
-                events += m.events;
-                agg.add(m);
-                sink(pi, at + k as u64, m)?;
+            match &pool {
+                Some(p) => p.install(runs),
+                None => runs(),
             }
-            done += end - at;
-            if let Some(p) = opts.progress {
-                p(done);
+        };
+        // The chunk computed last and not yet given to the sink.
+        let mut pending: Option<(u64, Vec<RunMetrics>)> = None;
+        let mut at = lo;
+        loop {
+            let stop = opts.interrupt.is_some_and(|f| f.load(Ordering::SeqCst));
+            let next = (!stop && at < hi).then(|| (at, (at + CHUNK).min(hi)));
+            // The next chunk is computed while the pending one is sunk.
+            let computed = std::thread::scope(|s| {
+                let handle = next
+                    .filter(|_| overlap)
+                    .map(|(a, e)| s.spawn(move || work(a, e)));
+                let sunk = pending.take().map_or(Ok(0), |(from, results)| {
+                    for (k, m) in results.iter().enumerate() {
+                        events += m.events;
+                        agg.add(m);
+                        sink(pi, from + k as u64, m)?;
+                    }
+                    Ok(results.len() as u64)
+                });
+                let computed = match handle {
+                    // A worker's panic is the caller's, as without overlap.
+                    Some(h) => Some(h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))),
+                    None => next.map(|(a, e)| work(a, e)),
+                };
+                sunk.map(|n| (n, computed))
+            });
+            let (n, computed) = computed?;
+            if n > 0 {
+                done += n;
+                if let Some(p) = opts.progress {
+                    p(done);
+                }
             }
-            at = end;
+            match (next, computed) {
+                (Some((a, e)), Some(results)) => {
+                    pending = Some((a, results));
+                    at = e;
+                }
+                _ => break,
+            }
         }
+        let interrupted = at < hi;
         aggs.push(agg);
+        if interrupted {
+            complete = false;
+            break 'points;
+        }
     }
     while aggs.len() < points.len() {
         aggs.push(PointAgg::new());

@@ -35,9 +35,12 @@ pub fn assert_same_results(a: &Path, b: &Path) {
 }
 
 /// `--threads 1` and `--threads 2` give byte-identical runs.csv and
-/// summary.json (perf aside).
+/// summary.json (perf aside). 5 000 runs are three chunks of
+/// `batch::CHUNK`: with two threads the outputs of one chunk are written
+/// while the next is computed.
 #[test]
 fn thread_count_does_not_change_results() {
+    const { assert!(5000 > 2 * rendezvous::batch::CHUNK) };
     let tmp = tempfile::tempdir().unwrap();
     for t in ["1", "2"] {
         bin()
@@ -45,7 +48,7 @@ fn thread_count_does_not_change_results() {
                 "run",
                 "experiments/thesis-3.1.2-all-to-all.json",
                 "--runs",
-                "3000",
+                "5000",
                 "--threads",
                 t,
                 "--out",
