@@ -246,7 +246,7 @@ pub fn write(
 pub fn export(
     ctx: &Context,
     feed: impl FnOnce(
-        &mut dyn FnMut(usize, u64, &RunMetrics) -> io::Result<()>,
+        &mut (dyn FnMut(usize, u64, &RunMetrics) -> io::Result<()> + Send),
     ) -> io::Result<BatchResult>,
 ) -> io::Result<Written> {
     let mut exporters = output::exporters();

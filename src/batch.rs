@@ -4,10 +4,10 @@
 //! Runs are processed in chunks; each chunk is computed in parallel by
 //! rayon workers (each with its own reusable [`Runner`]), collected by run
 //! index, then handed to the sink in order, so memory stays bounded and the
-//! output never depends on completion order. With two or more threads the
-//! sink takes a chunk while the workers compute the next one (the outputs
-//! no longer wait for the simulation, nor the simulation for the outputs);
-//! with one thread everything runs on it, in turn. `--shard I/M` takes the
+//! output never depends on completion order. The sink takes a chunk while
+//! the workers compute the next one, as one more task of the pool (the
+//! outputs no longer wait for the simulation, nor the simulation for the
+//! outputs; with one thread the two take turns). `--shard I/M` takes the
 //! I-th of M contiguous slices of the run indices.
 
 use crate::experiment::{Batch, Point};
@@ -105,11 +105,11 @@ pub struct Options<'a> {
 
 /// Runs every point's runs of this shard, calling `sink(point, run, metrics)`
 /// in order.
-pub fn execute<E>(
+pub fn execute<E: Send>(
     batch: &Batch,
     points: &[Point],
     opts: &Options,
-    mut sink: impl FnMut(usize, u64, &RunMetrics) -> Result<(), E>,
+    mut sink: impl FnMut(usize, u64, &RunMetrics) -> Result<(), E> + Send,
 ) -> Result<BatchResult, E> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads.max(1))
@@ -120,54 +120,46 @@ pub fn execute<E>(
     let mut events = 0u64;
     let mut complete = true;
     let mut done = 0u64;
-    let overlap = opts.threads > 1;
     'points: for (pi, point) in points.iter().enumerate() {
         let sc = &point.scenario;
         let (lo, hi) = opts.shard.range(batch.runs);
         let seed = point.seed;
         let mut agg = PointAgg::new();
-        let work = |at: u64, end: u64| {
-            let runs = || {
-                (at..end)
-                    .into_par_iter()
-                    .map_init(
-                        || Runner::new(sc),
-                        |r, run| r.run(RunId { seed, run }, &mut ()),
-                    )
-                    .collect::<Vec<_>>()
-            };
-            match &pool {
-                Some(p) => p.install(runs),
-                None => runs(),
-            }
-        };
         // The chunk computed last and not yet given to the sink.
         let mut pending: Option<(u64, Vec<RunMetrics>)> = None;
         let mut at = lo;
         loop {
             let stop = opts.interrupt.is_some_and(|f| f.load(Ordering::SeqCst));
             let next = (!stop && at < hi).then(|| (at, (at + CHUNK).min(hi)));
-            // The next chunk is computed while the pending one is sunk.
-            let computed = std::thread::scope(|s| {
-                let handle = next
-                    .filter(|_| overlap)
-                    .map(|(a, e)| s.spawn(move || work(a, e)));
-                let sunk = pending.take().map_or(Ok(0), |(from, results)| {
+            // The pending chunk is sunk while the next one is computed, both
+            // as tasks of the pool: whichever worker finishes its part
+            // helps with the rest of the other.
+            let mut sink_part = || {
+                pending.take().map_or(Ok(0), |(from, results)| {
                     for (k, m) in results.iter().enumerate() {
                         events += m.events;
                         agg.add(m);
                         sink(pi, from + k as u64, m)?;
                     }
                     Ok(results.len() as u64)
-                });
-                let computed = match handle {
-                    // A worker's panic is the caller's, as without overlap.
-                    Some(h) => Some(h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))),
-                    None => next.map(|(a, e)| work(a, e)),
-                };
-                sunk.map(|n| (n, computed))
-            });
-            let (n, computed) = computed?;
+                })
+            };
+            let compute_part = || {
+                next.map(|(a, e)| {
+                    (a..e)
+                        .into_par_iter()
+                        .map_init(
+                            || Runner::new(sc),
+                            |r, run| r.run(RunId { seed, run }, &mut ()),
+                        )
+                        .collect::<Vec<_>>()
+                })
+            };
+            let (sunk, computed) = match &pool {
+                Some(p) => p.install(|| rayon::join(sink_part, compute_part)),
+                None => (sink_part(), compute_part()),
+            };
+            let n = sunk?;
             if n > 0 {
                 done += n;
                 if let Some(p) = opts.progress {

@@ -60,8 +60,9 @@ pub struct Finished<'a> {
     pub result: &'a BatchResult,
 }
 
-/// One output format.
-pub trait Exporter {
+/// One output format (`Send`: the batch calls the exporters from a worker
+/// of its pool).
+pub trait Exporter: Send {
     /// The files and folders it writes into an output folder.
     fn owns(&self) -> &'static [&'static str];
     /// Before the first run.
