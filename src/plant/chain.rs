@@ -10,7 +10,7 @@
 
 use super::clip;
 use super::{Factors, Goal, MAX_AXES, Plant, Spend};
-use crate::poly::{CAP, Poly, RECIPROCALS};
+use crate::poly::{CAP, Poly, RECIPROCALS, integral_of_square_of};
 use nalgebra::DMatrix;
 
 /// Largest supported chain length.
@@ -35,6 +35,27 @@ fn free_flow(x: &AxisState, tau: f64, n: usize) -> AxisState {
             s += xj * p;
         }
         *o = s;
+    }
+    out
+}
+
+/// The exact state of a chain of `n` integrators after `tau` from `x`
+/// under the input with coefficients `u`: the free flow, and component
+/// n − j gains the j-fold integral of u at τ, τ^j Σ_k u_k k!/(k+j)! τ^k,
+/// by Horner. Always inlined, so constant `n` and lengths give loops of
+/// constant trip count.
+#[inline(always)]
+fn flow_of(x: &AxisState, u: &[f64], tau: f64, n: usize) -> AxisState {
+    let mut out = free_flow(x, tau, n);
+    for j in 1..=n {
+        let mut acc = 0.0;
+        for (k, uk) in u.iter().enumerate().rev() {
+            acc = acc * tau + uk * INTEGRALS[j][k];
+        }
+        for _ in 0..j {
+            acc *= tau;
+        }
+        out[n - j] += acc;
     }
     out
 }
@@ -113,53 +134,18 @@ impl Chain {
 
     /// Exact state after `tau` under input `u` (polynomial in local time).
     pub fn flow(&self, x: &AxisState, u: &Poly, tau: f64) -> AxisState {
-        let mut out = self.free_flow(x, tau);
-        // Component n − j gains the j-fold integral of u at τ:
-        // τ^j Σ_k u_k k!/(k+j)! τ^k, by Horner.
-        let u = u.coeffs();
-        for j in 1..=self.n {
-            let mut acc = 0.0;
-            for (k, uk) in u.iter().enumerate().rev() {
-                acc = acc * tau + uk * INTEGRALS[j][k];
-            }
-            for _ in 0..j {
-                acc *= tau;
-            }
-            out[self.n - j] += acc;
-        }
-        out
+        flow_of(x, u.coeffs(), tau, self.n)
     }
 
     /// [`Chain::flow`] of `x` in place and ∫₀^τ u² for a chain of `N` = n
-    /// integrators and an input of `N` coefficients, with every loop of
-    /// constant trip count: the same operations in the same order as
-    /// `flow` and [`Poly::integral_of_square`], so the same bits.
+    /// integrators and an input of `N` coefficients: the same code as the
+    /// generic path with constant lengths, so loops of constant trip count
+    /// and the same bits.
     #[inline(always)]
     fn advance_n<const N: usize>(&self, x: &mut AxisState, u: &Poly, tau: f64) -> f64 {
-        let c = u.coeffs();
-        let mut out = free_flow(x, tau, N);
-        for j in 1..=N {
-            let mut acc = 0.0;
-            for k in (0..N).rev() {
-                acc = acc * tau + c[k] * INTEGRALS[j][k];
-            }
-            for _ in 0..j {
-                acc *= tau;
-            }
-            out[N - j] += acc;
-        }
-        *x = out;
-        let mut sq = [0.0; CAP];
-        for i in 0..N {
-            for j in 0..N {
-                sq[i + j] += c[i] * c[j];
-            }
-        }
-        let mut acc = 0.0;
-        for m in (0..2 * N - 1).rev() {
-            acc = acc * tau + sq[m] * RECIPROCALS[m];
-        }
-        acc * tau
+        let c = &u.coeffs()[..N];
+        *x = flow_of(x, c, tau, N);
+        integral_of_square_of(c, tau)
     }
 
     /// The contribution of `u` to state component `i`: the (n−i)-fold

@@ -22,6 +22,31 @@ pub const RECIPROCALS: [f64; CAP] = {
     r
 };
 
+/// ∫₀^len (Σ_k c_k τ^k)² dτ, exactly: Σ_m s_m len^(m+1)/(m+1) with s the
+/// square's coefficients, by Horner, without intermediate polynomials.
+/// Always inlined, so coefficients of constant length give loops of
+/// constant trip count. Panics beyond [`CAP`] coefficients of the square
+/// (a programming error, as [`Poly::mul`]'s).
+#[inline(always)]
+pub fn integral_of_square_of(c: &[f64], len: f64) -> f64 {
+    let n = c.len();
+    if n == 0 {
+        return 0.0;
+    }
+    assert!(2 * n - 1 <= CAP, "polynomial degree beyond capacity");
+    let mut sq = [0.0; CAP];
+    for i in 0..n {
+        for j in 0..n {
+            sq[i + j] += c[i] * c[j];
+        }
+    }
+    let mut acc = 0.0;
+    for m in (0..2 * n - 1).rev() {
+        acc = acc * len + sq[m] * RECIPROCALS[m];
+    }
+    acc * len
+}
+
 /// `c[0] + c[1] τ + … + c[len-1] τ^(len-1)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Poly {
@@ -186,24 +211,7 @@ impl Poly {
     /// ∫₀^len self(τ)² dτ, exactly.
     #[inline]
     pub fn integral_of_square(&self, len: f64) -> f64 {
-        // Σ_m s_m len^(m+1)/(m+1) with s = self², by Horner, without the
-        // intermediate polynomials.
-        let n = self.len;
-        if n == 0 {
-            return 0.0;
-        }
-        assert!(2 * n - 1 <= CAP, "polynomial degree beyond capacity");
-        let mut sq = [0.0; CAP];
-        for i in 0..n {
-            for j in 0..n {
-                sq[i + j] += self.c[i] * self.c[j];
-            }
-        }
-        let mut acc = 0.0;
-        for m in (0..2 * n - 1).rev() {
-            acc = acc * len + sq[m] * RECIPROCALS[m];
-        }
-        acc * len
+        integral_of_square_of(self.coeffs(), len)
     }
 
     /// max |self(τ)| over τ ∈ [0, len], exactly for degree ≤ 3 (endpoints and
