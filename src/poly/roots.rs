@@ -890,15 +890,7 @@ mod tests {
     fn balancing_keeps_a_four_fold_root_tight() {
         // (x − 0.5)⁴ (x + 0.3)(x² + 0.2): a 4-fold root like the n = 4
         // rest-to-rest ETA polynomial's, in units of the horizon.
-        let mut c = from_roots(&[0.5, 0.5, 0.5, 0.5, -0.3]);
-        let q = [0.2, 0.0, 1.0];
-        let mut prod = vec![0.0; c.len() + 2];
-        for (i, a) in c.iter().enumerate() {
-            for (j, b) in q.iter().enumerate() {
-                prod[i + j] += a * b;
-            }
-        }
-        c = prod;
+        let c = with_quadratic(&[0.5, 0.5, 0.5, 0.5, -0.3], 0.0, 0.2);
         // Scale the coefficients unevenly, as a polynomial in τ would be.
         let spread = |roots: &[Complex<f64>]| {
             let near: Vec<_> = roots.iter().filter(|z| (z.re - 0.5).abs() < 0.1).collect();
