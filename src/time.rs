@@ -18,6 +18,23 @@ impl Time {
     pub fn secs(self) -> f64 {
         self.0
     }
+
+    /// The bits of the value as an unsigned integer whose order is the
+    /// order of [`Time`] (`f64::total_cmp`): sign flipped for positive
+    /// values, every bit flipped for negative ones. Exactly invertible by
+    /// [`Time::from_ordered_bits`].
+    #[inline]
+    pub fn ordered_bits(self) -> u64 {
+        let b = self.0.to_bits();
+        b ^ ((((b as i64) >> 63) as u64) >> 1) ^ (1 << 63)
+    }
+
+    /// The instant whose [`Time::ordered_bits`] are `k`.
+    #[inline]
+    pub fn from_ordered_bits(k: u64) -> Time {
+        let m = k ^ (1 << 63);
+        Time(f64::from_bits(m ^ ((((m as i64) >> 63) as u64) >> 1)))
+    }
 }
 
 impl Eq for Time {}
@@ -89,5 +106,33 @@ mod tests {
     fn time_orders_totally() {
         assert!(Time(1.0) < Time(2.0));
         assert_eq!(Time(-0.0).cmp(&Time(0.0)), Ordering::Less);
+    }
+
+    #[test]
+    fn ordered_bits_order_like_time_and_invert_exactly() {
+        let ts = [
+            f64::NEG_INFINITY,
+            -1e300,
+            -3.5,
+            -f64::MIN_POSITIVE,
+            -0.0,
+            0.0,
+            5e-324,
+            0.1,
+            4.0,
+            4.000000000000001,
+            1e300,
+            f64::INFINITY,
+            f64::NAN,
+            -f64::NAN,
+        ];
+        for a in ts {
+            let ka = Time(a).ordered_bits();
+            assert_eq!(Time::from_ordered_bits(ka).0.to_bits(), a.to_bits(), "{a}");
+            for b in ts {
+                let kb = Time(b).ordered_bits();
+                assert_eq!(ka.cmp(&kb), Time(a).cmp(&Time(b)), "{a} vs {b}");
+            }
+        }
     }
 }

@@ -266,31 +266,40 @@ mod tests {
 
     #[derive(Clone, Copy, Debug)]
     struct M {
-        key: Key,
+        time: Time,
+        order: u32,
         value: f64,
     }
+    #[derive(Clone, Copy)]
+    struct V(f64);
+    impl super::streams::SameBits for V {
+        fn same_bits(&self, o: &V) -> bool {
+            self.0.to_bits() == o.0.to_bits()
+        }
+    }
     impl Keyed for M {
-        type Head = M;
-        type Body = ();
-        fn body(&self) {}
-        fn head(&self, seq: u64, _body: u32) -> M {
-            let mut m = *self;
-            m.key.seq = seq;
-            m
+        type Body = V;
+        fn time(&self) -> Time {
+            self.time
         }
-        fn key(head: &M) -> Key {
-            head.key
+        fn rank(&self) -> u32 {
+            self.order
         }
-        fn body_index(_: &M) -> usize {
-            0
+        fn body(&self) -> V {
+            V(self.value)
         }
-        fn join(head: &M, _: &()) -> M {
-            *head
+        fn join(time: Time, order: u32, v: &V) -> M {
+            M {
+                time,
+                order,
+                value: v.0,
+            }
         }
     }
     fn msg(t: f64, order: u32, value: f64) -> M {
         M {
-            key: Key::new(Time(t), Kind::Message, order, 0),
+            time: Time(t),
+            order,
             value,
         }
     }
@@ -312,7 +321,7 @@ mod tests {
         while let Some((slot, key)) = q.pop() {
             if let Slot::Stream(id) = slot {
                 let m = s.take(id, &mut q).unwrap();
-                kinds.push((key.kind, m.key.order));
+                kinds.push((key.kind, m.order));
             } else {
                 kinds.push((key.kind, key.order));
             }

@@ -2,32 +2,66 @@
 //! in a single queue slot keyed by the earliest (instead of one slot per
 //! message, which costs an all-to-all round N² heap operations).
 //!
-//! A message travels as a small head (its key's fields and an index) and
-//! a body that consecutive sends with the same payload share: an
-//! all-to-all round at N = 1 000 sends a million messages but only a
-//! thousand payloads, so the sort and the delivery move 32-byte heads.
+//! A message travels as a 16-byte head — its arrival time, the agent it
+//! ranks by and the index of its body, packed into one integer whose order
+//! is the messages' order — and a body that consecutive sends with the same
+//! payload share: an all-to-all round at N = 1 000 sends a million messages
+//! but only a thousand payloads, so the sort compares integers and the
+//! delivery reads 16 bytes a message.
+//!
+//! # Order
+//!
+//! Messages are ordered by the key `(time, Message, rank, seq)` with `seq`
+//! their scheduling order. Within one stream the heads sort by (time,
+//! rank, body index); the body index grows with the send order, and two
+//! heads equal in all three are the same message. Every message of an
+//! earlier flush was sent before every message of a later one, so among
+//! streams the scheduling order is the stream's flush number, which keys
+//! its queue slot.
 
-use super::{Key, Queue, Slot};
+use super::{Key, Kind, Queue, Slot};
+use crate::time::Time;
 
 /// A message the kernel can order and store split into a head and a body.
 pub trait Keyed: Copy {
-    /// What travels through the queue: the key's fields and the index of
-    /// its body in its stream.
-    type Head: Copy;
     /// What copies of one send share (bodies equal bit for bit are stored
-    /// once when sent consecutively).
+    /// once when sent consecutively): everything but the arrival time and
+    /// the rank.
     type Body: Copy + SameBits;
+    /// When it arrives.
+    fn time(&self) -> Time;
+    /// The agent it ranks by among same-time messages (the `order` of its
+    /// [`Key`]).
+    fn rank(&self) -> u32;
     /// The body of this message.
     fn body(&self) -> Self::Body;
-    /// The head of this message sent with scheduling order `seq` (the last
-    /// field of the key), its body stored at index `body`.
-    fn head(&self, seq: u64, body: u32) -> Self::Head;
-    /// The queue key of a head.
-    fn key(head: &Self::Head) -> Key;
-    /// The index of a head's body.
-    fn body_index(head: &Self::Head) -> usize;
-    /// The message again.
-    fn join(head: &Self::Head, body: &Self::Body) -> Self;
+    /// The message of this arrival time, rank and body.
+    fn join(time: Time, rank: u32, body: &Self::Body) -> Self;
+}
+
+/// A message's head: arrival time (its ordered bits), rank and body index
+/// in one integer, most significant first, so that integer order is key
+/// order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+struct Head(u128);
+
+impl Head {
+    #[inline]
+    fn new(time: Time, rank: u32, body: u32) -> Head {
+        Head((u128::from(time.ordered_bits()) << 64) | (u128::from(rank) << 32) | u128::from(body))
+    }
+    #[inline]
+    fn time(self) -> Time {
+        Time::from_ordered_bits((self.0 >> 64) as u64)
+    }
+    #[inline]
+    fn rank(self) -> u32 {
+        (self.0 >> 32) as u32
+    }
+    #[inline]
+    fn body(self) -> usize {
+        self.0 as u32 as usize
+    }
 }
 
 /// Equality bit for bit (so that sharing a body never changes a value,
@@ -43,11 +77,13 @@ impl SameBits for () {
     }
 }
 
-/// One stream: heads in key order, their bodies, the next head.
+/// One stream: heads in key order, their bodies, the next head, the
+/// flush number.
 struct Stream<M: Keyed> {
-    heads: Vec<M::Head>,
+    heads: Vec<Head>,
     bodies: Vec<M::Body>,
     next: usize,
+    seq: u64,
 }
 
 impl<M: Keyed> Default for Stream<M> {
@@ -56,6 +92,7 @@ impl<M: Keyed> Default for Stream<M> {
             heads: Vec::new(),
             bodies: Vec::new(),
             next: 0,
+            seq: 0,
         }
     }
 }
@@ -66,6 +103,18 @@ impl<M: Keyed> Stream<M> {
         self.bodies.clear();
         self.next = 0;
     }
+
+    /// The message of head `h`.
+    #[inline]
+    fn message(&self, h: Head) -> Option<M> {
+        Some(M::join(h.time(), h.rank(), self.bodies.get(h.body())?))
+    }
+
+    /// The queue key of head `h`.
+    #[inline]
+    fn key(&self, h: Head) -> Key {
+        Key::new(h.time(), Kind::Message, h.rank(), self.seq)
+    }
 }
 
 /// Sorted message streams, each occupying one queue slot keyed by its head.
@@ -74,8 +123,10 @@ pub struct Streams<M: Keyed> {
     free: Vec<u32>,
     /// Messages sent by the current handler, not yet in a stream.
     outbox: Stream<M>,
-    /// Next message scheduling order.
+    /// Flushes so far (the next stream's scheduling order).
     seq: u64,
+    /// The bucket sort's buffers.
+    sorter: Sorter,
 }
 
 impl<M: Keyed> Default for Streams<M> {
@@ -85,6 +136,7 @@ impl<M: Keyed> Default for Streams<M> {
             free: Vec::new(),
             outbox: Stream::default(),
             seq: 0,
+            sorter: Sorter::default(),
         }
     }
 }
@@ -101,11 +153,9 @@ impl<M: Keyed> Streams<M> {
         self.seq = 0;
     }
 
-    /// Queues a message for the next [`Streams::flush`], assigning its
-    /// scheduling order.
+    /// Queues a message for the next [`Streams::flush`].
     #[inline]
     pub fn send(&mut self, msg: M) {
-        self.seq += 1;
         let body = msg.body();
         let out = &mut self.outbox;
         let index = match out.bodies.last() {
@@ -115,17 +165,15 @@ impl<M: Keyed> Streams<M> {
                 out.bodies.len() - 1
             }
         };
-        out.heads.push(msg.head(self.seq, index as u32));
+        out.heads
+            .push(Head::new(msg.time(), msg.rank(), index as u32));
     }
 
     /// The messages sent since the last flush, in send order.
     #[cfg(test)]
     pub(crate) fn outbox(&self) -> Vec<M> {
         let out = &self.outbox;
-        out.heads
-            .iter()
-            .map(|h| M::join(h, &out.bodies[M::body_index(h)]))
-            .collect()
+        out.heads.iter().filter_map(|h| out.message(*h)).collect()
     }
 
     /// Takes the messages sent since the last flush (tests that deliver
@@ -149,13 +197,13 @@ impl<M: Keyed> Streams<M> {
                 (self.streams.len() - 1) as u32
             }
         };
+        self.seq += 1;
         let stream = &mut self.streams[id as usize];
         std::mem::swap(stream, &mut self.outbox);
         self.outbox.clear();
-        // Keys are distinct (the scheduling order is unique), so an
-        // unstable sort gives the one order.
-        stream.heads.sort_unstable_by_key(M::key);
-        q.schedule_key(Slot::Stream(id), M::key(&stream.heads[0]));
+        stream.seq = self.seq;
+        self.sorter.sort(&mut stream.heads);
+        q.schedule_key(Slot::Stream(id), stream.key(stream.heads[0]));
     }
 
     /// The message `ahead` places after the next one of stream `id`, if
@@ -163,23 +211,127 @@ impl<M: Keyed> Streams<M> {
     #[inline]
     pub fn peek(&self, id: u32, ahead: usize) -> Option<M> {
         let stream = self.streams.get(id as usize)?;
-        let head = stream.heads.get(stream.next + ahead)?;
-        Some(M::join(head, stream.bodies.get(M::body_index(head))?))
+        stream.message(*stream.heads.get(stream.next + ahead)?)
     }
 
     /// Takes the head message of stream `id` and reschedules the stream by
     /// its next message (or frees it).
     pub fn take(&mut self, id: u32, q: &mut Queue) -> Option<M> {
         let stream = self.streams.get_mut(id as usize)?;
-        let head = *stream.heads.get(stream.next)?;
-        let msg = M::join(&head, stream.bodies.get(M::body_index(&head))?);
+        let msg = stream.message(*stream.heads.get(stream.next)?)?;
         stream.next += 1;
-        if let Some(next) = stream.heads.get(stream.next) {
-            q.schedule_key(Slot::Stream(id), M::key(next));
+        if let Some(&next) = stream.heads.get(stream.next) {
+            q.schedule_key(Slot::Stream(id), stream.key(next));
         } else {
             stream.clear();
             self.free.push(id);
         }
         Some(msg)
+    }
+}
+
+/// Sorts heads by distributing them first into buckets of their time bits
+/// (a counting pass and one scatter), then sorting each bucket: an
+/// all-to-all round's stream holds N² heads whose times spread over about
+/// one timeout, so the buckets stay small and the sort is near linear.
+/// Equal heads are equal messages, so unstable sorts give the one order.
+#[derive(Default)]
+struct Sorter {
+    scratch: Vec<Head>,
+    counts: Vec<usize>,
+}
+
+impl Sorter {
+    /// Streams shorter than this are sorted directly.
+    const DIRECT: usize = 512;
+    /// Heads per bucket, on average.
+    const PER_BUCKET: usize = 4;
+
+    fn sort(&mut self, heads: &mut Vec<Head>) {
+        let n = heads.len();
+        if n < Self::DIRECT {
+            heads.sort_unstable();
+            return;
+        }
+        let bits = |h: &Head| (h.0 >> 64) as u64;
+        let (lo, hi) = heads.iter().fold((u64::MAX, 0), |(lo, hi), h| {
+            (lo.min(bits(h)), hi.max(bits(h)))
+        });
+        // Bucket b holds time bits lo + [b, b + 1)·2^shift: monotone in the
+        // bits, so the buckets are in order.
+        let buckets = (n / Self::PER_BUCKET).next_power_of_two();
+        let span = 64 - (hi - lo).leading_zeros();
+        let shift = span.saturating_sub(buckets.trailing_zeros());
+        let bucket = |h: &Head| ((bits(h) - lo) >> shift) as usize;
+        let counts = &mut self.counts;
+        counts.clear();
+        counts.resize(buckets + 1, 0);
+        for h in heads.iter() {
+            counts[bucket(h) + 1] += 1;
+        }
+        for b in 1..=buckets {
+            counts[b] += counts[b - 1];
+        }
+        // Every position is written below (the counts place each head at
+        // its own), so old contents may stay.
+        let scratch = &mut self.scratch;
+        scratch.truncate(n);
+        scratch.resize(n, Head(0));
+        for h in heads.iter() {
+            let at = &mut counts[bucket(h)];
+            scratch[*at] = *h;
+            *at += 1;
+        }
+        // counts[b] is now the end of bucket b.
+        let mut start = 0;
+        for &end in &counts[..buckets] {
+            scratch[start..end].sort_unstable();
+            start = end;
+        }
+        std::mem::swap(heads, scratch);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    /// The bucket sort gives the comparison sort's order, for times spread
+    /// over one exponent, across exponents and signs, with many equal
+    /// times (a constant delay), and for every length around the switch.
+    #[test]
+    fn the_bucket_sort_orders_heads_like_a_comparison_sort() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut sorter = Sorter::default();
+        let spreads: [&dyn Fn(&mut rand_chacha::ChaCha8Rng) -> f64; 4] = [
+            &|r| 4.0 + r.random::<f64>(),
+            &|r| r.random::<f64>() * 1e3 - 10.0,
+            &|r| {
+                if r.random::<bool>() {
+                    5.0
+                } else {
+                    5.0 + r.random::<f64>() * 1e-12
+                }
+            },
+            &|r| 2f64.powi(r.random_range(-60..60)),
+        ];
+        for spread in spreads {
+            for n in [0, 1, 511, 512, 513, 3000] {
+                let mut heads: Vec<Head> = (0..n)
+                    .map(|i| {
+                        Head::new(
+                            Time(spread(&mut rng)),
+                            rng.random_range(0..50),
+                            i as u32 / 3,
+                        )
+                    })
+                    .collect();
+                let mut expect = heads.clone();
+                expect.sort_unstable();
+                sorter.sort(&mut heads);
+                assert_eq!(heads, expect, "n = {n}");
+            }
+        }
     }
 }

@@ -19,7 +19,6 @@ pub mod loss;
 pub mod medium;
 
 use crate::kernel::streams::{Keyed, SameBits, Streams};
-use crate::kernel::{Key, Kind};
 use crate::rng::Stream;
 use crate::time::Time;
 use crate::topology::TopologyKind;
@@ -141,8 +140,6 @@ impl std::fmt::Debug for NodeId {
 pub struct Msg {
     /// Arrival time.
     pub time: Time,
-    /// Scheduling order.
-    pub seq: u64,
     /// Receiver.
     pub to: NodeId,
     /// Sender (the last hop).
@@ -178,7 +175,6 @@ impl Msg {
     fn direct(at: Time, sent_at: Time, round: u32, sender: NodeId, to: NodeId, value: f64) -> Msg {
         Msg {
             time: at,
-            seq: 0,
             to,
             sender,
             origin: sender,
@@ -209,27 +205,21 @@ fn order(to: NodeId, sender: NodeId) -> u32 {
     }
 }
 
-/// A message's head in flight (32 bytes): what orders it and who
-/// receives it.
-#[derive(Clone, Copy, Debug)]
-pub struct MsgHead {
-    time: Time,
-    seq: u64,
-    to: NodeId,
-    sender: NodeId,
-    body: u32,
-    hops: u8,
-    late: bool,
-}
-
 /// A message's payload in flight, shared by consecutive sends of the same
-/// payload (an agent's ETA to each of its neighbours).
+/// payload (an agent's ETA to each of its neighbours): everything but the
+/// arrival time and the receiver when that is an agent (then the receiver
+/// is the rank).
 #[derive(Clone, Copy, Debug)]
 pub struct MsgBody {
+    sender: NodeId,
+    /// The receiver when it is an infrastructure node; `None`: the rank.
+    infra: Option<NodeId>,
     origin: NodeId,
     round: u32,
     sent_at: Time,
     rho: f64,
+    hops: u8,
+    late: bool,
     stamp: u32,
     value: f64,
     earliest: f64,
@@ -238,8 +228,12 @@ pub struct MsgBody {
 impl SameBits for MsgBody {
     #[inline]
     fn same_bits(&self, o: &Self) -> bool {
-        self.origin == o.origin
+        self.sender == o.sender
+            && self.infra == o.infra
+            && self.origin == o.origin
             && self.round == o.round
+            && self.hops == o.hops
+            && self.late == o.late
             && self.stamp == o.stamp
             && self.sent_at.0.to_bits() == o.sent_at.0.to_bits()
             && self.rho.to_bits() == o.rho.to_bits()
@@ -249,53 +243,43 @@ impl SameBits for MsgBody {
 }
 
 impl Keyed for Msg {
-    type Head = MsgHead;
     type Body = MsgBody;
+    #[inline]
+    fn time(&self) -> Time {
+        self.time
+    }
+    #[inline]
+    fn rank(&self) -> u32 {
+        order(self.to, self.sender)
+    }
     #[inline]
     fn body(&self) -> MsgBody {
         MsgBody {
+            sender: self.sender,
+            infra: (self.to.0 & INFRA != 0).then_some(self.to),
             origin: self.origin,
             round: self.round,
             sent_at: self.sent_at,
             rho: self.rho,
+            hops: self.hops,
+            late: self.late,
             stamp: self.stamp,
             value: self.value,
             earliest: self.earliest,
         }
     }
     #[inline]
-    fn head(&self, seq: u64, body: u32) -> MsgHead {
-        MsgHead {
-            time: self.time,
-            seq,
-            to: self.to,
-            sender: self.sender,
-            body,
-            hops: self.hops,
-            late: self.late,
-        }
-    }
-    #[inline]
-    fn key(h: &MsgHead) -> Key {
-        Key::new(h.time, Kind::Message, order(h.to, h.sender), h.seq)
-    }
-    #[inline]
-    fn body_index(h: &MsgHead) -> usize {
-        h.body as usize
-    }
-    #[inline]
-    fn join(h: &MsgHead, b: &MsgBody) -> Msg {
+    fn join(time: Time, rank: u32, b: &MsgBody) -> Msg {
         Msg {
-            time: h.time,
-            seq: h.seq,
-            to: h.to,
-            sender: h.sender,
+            time,
+            to: b.infra.unwrap_or(NodeId(rank)),
+            sender: b.sender,
             origin: b.origin,
             round: b.round,
             sent_at: b.sent_at,
             rho: b.rho,
-            hops: h.hops,
-            late: h.late,
+            hops: b.hops,
+            late: b.late,
             stamp: b.stamp,
             value: b.value,
             earliest: b.earliest,
@@ -570,6 +554,6 @@ mod tests {
             };
             assert_eq!(bits(g), bits(s));
         }
-        assert!(got.windows(2).all(|w| w[0].seq > w[1].seq));
+        assert!(got.windows(2).all(|w| w[0].time < w[1].time));
     }
 }

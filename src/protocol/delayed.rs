@@ -576,7 +576,6 @@ mod tests {
     fn msg(from: u32, round: u32, sent_at: f64, at: f64, value: f64, rho: f64, late: bool) -> Msg {
         Msg {
             time: Time(at),
-            seq: 0,
             to: NodeId::of_agent(9),
             sender: NodeId::of_agent(from),
             origin: NodeId::of_agent(from),

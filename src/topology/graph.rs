@@ -710,7 +710,7 @@ mod tests {
                     if batch.is_empty() {
                         break;
                     }
-                    batch.sort_by(|a, b| a.time.0.total_cmp(&b.time.0).then(a.seq.cmp(&b.seq)));
+                    batch.sort_by_key(|m| m.time);
                     for m in batch {
                         g.deliver(&m, &mut fleet, &mut net);
                     }
@@ -784,7 +784,6 @@ mod tests {
             let mut net = state.net(&delay, 1.0);
             let msg = |origin: u32, round: u32, sent: f64, value: f64| Msg {
                 time: Time(sent + 0.1),
-                seq: 0,
                 to: NodeId::of_agent(0),
                 sender: NodeId::of_agent(1),
                 origin: NodeId::of_agent(origin),

@@ -303,7 +303,6 @@ pub(crate) mod tests {
         let mut net = state.net(&delay, 0.5);
         let late = Msg {
             time: Time(5.0),
-            seq: 0,
             to: NodeId::of_agent(1),
             sender: NodeId::of_agent(0),
             origin: NodeId::of_agent(0),
@@ -356,7 +355,6 @@ pub(crate) mod tests {
         );
         let msg = Msg {
             time: Time(4.2),
-            seq: 0,
             to: NodeId::of_agent(2),
             sender: NodeId::of_agent(0),
             origin: NodeId::of_agent(0),
