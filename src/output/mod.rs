@@ -103,22 +103,58 @@ pub fn num(v: Option<f64>) -> String {
 }
 
 /// [`num`] written into `out` (cleared first), reusing its allocation.
+///
+/// Integers go through `itoa` and positional values through `ryu`, whose
+/// output there is the standard library's `{}` byte for byte (the
+/// shortest round-trip digits closest to the value; tested) at a fraction
+/// of the cost: one row of runs.csv formats about thirty numbers. The one
+/// difference, two candidates equally close (ryu rounds half to even, the
+/// standard library half up), needs a value with a short exact expansion,
+/// which [`may_tie`] sends to the standard library.
 pub fn num_into(out: &mut String, v: Option<f64>) {
     use std::fmt::Write;
     out.clear();
-    // Writing into a String cannot fail.
-    let _ = match v {
+    match v {
         Some(x) if x.is_finite() => {
             if x == x.trunc() && x.abs() < 1e15 {
-                write!(out, "{}", x as i64)
+                out.push_str(itoa::Buffer::new().format(x as i64));
+            } else if x.abs() < 1e15 && !may_tie(x) {
+                // Positional from 1e-5 on, scientific below, as below.
+                out.push_str(ryu::Buffer::new().format_finite(x));
             } else if x.abs() >= 1e-5 && x.abs() < 1e15 {
-                write!(out, "{x}")
+                // Writing into a String cannot fail.
+                let _ = write!(out, "{x}");
             } else {
-                write!(out, "{x:e}")
+                let _ = write!(out, "{x:e}");
             }
         }
-        _ => Ok(()),
+        _ => {}
+    }
+}
+
+/// Whether two shortest digit strings can be equally close to `x` (finite,
+/// not an integer): only when its exact decimal expansion has at most 18
+/// significant digits. x = m·2^e with m odd has exactly −e digits after
+/// the point; below 1, at most ⌈−E·log₁₀2⌉ + 1 of them are leading zeros
+/// (2^E ≤ |x|), so the expansion has at least −e minus that many.
+fn may_tie(x: f64) -> bool {
+    let bits = x.to_bits();
+    let biased = ((bits >> 52) & 0x7ff) as i32;
+    let fraction = bits & ((1 << 52) - 1);
+    let (m, e) = if biased == 0 {
+        (fraction, -1074)
+    } else {
+        (fraction | (1 << 52), biased - 1075)
     };
+    let after_point = -(e + m.trailing_zeros() as i32);
+    // E = ⌊log₂|x|⌋.
+    let big_e = e + 63 - m.leading_zeros() as i32;
+    let zeros = if big_e < 0 {
+        (-big_e * 30103 + 99_999) / 100_000 + 1
+    } else {
+        0
+    };
+    after_point - zeros <= 18
 }
 
 /// Writes `bytes` to `path` through a temp file and a rename.
@@ -292,6 +328,64 @@ mod tests {
         assert_eq!(num(Some(6.071532165918825e-18)), "6.071532165918825e-18");
         assert_eq!(num(Some(f64::NAN)), "");
         assert_eq!(num(None), "");
+    }
+
+    /// The fast formatters write what the standard library's `{}` and
+    /// `{:e}` wrote before them (runs.csv stays byte-identical): random bit
+    /// patterns from the smallest subnormal to 1e15, values with few
+    /// digits, integers and their neighbours, short exact expansions (where
+    /// two shortest candidates can tie), and the ranges' ends.
+    #[test]
+    fn fast_formatting_is_the_standard_formatting() {
+        use rand::{RngExt, SeedableRng};
+        let std_form = |x: f64| {
+            if x == x.trunc() && x.abs() < 1e15 {
+                format!("{}", x as i64)
+            } else if x.abs() >= 1e-5 && x.abs() < 1e15 {
+                format!("{x}")
+            } else {
+                format!("{x:e}")
+            }
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let (lo, hi) = (1u64, 1e15f64.to_bits());
+        let mut xs: Vec<f64> = (0..300_000)
+            .map(|_| f64::from_bits(rng.random_range(lo..hi)))
+            .collect();
+        for _ in 0..100_000 {
+            let digits = f64::from(rng.random_range(1..100_000u32));
+            let x = digits * 10f64.powi(rng.random_range(-9..10));
+            xs.extend([x, x.next_up(), x.next_down()]);
+        }
+        // Short exact expansions, where ties happen (968043305896801.25
+        // lies halfway between two 16-digit strings).
+        for _ in 0..100_000 {
+            let k = rng.random_range(1u64..1 << 50) as f64;
+            let f = f64::from(rng.random_range(1..64u32)) / 64.0;
+            xs.extend([k + f, (k + f) / 2f64.powi(rng.random_range(0..200))]);
+        }
+        xs.extend([
+            968043305896801.0 + 0.25,
+            1e-5,
+            1e-5f64.next_up(),
+            1e15f64.next_down(),
+        ]);
+        xs.extend([
+            0.1,
+            0.3,
+            2.0 / 3.0,
+            12.5,
+            0.25,
+            5e-324,
+            1e-7,
+            2f64.powi(-20),
+        ]);
+        xs.extend([1e15, -1e15, 9.5e14, 4503599627370497.0, 12345.0, -7.0]);
+        let mut out = String::new();
+        for x in xs.iter().flat_map(|&x| [x, -x]) {
+            num_into(&mut out, Some(x));
+            assert_eq!(out, std_form(x), "{x:e}");
+        }
     }
 
     #[test]

@@ -83,11 +83,11 @@ impl Exporter for RunsCsv {
         let Some(o) = &mut self.open else {
             return Ok(());
         };
-        use std::fmt::Write;
         let c = &mut o.cells;
+        let mut digits = itoa::Buffer::new();
         for (cell, key) in c.iter_mut().zip([point as u64, run, o.seed]) {
             cell.clear();
-            let _ = write!(cell, "{key}");
+            cell.push_str(digits.format(key));
         }
         c[3].clear();
         c[3].push_str(if m.success { "true" } else { "false" });
