@@ -110,7 +110,7 @@ pub fn num(v: Option<f64>) -> String {
 /// of the cost: one row of runs.csv formats about thirty numbers. The one
 /// difference, two candidates equally close (ryu rounds half to even, the
 /// standard library half up), needs a value with a short exact expansion,
-/// which [`may_tie`] sends to the standard library.
+/// which `may_tie` sends to the standard library.
 pub fn num_into(out: &mut String, v: Option<f64>) {
     use std::fmt::Write;
     out.clear();
