@@ -104,10 +104,11 @@ pub fn num(v: Option<f64>) -> String {
 
 /// [`num`] written into `out` (cleared first), reusing its allocation.
 ///
-/// Integers go through `itoa` and positional values through `ryu`, whose
-/// output there is the standard library's `{}` byte for byte (the
-/// shortest round-trip digits closest to the value; tested) at a fraction
-/// of the cost: one row of runs.csv formats about thirty numbers. The one
+/// Integers go through `itoa` and the other values below 1e15 through
+/// `ryu`, whose output there is the standard library's `{}` (from 1e-5 on)
+/// and `{:e}` (below) byte for byte (the shortest round-trip digits
+/// closest to the value; tested) at a fraction of the cost: one row of
+/// runs.csv formats about thirty numbers. The one
 /// difference, two candidates equally close (ryu rounds half to even, the
 /// standard library half up), needs a value with a short exact expansion,
 /// which `may_tie` sends to the standard library.
@@ -119,7 +120,8 @@ pub fn num_into(out: &mut String, v: Option<f64>) {
             if x == x.trunc() && x.abs() < 1e15 {
                 out.push_str(itoa::Buffer::new().format(x as i64));
             } else if x.abs() < 1e15 && !may_tie(x) {
-                // Positional from 1e-5 on, scientific below, as below.
+                // Positional from 1e-5 on, scientific below, as the
+                // two branches below.
                 out.push_str(ryu::Buffer::new().format_finite(x));
             } else if x.abs() >= 1e-5 && x.abs() < 1e15 {
                 // Writing into a String cannot fail.
