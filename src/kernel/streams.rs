@@ -71,12 +71,6 @@ pub trait SameBits {
     fn same_bits(&self, other: &Self) -> bool;
 }
 
-impl SameBits for () {
-    fn same_bits(&self, _: &()) -> bool {
-        true
-    }
-}
-
 /// One stream: heads in key order, their bodies, the next head, the
 /// flush number.
 struct Stream<M: Keyed> {
