@@ -35,6 +35,19 @@ macro_rules! tagged_models {
             pub fn get_mut(&mut self) -> &mut dyn $tr {
                 match self { $(Self::$variant(m) => m,)* }
             }
+            /// Calls `f` with the model behind its trait from the model's
+            /// own match arm, where its type is known: the trait call in
+            /// `f` becomes a direct one that can be inlined (a hot path's
+            /// alternative to [`Self::get`]).
+            #[inline(always)]
+            pub fn with<R>(&self, f: impl FnOnce(&dyn $tr) -> R) -> R {
+                match self { $(Self::$variant(m) => f(m),)* }
+            }
+            /// [`Self::with`], mutably.
+            #[inline(always)]
+            pub fn with_mut<R>(&mut self, f: impl FnOnce(&mut dyn $tr) -> R) -> R {
+                match self { $(Self::$variant(m) => f(m),)* }
+            }
             /// The `model` names, in registry order.
             pub const NAMES: &'static [&'static str] = &[$($tag),*];
         }

@@ -159,18 +159,43 @@ impl Hasher for SlotHasher {
     }
 }
 
+/// Where the slot last returned by [`Queue::pop`] is while its handler
+/// runs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+enum Current {
+    /// Nothing popped since the last queue operation settled it.
+    #[default]
+    None,
+    /// Still in the heap (removed when its handler does not reschedule it).
+    InHeap(Slot),
+    /// Taken from the held place: pending nowhere until rescheduled.
+    Out(Slot),
+}
+
 /// The event queue.
 ///
-/// `pop` leaves the popped slot in the heap until the next queue operation:
-/// when its handler reschedules the same slot (the next control instant,
-/// the next message of a stream), that is one in-place priority change
-/// instead of a removal and an insertion.
+/// The pending slots are the heap's and at most one held beside it: the
+/// slot a handler reschedules while it is popped (the next message of a
+/// stream, the next control instant) moves out of the heap into the held
+/// place, and while its key stays below the heap's least, popping and
+/// rescheduling it again are a comparison each instead of a heap update
+/// (an all-to-all round at N = 1 000 delivers most of its million messages
+/// so). Keys of pending slots are distinct (each carries its own
+/// scheduling order), so the pop order is that of the keys alone, wherever
+/// a slot waits.
+///
+/// `pop` leaves a popped heap slot in the heap until the next queue
+/// operation: when its handler reschedules it, that is one move to the
+/// held place or one in-place priority change, instead of a removal and
+/// an insertion.
 #[derive(Default)]
 pub struct Queue {
     pq: PriorityQueue<Slot, Reverse<Key>, BuildHasherDefault<SlotHasher>>,
     seq: u64,
-    /// The slot last returned by `pop`, still in `pq` unless rescheduled.
-    current: Option<Slot>,
+    /// The slot last returned by `pop`.
+    current: Current,
+    /// The held slot and its key (never also in `pq`).
+    held: Option<(Slot, Key)>,
 }
 
 impl Queue {
@@ -183,19 +208,21 @@ impl Queue {
     pub fn clear(&mut self) {
         self.pq.clear();
         self.seq = 0;
-        self.current = None;
+        self.current = Current::None;
+        self.held = None;
     }
 
     /// Drops the last popped slot if its handler did not reschedule it.
     #[inline]
     fn settle(&mut self) {
-        if let Some(c) = self.current.take() {
+        if let Current::InHeap(c) = std::mem::take(&mut self.current) {
             if self.pq.peek().is_some_and(|(s, _)| *s == c) {
                 self.pq.pop();
             } else {
                 self.pq.remove(&c);
             }
         }
+        self.current = Current::None;
     }
 
     /// Schedules (or reschedules) `slot` at `time`, ranked by agent `order`
@@ -207,12 +234,38 @@ impl Queue {
 
     /// Schedules `slot` with a fully given key (message streams carry their
     /// own scheduling order).
+    #[inline]
     pub fn schedule_key(&mut self, slot: Slot, key: Key) {
-        if self.current == Some(slot) {
-            self.current = None;
-            self.pq.change_priority(&slot, Reverse(key));
-        } else {
-            self.pq.push(slot, Reverse(key));
+        match self.current {
+            Current::Out(c) if c == slot => {
+                self.current = Current::None;
+                // The held place was emptied by the pop that returned it.
+                match self.held {
+                    None => self.held = Some((slot, key)),
+                    Some(_) => {
+                        self.pq.push(slot, Reverse(key));
+                    }
+                }
+            }
+            Current::InHeap(c) if c == slot => {
+                self.current = Current::None;
+                // The held place goes to whichever of the two comes first.
+                let first = self.held.is_none_or(|(_, k)| key < k);
+                if first && self.pq.peek().is_some_and(|(s, _)| *s == slot) {
+                    self.pq.pop();
+                    if let Some((h, k)) = self.held.replace((slot, key)) {
+                        self.pq.push(h, Reverse(k));
+                    }
+                } else {
+                    self.pq.change_priority(&slot, Reverse(key));
+                }
+            }
+            _ => match &mut self.held {
+                Some((h, k)) if *h == slot => *k = key,
+                _ => {
+                    self.pq.push(slot, Reverse(key));
+                }
+            },
         }
     }
 
@@ -227,30 +280,62 @@ impl Queue {
 
     /// Removes a pending slot, if any.
     pub fn cancel(&mut self, slot: Slot) {
-        if self.current == Some(slot) {
-            self.current = None;
+        match self.current {
+            Current::InHeap(c) | Current::Out(c) if c == slot => self.current = Current::None,
+            _ => {}
         }
-        self.pq.remove(&slot);
+        if self.held.is_some_and(|(h, _)| h == slot) {
+            self.held = None;
+        } else {
+            self.pq.remove(&slot);
+        }
+    }
+
+    /// The earliest pending event (the held slot's or the heap's least),
+    /// and whether it is the held one.
+    #[inline]
+    fn least(&mut self) -> Option<(Slot, Key, bool)> {
+        self.settle();
+        let top = self.pq.peek();
+        match (&self.held, top) {
+            (Some((hs, hk)), Some((_, tk))) if *hk < tk.0 => Some((*hs, *hk, true)),
+            (Some((hs, hk)), None) => Some((*hs, *hk, true)),
+            (_, Some((s, k))) => Some((*s, k.0, false)),
+            (None, None) => None,
+        }
     }
 
     /// The earliest pending event, without removing it.
     pub fn peek(&mut self) -> Option<(Slot, Key)> {
-        self.settle();
-        self.pq.peek().map(|(s, k)| (*s, k.0))
+        self.least().map(|(s, k, _)| (s, k))
     }
 
     /// Removes and returns the earliest pending event.
     pub fn pop(&mut self) -> Option<(Slot, Key)> {
-        self.settle();
-        let (s, k) = self.pq.peek().map(|(s, k)| (*s, k.0))?;
-        self.current = Some(s);
+        self.pop_until(None)
+    }
+
+    /// Removes and returns the earliest pending event if it is due by
+    /// `limit` (any, without one); a later one stays pending.
+    #[inline]
+    pub fn pop_until(&mut self, limit: Option<Time>) -> Option<(Slot, Key)> {
+        let (s, k, held) = self.least()?;
+        if limit.is_some_and(|l| k.time > l) {
+            return None;
+        }
+        if held {
+            self.held = None;
+            self.current = Current::Out(s);
+        } else {
+            self.current = Current::InHeap(s);
+        }
         Some((s, k))
     }
 
     /// Number of pending slots.
     pub fn len(&mut self) -> usize {
         self.settle();
-        self.pq.len()
+        self.pq.len() + usize::from(self.held.is_some())
     }
 
     /// True when nothing is pending.
@@ -375,6 +460,76 @@ mod tests {
         assert_eq!(q.len(), 1);
         assert_eq!(q.pop().unwrap().1.time, Time(8.0));
         assert!(q.is_empty());
+    }
+
+    /// The queue against a plain list of pending (slot, key) pairs over
+    /// random schedules, reschedules of the popped slot (which take the
+    /// held place), cancels and pops, with many equal times: every pop,
+    /// peek and length agree.
+    #[test]
+    fn the_queue_pops_like_a_sorted_list_wherever_slots_wait() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let slots = [
+            Slot::Control,
+            Slot::Round,
+            Slot::Trace,
+            Slot::Timer(0),
+            Slot::Timer(1),
+            Slot::Arrival(0),
+            Slot::Arrival(1),
+            Slot::Arrival(2),
+            Slot::Stream(0),
+            Slot::Stream(1),
+        ];
+        let mut q = Queue::new();
+        let mut list: Vec<(Slot, Key)> = Vec::new();
+        let mut seq = 0;
+        let mut now = 0.0;
+        let mut schedule = |q: &mut Queue, list: &mut Vec<(Slot, Key)>, slot: Slot, t: f64, order: u32| {
+            seq += 1;
+            q.schedule(slot, Time(t), order);
+            list.retain(|(s, _)| *s != slot);
+            list.push((slot, Key::new(Time(t), slot.kind(), order, seq)));
+        };
+        let least = |list: &[(Slot, Key)]| list.iter().copied().min_by_key(|(_, k)| *k);
+        let mut held_pops = 0;
+        for step in 0..20_000 {
+            let r = rng.random_range(0..10);
+            if r < 3 {
+                let slot = slots[rng.random_range(0..slots.len())];
+                let t = now + f64::from(rng.random_range(0..4u8)) * 0.5;
+                schedule(&mut q, &mut list, slot, t, rng.random_range(0..3));
+            } else if r < 4 {
+                let slot = slots[rng.random_range(0..slots.len())];
+                q.cancel(slot);
+                list.retain(|(s, _)| *s != slot);
+            } else {
+                let expect = least(&list);
+                let held = q.held.is_some_and(|(s, _)| Some(s) == expect.map(|e| e.0));
+                assert_eq!(q.pop(), expect, "step {step}");
+                let Some((slot, key)) = expect else {
+                    continue;
+                };
+                held_pops += usize::from(held);
+                list.retain(|(s, _)| *s != slot);
+                now = key.time.0;
+                // Most handlers reschedule their own slot, often at once
+                // and sometimes after scheduling others.
+                if rng.random_range(0..4) > 0 {
+                    if rng.random::<bool>() {
+                        let other = slots[rng.random_range(0..slots.len())];
+                        let t = now + f64::from(rng.random_range(0..4u8)) * 0.5;
+                        schedule(&mut q, &mut list, other, t, 1);
+                    }
+                    let t = now + f64::from(rng.random_range(0..3u8)) * 0.5;
+                    schedule(&mut q, &mut list, slot, t, key.order);
+                }
+            }
+            assert_eq!(q.peek(), least(&list), "step {step}");
+            assert_eq!(q.len(), list.len(), "step {step}");
+        }
+        assert!(held_pops > 1_000, "the held place was rarely used: {held_pops}");
     }
 
     #[test]

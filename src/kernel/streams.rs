@@ -148,7 +148,7 @@ impl<M: Keyed> Streams<M> {
     }
 
     /// Queues a message for the next [`Streams::flush`].
-    #[inline]
+    #[inline(always)]
     pub fn send(&mut self, msg: M) {
         let body = msg.body();
         let out = &mut self.outbox;
@@ -177,6 +177,12 @@ impl<M: Keyed> Streams<M> {
         let all = self.outbox();
         self.outbox.clear();
         all
+    }
+
+    /// Whether messages were sent since the last flush.
+    #[inline]
+    pub fn has_outbox(&self) -> bool {
+        !self.outbox.heads.is_empty()
     }
 
     /// Turns the outbox into one sorted stream with a queue slot.
@@ -210,6 +216,7 @@ impl<M: Keyed> Streams<M> {
 
     /// Takes the head message of stream `id` and reschedules the stream by
     /// its next message (or frees it).
+    #[inline(always)]
     pub fn take(&mut self, id: u32, q: &mut Queue) -> Option<M> {
         let stream = self.streams.get_mut(id as usize)?;
         let msg = stream.message(*stream.heads.get(stream.next)?)?;

@@ -165,7 +165,25 @@ impl Table {
     }
 
     /// Sets entry `i` and returns the new F(K).
+    #[inline]
     pub fn set(&mut self, i: usize, value: f64) -> f64 {
+        // The min rule's common cases in line (a large fleet's hot path):
+        // the entry does not hold the minimum, or the new value is one.
+        if self.rule == Rule::Min
+            && let Some(slot) = self.v.get_mut(i)
+            && (value <= self.fused || *slot != self.fused)
+        {
+            *slot = value;
+            if value <= self.fused {
+                self.fused = value;
+            }
+            return self.floored(self.fused);
+        }
+        self.set_any(i, value)
+    }
+
+    /// [`Table::set`] under any rule.
+    fn set_any(&mut self, i: usize, value: f64) -> f64 {
         let Some(slot) = self.v.get_mut(i) else {
             return self.fused();
         };

@@ -228,17 +228,19 @@ pub struct MsgBody {
 impl SameBits for MsgBody {
     #[inline]
     fn same_bits(&self, o: &Self) -> bool {
-        self.sender == o.sender
-            && self.infra == o.infra
-            && self.origin == o.origin
-            && self.round == o.round
-            && self.hops == o.hops
-            && self.late == o.late
-            && self.stamp == o.stamp
-            && self.sent_at.0.to_bits() == o.sent_at.0.to_bits()
-            && self.rho.to_bits() == o.rho.to_bits()
-            && self.value.to_bits() == o.value.to_bits()
-            && self.earliest.to_bits() == o.earliest.to_bits()
+        // Every field compared (`&`, not `&&`): branch-free, and most
+        // sends repeat the previous body.
+        (self.sender == o.sender)
+            & (self.infra == o.infra)
+            & (self.origin == o.origin)
+            & (self.round == o.round)
+            & (self.hops == o.hops)
+            & (self.late == o.late)
+            & (self.stamp == o.stamp)
+            & (self.sent_at.0.to_bits() == o.sent_at.0.to_bits())
+            & (self.rho.to_bits() == o.rho.to_bits())
+            & (self.value.to_bits() == o.value.to_bits())
+            & (self.earliest.to_bits() == o.earliest.to_bits())
     }
 }
 
@@ -404,14 +406,12 @@ impl Net<'_> {
     ) {
         let (origin, round, sent_at, hops) = head;
         let lost = self.loss.lost(self.rng, link, out.link_loss);
-        let h = self.delay.get().sample(
-            self.rng,
-            Link {
-                round,
-                from,
-                to: to.agent(),
-            },
-        );
+        let link = Link {
+            round,
+            from,
+            to: to.agent(),
+        };
+        let h = self.delay.with(|m| m.sample(self.rng, link));
         // Waiting for the medium counts against the timeout, and a lost
         // message occupies a shared channel too (SPEC §16).
         let wait = self.channel.wait(t.0, from);

@@ -89,8 +89,18 @@ impl NetState {
 
     /// After a handler: its messages become one stream, its timer requests
     /// are applied.
+    #[inline(always)]
     pub(crate) fn settle(&mut self, q: &mut Queue) {
-        self.streams.flush(q);
+        if self.streams.has_outbox() {
+            self.streams.flush(q);
+        }
+        if !self.timers.is_empty() {
+            self.apply_timers(q);
+        }
+    }
+
+    /// Applies the pending timer requests, in request order.
+    fn apply_timers(&mut self, q: &mut Queue) {
         for req in self.timers.drain(..) {
             q.request_timer(req);
         }

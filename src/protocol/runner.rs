@@ -298,13 +298,7 @@ impl<'a> Runner<'a> {
         let mut events: u64 = 0;
         let mut arrived = 0usize;
 
-        while let Some((_, key)) = self.queue.peek() {
-            if key.time > t_max {
-                break;
-            }
-            let Some((slot, key)) = self.queue.pop() else {
-                break;
-            };
+        while let Some((slot, key)) = self.queue.pop_until(Some(t_max)) {
             let t = key.time;
             if O::ACTIVE && slot != Slot::Trace && t.0 > clock.t0 && obs.is_new_time(t.0) {
                 obs.sample(sc, &self.agents, t.0);

@@ -100,10 +100,15 @@ impl Separation {
     }
 
     /// Opens an interval at `t` from the agents' current inputs.
+    #[inline]
     pub(crate) fn open(&mut self, t: f64, agents: &[Agent], sc: &Scenario) {
-        if !self.on {
-            return;
+        if self.on {
+            self.open_on(t, agents, sc);
         }
+    }
+
+    /// [`Separation::open`] when on.
+    fn open_on(&mut self, t: f64, agents: &[Agent], sc: &Scenario) {
         self.t_a = t;
         self.snaps.clear();
         self.polys.clear();
@@ -126,10 +131,15 @@ impl Separation {
     }
 
     /// Closes the open interval at `t`, folding every pair's minimum in.
+    #[inline]
     pub(crate) fn close(&mut self, t: f64, sc: &Scenario) {
-        if !self.on || !(t > self.t_a) {
-            return;
+        if self.on && t > self.t_a {
+            self.close_on(t, sc);
         }
+    }
+
+    /// [`Separation::close`] when on and `t` is past the interval's start.
+    fn close_on(&mut self, t: f64, sc: &Scenario) {
         let tau = t - self.t_a;
         let d = sc.axes();
         let n = self.snaps.len();

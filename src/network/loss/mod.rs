@@ -43,7 +43,7 @@ impl LossModel {
     /// model, which leaves u < q exactly, 1 out of range).
     #[inline]
     pub fn lost(&mut self, rng: &mut Stream, link: usize, p_link: f64) -> bool {
-        let q = self.get_mut().step(rng, link);
+        let q = self.with_mut(|m| m.step(rng, link));
         let u: f64 = rng.random();
         if p_link == 0.0 {
             return u < q;
