@@ -26,6 +26,13 @@ cleanup() {
 trap cleanup EXIT
 git worktree add --detach "$work/base" "$base" >/dev/null
 git worktree add --detach "$work/head" "$head" >/dev/null
+# Medians of earlier comparisons would be printed beside this one's when
+# a filter leaves their benches out: forget every saved label first.
+for tree in base head; do
+  if [ -d "$target/$tree/criterion" ]; then
+    find "$target/$tree/criterion" -depth -type d \( -name base1 -o -name head -o -name base2 \) -exec rm -rf {} +
+  fi
+done
 benches=()
 for b in kernel scenario scaling flow; do
   if [ -f "$work/base/benches/$b.rs" ] && [ -f "$work/head/benches/$b.rs" ]; then benches+=("$b"); fi

@@ -234,12 +234,22 @@ impl Queue {
 
     /// Schedules `slot` with a fully given key (message streams carry their
     /// own scheduling order).
-    #[inline]
+    #[inline(always)]
     pub fn schedule_key(&mut self, slot: Slot, key: Key) {
+        // The popped held slot back to its place (the pop emptied it).
+        if self.current == Current::Out(slot) && self.held.is_none() {
+            self.current = Current::None;
+            self.held = Some((slot, key));
+            return;
+        }
+        self.schedule_any(slot, key);
+    }
+
+    /// [`Queue::schedule_key`] in every case.
+    fn schedule_any(&mut self, slot: Slot, key: Key) {
         match self.current {
             Current::Out(c) if c == slot => {
                 self.current = Current::None;
-                // The held place was emptied by the pop that returned it.
                 match self.held {
                     None => self.held = Some((slot, key)),
                     Some(_) => {

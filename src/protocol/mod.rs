@@ -109,7 +109,10 @@ impl NetState {
 
 /// Hands one network event to the topology: the one dispatch both the
 /// simulator and the `fuse` replay go through.
-#[inline]
+///
+/// In line, so that a message (the frequent event) goes straight to its
+/// delivery; rounds and timers stay calls.
+#[inline(always)]
 pub(crate) fn network_event<F: Fleet>(
     event: NetEvent,
     topology: &mut AnyTopology,
@@ -117,8 +120,18 @@ pub(crate) fn network_event<F: Fleet>(
     net: &mut Net,
 ) {
     match event {
-        NetEvent::Round(k, t) => topology.round(k, t, fleet, net),
+        NetEvent::Round(k, t) => round(k, t, topology, fleet, net),
         NetEvent::Message(m) => topology.deliver(&m, fleet, net),
-        NetEvent::Timer(id, t) => topology.timer(id, t, fleet, net),
+        NetEvent::Timer(id, t) => timer(id, t, topology, fleet, net),
     }
+}
+
+#[inline(never)]
+fn round<F: Fleet>(k: u32, t: Time, topology: &mut AnyTopology, fleet: &mut F, net: &mut Net) {
+    topology.round(k, t, fleet, net);
+}
+
+#[inline(never)]
+fn timer<F: Fleet>(id: u32, t: Time, topology: &mut AnyTopology, fleet: &mut F, net: &mut Net) {
+    topology.timer(id, t, fleet, net);
 }

@@ -147,6 +147,7 @@ impl<O: Observer> Fleet for FleetView<'_, O> {
         }
         p
     }
+    #[inline(always)]
     fn propose(&mut self, i: usize, value: f64, t: Time) {
         propose(
             self.sc,
@@ -171,6 +172,7 @@ pub(crate) fn tf_tolerance(tf: f64) -> f64 {
 /// of t_f changes nothing, before and after the raise to the agent's own
 /// earliest arrival (SPEC §14) and the clamp to t + T_min; a change
 /// replans at once, keeping the control interval's factor.
+#[inline(always)]
 fn propose<O: Observer>(
     sc: &Scenario,
     a: &mut Agent,
@@ -180,10 +182,24 @@ fn propose<O: Observer>(
     queue: &mut Queue,
     obs: &mut O,
 ) {
-    let eps = tf_tolerance(a.tf);
-    if !a.listening(t, sc.t_freeze) || !value.is_finite() || (value - a.tf).abs() <= eps {
+    // Most proposals of a large fleet change nothing: decided in line.
+    if !a.listening(t, sc.t_freeze) || !value.is_finite() || (value - a.tf).abs() <= tf_tolerance(a.tf) {
         return;
     }
+    change(sc, a, i, value, t, queue, obs);
+}
+
+/// [`propose`] once the proposal is a change.
+fn change<O: Observer>(
+    sc: &Scenario,
+    a: &mut Agent,
+    i: usize,
+    value: f64,
+    t: f64,
+    queue: &mut Queue,
+    obs: &mut O,
+) {
+    let eps = tf_tolerance(a.tf);
     let mut v = value;
     let raised = v < a.earliest;
     if raised {
