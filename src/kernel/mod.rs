@@ -496,12 +496,13 @@ mod tests {
         let mut list: Vec<(Slot, Key)> = Vec::new();
         let mut seq = 0;
         let mut now = 0.0;
-        let mut schedule = |q: &mut Queue, list: &mut Vec<(Slot, Key)>, slot: Slot, t: f64, order: u32| {
-            seq += 1;
-            q.schedule(slot, Time(t), order);
-            list.retain(|(s, _)| *s != slot);
-            list.push((slot, Key::new(Time(t), slot.kind(), order, seq)));
-        };
+        let mut schedule =
+            |q: &mut Queue, list: &mut Vec<(Slot, Key)>, slot: Slot, t: f64, order: u32| {
+                seq += 1;
+                q.schedule(slot, Time(t), order);
+                list.retain(|(s, _)| *s != slot);
+                list.push((slot, Key::new(Time(t), slot.kind(), order, seq)));
+            };
         let least = |list: &[(Slot, Key)]| list.iter().copied().min_by_key(|(_, k)| *k);
         let mut held_pops = 0;
         for step in 0..20_000 {
@@ -539,7 +540,10 @@ mod tests {
             assert_eq!(q.peek(), least(&list), "step {step}");
             assert_eq!(q.len(), list.len(), "step {step}");
         }
-        assert!(held_pops > 1_000, "the held place was rarely used: {held_pops}");
+        assert!(
+            held_pops > 1_000,
+            "the held place was rarely used: {held_pops}"
+        );
     }
 
     #[test]

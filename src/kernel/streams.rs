@@ -52,7 +52,12 @@ impl Head {
     }
     #[inline]
     fn time(self) -> Time {
-        Time::from_ordered_bits((self.0 >> 64) as u64)
+        Time::from_ordered_bits(self.time_bits())
+    }
+    /// The arrival time's ordered bits.
+    #[inline]
+    fn time_bits(self) -> u64 {
+        (self.0 >> 64) as u64
     }
     #[inline]
     fn rank(self) -> u32 {
@@ -247,6 +252,10 @@ impl Sorter {
     const DIRECT: usize = 512;
     /// Heads per bucket, on average.
     const PER_BUCKET: usize = 4;
+    /// Bucket bits sorted in one level; above, the top bits first.
+    const ONE_LEVEL: u32 = 12;
+    /// Bits of the first level of two.
+    const TOP: u32 = 8;
 
     fn sort(&mut self, heads: &mut Vec<Head>) {
         let n = heads.len();
@@ -254,42 +263,80 @@ impl Sorter {
             heads.sort_unstable();
             return;
         }
-        let bits = |h: &Head| (h.0 >> 64) as u64;
         let (lo, hi) = heads.iter().fold((u64::MAX, 0), |(lo, hi), h| {
-            (lo.min(bits(h)), hi.max(bits(h)))
+            (lo.min(h.time_bits()), hi.max(h.time_bits()))
         });
         // Bucket b holds time bits lo + [b, b + 1)·2^shift: monotone in the
         // bits, so the buckets are in order.
-        let buckets = (n / Self::PER_BUCKET).next_power_of_two();
+        let bits = (n / Self::PER_BUCKET).next_power_of_two().trailing_zeros();
         let span = 64 - (hi - lo).leading_zeros();
-        let shift = span.saturating_sub(buckets.trailing_zeros());
-        let bucket = |h: &Head| ((bits(h) - lo) >> shift) as usize;
-        let counts = &mut self.counts;
-        counts.clear();
-        counts.resize(buckets + 1, 0);
-        for h in heads.iter() {
-            counts[bucket(h) + 1] += 1;
-        }
-        for b in 1..=buckets {
-            counts[b] += counts[b - 1];
-        }
+        let shift = span.saturating_sub(bits);
+        let bucket = |h: &Head| ((h.time_bits() - lo) >> shift) as usize;
+        let scratch = &mut self.scratch;
         // Every position is written below (the counts place each head at
         // its own), so old contents may stay.
-        let scratch = &mut self.scratch;
         scratch.truncate(n);
         scratch.resize(n, Head(0));
-        for h in heads.iter() {
-            let at = &mut counts[bucket(h)];
-            scratch[*at] = *h;
-            *at += 1;
+        if bits <= Self::ONE_LEVEL {
+            distribute(heads, scratch, &mut self.counts, 1 << bits, bucket);
+            sort_buckets(scratch, &self.counts);
+            std::mem::swap(heads, scratch);
+            return;
         }
-        // counts[b] is now the end of bucket b.
+        // Two levels, so that each scatter writes to few places at once:
+        // the top bits into scratch, then each top bucket (a few thousand
+        // heads, in cache) by the rest back into `heads`.
+        let low = bits - Self::TOP;
+        let mut tops = Vec::with_capacity(1 << Self::TOP);
+        distribute(heads, scratch, &mut self.counts, 1 << Self::TOP, |h| {
+            bucket(h) >> low
+        });
+        tops.extend_from_slice(&self.counts[..1 << Self::TOP]);
+        let mask = (1 << low) - 1;
         let mut start = 0;
-        for &end in &counts[..buckets] {
-            scratch[start..end].sort_unstable();
+        for end in tops {
+            let (from, to) = (&scratch[start..end], &mut heads[start..end]);
+            distribute(from, to, &mut self.counts, 1 << low, |h| bucket(h) & mask);
+            sort_buckets(to, &self.counts);
             start = end;
         }
-        std::mem::swap(heads, scratch);
+    }
+}
+
+/// Scatters `from` into `to` by `bucket` (< `buckets`), keeping each
+/// bucket's heads together in bucket order; `counts[b]` ends as the end of
+/// bucket b.
+#[inline]
+fn distribute(
+    from: &[Head],
+    to: &mut [Head],
+    counts: &mut Vec<usize>,
+    buckets: usize,
+    bucket: impl Fn(&Head) -> usize,
+) {
+    counts.clear();
+    counts.resize(buckets + 1, 0);
+    for h in from {
+        counts[bucket(h) + 1] += 1;
+    }
+    for b in 1..=buckets {
+        counts[b] += counts[b - 1];
+    }
+    for h in from {
+        let at = &mut counts[bucket(h)];
+        to[*at] = *h;
+        *at += 1;
+    }
+}
+
+/// Sorts each bucket of `heads` (`ends[b]` the end of bucket b; the last
+/// entry of `ends` is ignored).
+#[inline]
+fn sort_buckets(heads: &mut [Head], ends: &[usize]) {
+    let mut start = 0;
+    for &end in &ends[..ends.len() - 1] {
+        heads[start..end].sort_unstable();
+        start = end;
     }
 }
 
@@ -318,7 +365,7 @@ mod tests {
             &|r| 2f64.powi(r.random_range(-60..60)),
         ];
         for spread in spreads {
-            for n in [0, 1, 511, 512, 513, 3000] {
+            for n in [0, 1, 511, 512, 513, 3000, 16_384, 16_385, 100_000] {
                 let mut heads: Vec<Head> = (0..n)
                     .map(|i| {
                         Head::new(

@@ -183,7 +183,10 @@ fn propose<O: Observer>(
     obs: &mut O,
 ) {
     // Most proposals of a large fleet change nothing: decided in line.
-    if !a.listening(t, sc.t_freeze) || !value.is_finite() || (value - a.tf).abs() <= tf_tolerance(a.tf) {
+    if !a.listening(t, sc.t_freeze)
+        || !value.is_finite()
+        || (value - a.tf).abs() <= tf_tolerance(a.tf)
+    {
         return;
     }
     change(sc, a, i, value, t, queue, obs);
