@@ -41,7 +41,7 @@ fn storm(c: &mut Criterion) {
                         unreachable!()
                     };
                     k += 1;
-                    q.schedule(slot, Time(key.time.0 + inc[k & mask]), i);
+                    q.schedule(slot, Time(key.time().0 + inc[k & mask]), i);
                 }
                 black_box(q.len())
             });

@@ -6,7 +6,7 @@
 //! # Ordering
 //!
 //! Events are ordered by the key `(time, kind, order, seq)` — [`Key`] derives
-//! `Ord` in exactly that field order, and [`Kind`]'s discriminants give the
+//! `Ord` in exactly that field order (the time as its ordered bits), and [`Kind`]'s discriminants give the
 //! same-time order of SPEC §3: message arrival, timer (central-unit deadline,
 //! commit and timeout instants), communication round, control instant, agent
 //! arrival, trace sample. `order` is the agent index the event ranks by (a
@@ -62,10 +62,14 @@ pub enum Kind {
 }
 
 /// The total order of events.
+///
+/// The time is held as its order-preserving bits ([`Time::ordered_bits`]),
+/// so that the heap's comparisons are integer comparisons; [`Key::time`]
+/// gives it back exactly.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub struct Key {
-    /// When.
-    pub time: Time,
+    /// When, as ordered bits.
+    at: u64,
     /// Kind rank at equal times.
     pub kind: Kind,
     /// Agent index at equal time and kind.
@@ -78,12 +82,24 @@ impl Key {
     /// The key of an event.
     #[inline]
     pub fn new(time: Time, kind: Kind, order: u32, seq: u64) -> Key {
+        Key::from_bits(time.ordered_bits(), kind, order, seq)
+    }
+
+    /// The key of an event at the instant whose ordered bits are `at`.
+    #[inline]
+    pub fn from_bits(at: u64, kind: Kind, order: u32, seq: u64) -> Key {
         Key {
-            time,
+            at,
             kind,
             order,
             seq,
         }
+    }
+
+    /// When.
+    #[inline]
+    pub fn time(&self) -> Time {
+        Time::from_ordered_bits(self.at)
     }
 }
 
@@ -330,7 +346,7 @@ impl Queue {
     #[inline]
     pub fn pop_until(&mut self, limit: Option<Time>) -> Option<(Slot, Key)> {
         let (s, k, held) = self.least()?;
-        if limit.is_some_and(|l| k.time > l) {
+        if limit.is_some_and(|l| k.time() > l) {
             return None;
         }
         if held {
@@ -468,7 +484,7 @@ mod tests {
         q.schedule(Slot::Arrival(3), Time(10.0), 3);
         q.schedule(Slot::Arrival(3), Time(8.0), 3);
         assert_eq!(q.len(), 1);
-        assert_eq!(q.pop().unwrap().1.time, Time(8.0));
+        assert_eq!(q.pop().unwrap().1.time(), Time(8.0));
         assert!(q.is_empty());
     }
 
@@ -524,7 +540,7 @@ mod tests {
                 };
                 held_pops += usize::from(held);
                 list.retain(|(s, _)| *s != slot);
-                now = key.time.0;
+                now = key.time().0;
                 // Most handlers reschedule their own slot, often at once
                 // and sometimes after scheduling others.
                 if rng.random_range(0..4) > 0 {

@@ -112,7 +112,7 @@ impl<M: Keyed> Stream<M> {
     /// The queue key of head `h`.
     #[inline]
     fn key(&self, h: Head) -> Key {
-        Key::new(h.time(), Kind::Message, h.rank(), self.seq)
+        Key::from_bits(h.time_bits(), Kind::Message, h.rank(), self.seq)
     }
 }
 

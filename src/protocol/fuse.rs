@@ -263,7 +263,7 @@ pub fn replay(input: &FuseInput) -> FuseOutput {
             let (slot, at) = match pending.take() {
                 Some(p) => p,
                 None => match queue.pop() {
-                    Some((s, key)) => (s, key.time),
+                    Some((s, key)) => (s, key.time()),
                     None => break,
                 },
             };

@@ -318,7 +318,7 @@ impl<'a> Runner<'a> {
         let mut arrived = 0usize;
 
         while let Some((slot, key)) = self.queue.pop_until(Some(t_max)) {
-            let t = key.time;
+            let t = key.time();
             if O::ACTIVE && slot != Slot::Trace && t.0 > clock.t0 && obs.is_new_time(t.0) {
                 obs.sample(sc, &self.agents, t.0);
             }
