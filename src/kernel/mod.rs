@@ -6,20 +6,22 @@
 //! # Ordering
 //!
 //! Events are ordered by the key `(time, kind, order, seq)` — [`Key`] derives
-//! `Ord` in exactly that field order (the time as its ordered bits), and [`Kind`]'s discriminants give the
-//! same-time order of SPEC §3: message arrival, timer (central-unit deadline,
-//! commit and timeout instants), communication round, control instant, agent
-//! arrival, trace sample. `order` is the agent index the event ranks by (a
-//! message's receiver, the sender for an uplink to an infrastructure node,
-//! a timer's owner); `seq` is the scheduling order. An event scheduled at the
-//! current time takes its place among those still pending.
+//! `Ord` in exactly that field order (the time as its ordered bits), and
+//! [`Kind`]'s discriminants give the same-time order of SPEC §3: message
+//! arrival, timer (central-unit deadline, commit and timeout instants),
+//! communication round, control instant, agent arrival, trace sample.
+//! `order` is the agent index the event ranks by (a message's receiver, the
+//! sender for an uplink to an infrastructure node, a timer's owner); `seq`
+//! is the scheduling order. An event scheduled at the current time takes
+//! its place among those still pending.
 //!
-//! Each pending event occupies one [`Slot`] of a `priority_queue`, and a
-//! slot's kind is a function of the slot ([`Slot::kind`]), so the two cannot
-//! be paired wrongly. Agent timers are rescheduled in place (no stale
-//! entries), and the messages of one handler form one sorted
-//! [`streams::Streams`] entry that holds a single slot keyed by its head,
-//! instead of one slot per message.
+//! Each pending event occupies one [`Slot`] of a `priority_queue` (or the
+//! queue's held place beside it, see [`Queue`]), and a slot's kind is a
+//! function of the slot ([`Slot::kind`]), so the two cannot be paired
+//! wrongly. Agent timers are rescheduled in place (no stale entries), and
+//! the messages of one handler form one sorted [`streams::Streams`] entry
+//! that holds a single slot keyed by its head, instead of one slot per
+//! message.
 
 pub mod streams;
 
@@ -238,7 +240,6 @@ impl Queue {
                 self.pq.remove(&c);
             }
         }
-        self.current = Current::None;
     }
 
     /// Schedules (or reschedules) `slot` at `time`, ranked by agent `order`
