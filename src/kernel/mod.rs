@@ -265,14 +265,10 @@ impl Queue {
     /// [`Queue::schedule_key`] in every case.
     fn schedule_any(&mut self, slot: Slot, key: Key) {
         match self.current {
+            // With the held place empty, `schedule_key` took it back.
             Current::Out(c) if c == slot => {
                 self.current = Current::None;
-                match self.held {
-                    None => self.held = Some((slot, key)),
-                    Some(_) => {
-                        self.pq.push(slot, Reverse(key));
-                    }
-                }
+                self.pq.push(slot, Reverse(key));
             }
             Current::InHeap(c) if c == slot => {
                 self.current = Current::None;

@@ -184,17 +184,17 @@ impl<M: Keyed> Streams<M> {
         all
     }
 
-    /// Whether messages were sent since the last flush.
-    #[inline]
-    pub fn has_outbox(&self) -> bool {
-        !self.outbox.heads.is_empty()
+    /// Turns the outbox into one sorted stream with a queue slot (nothing
+    /// when it is empty, as after most handlers: decided in line).
+    #[inline(always)]
+    pub fn flush(&mut self, q: &mut Queue) {
+        if !self.outbox.heads.is_empty() {
+            self.flush_outbox(q);
+        }
     }
 
-    /// Turns the outbox into one sorted stream with a queue slot.
-    pub fn flush(&mut self, q: &mut Queue) {
-        if self.outbox.heads.is_empty() {
-            return;
-        }
+    /// [`Streams::flush`] of a non-empty outbox.
+    fn flush_outbox(&mut self, q: &mut Queue) {
         let id = match self.free.pop() {
             Some(id) => id,
             None => {

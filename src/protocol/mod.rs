@@ -91,9 +91,7 @@ impl NetState {
     /// are applied.
     #[inline(always)]
     pub(crate) fn settle(&mut self, q: &mut Queue) {
-        if self.streams.has_outbox() {
-            self.streams.flush(q);
-        }
+        self.streams.flush(q);
         if !self.timers.is_empty() {
             self.apply_timers(q);
         }
