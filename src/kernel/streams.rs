@@ -330,12 +330,27 @@ fn distribute(
 }
 
 /// Sorts each bucket of `heads` (`ends[b]` the end of bucket b; the last
-/// entry of `ends` is ignored).
+/// entry of `ends` is ignored). Most buckets hold a few heads: those are
+/// sorted in line by insertion, longer ones by the library's sort.
 #[inline]
 fn sort_buckets(heads: &mut [Head], ends: &[usize]) {
+    const SMALL: usize = 8;
     let mut start = 0;
     for &end in &ends[..ends.len() - 1] {
-        heads[start..end].sort_unstable();
+        let bucket = &mut heads[start..end];
+        if bucket.len() > SMALL {
+            bucket.sort_unstable();
+        } else {
+            for i in 1..bucket.len() {
+                let h = bucket[i];
+                let mut j = i;
+                while j > 0 && bucket[j - 1] > h {
+                    bucket[j] = bucket[j - 1];
+                    j -= 1;
+                }
+                bucket[j] = h;
+            }
+        }
         start = end;
     }
 }
