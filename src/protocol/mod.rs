@@ -91,17 +91,24 @@ impl NetState {
     /// are applied.
     #[inline(always)]
     pub(crate) fn settle(&mut self, q: &mut Queue) {
-        self.streams.flush(q);
-        if !self.timers.is_empty() {
-            self.apply_timers(q);
-        }
+        settle(&mut self.streams, &mut self.timers, q);
     }
+}
 
-    /// Applies the pending timer requests, in request order.
-    fn apply_timers(&mut self, q: &mut Queue) {
-        for req in self.timers.drain(..) {
-            q.request_timer(req);
-        }
+/// After a handler: the messages it sent become one stream, its timer
+/// requests are applied (in request order).
+#[inline(always)]
+pub(crate) fn settle(streams: &mut Streams<Msg>, timers: &mut Vec<TimerRequest>, q: &mut Queue) {
+    streams.flush(q);
+    if !timers.is_empty() {
+        apply_timers(timers, q);
+    }
+}
+
+/// Applies the pending timer requests, in request order.
+fn apply_timers(timers: &mut Vec<TimerRequest>, q: &mut Queue) {
+    for req in timers.drain(..) {
+        q.request_timer(req);
     }
 }
 

@@ -7,17 +7,18 @@
 
 use super::agent::Agent;
 use super::separation::Separation;
-use super::{NetEvent, NetState, network_event};
+use super::{NetEvent, NetState, network_event, settle};
 use crate::actuation::limits::feasible_horizon;
 use crate::estimate::{AgentView, AnyEstimator};
 use crate::experiment::Scenario;
-use crate::kernel::{Queue, Slot};
+use crate::kernel::{Key, Queue, Slot};
 use crate::metrics::RunMetrics;
+use crate::network::Net;
 use crate::observe::Observer;
 use crate::plant::{Factors, Goal, MAX_AXES, MAX_INPUTS, Plant};
 use crate::rng::{Purpose, Stream, stream};
 use crate::time::Time;
-use crate::topology::{AnyTopology, Fleet};
+use crate::topology::{AnyTopology, Fleet, Topology, WithTopology};
 
 /// How many messages ahead of a delivery its topology gets a prefetch hint
 /// (a stream's next messages are delivered in order unless another event
@@ -55,6 +56,56 @@ struct FleetView<'a, O> {
     queue: &'a mut Queue,
     est: &'a mut AnyEstimator,
     obs: &'a mut O,
+}
+
+/// The messages of a run delivered back to back, from the head of stream
+/// `first.0` (due at `first.1`) on, while the next event is a message: an
+/// all-to-all round at N = 1 000 delivers a million of them, and here the
+/// topology is dispatched once and the handler views are built once for
+/// all. Each message is one event, with what the run loop does for every
+/// event; the run goes on with `next`, the first event that is not a
+/// message (popped) or `None` when nothing is due by t_max.
+struct Messages<'r, O> {
+    fleet: FleetView<'r, O>,
+    net: Net<'r>,
+    sep: &'r mut Separation,
+    events: &'r mut u64,
+    t_max: Time,
+    first: (u32, Time),
+}
+
+impl<O: Observer> WithTopology for Messages<'_, O> {
+    type Out = Option<(Slot, Key)>;
+
+    #[inline]
+    fn run<T: Topology>(mut self, topology: &mut T) -> Self::Out {
+        let sc = self.fleet.sc;
+        let (mut id, mut t) = self.first;
+        loop {
+            let net = &mut self.net;
+            if let Some(msg) = net.streams.take(id, self.fleet.queue) {
+                if let Some(soon) = net.streams.peek(id, PREFETCH_AHEAD) {
+                    topology.prefetch(&soon);
+                }
+                topology.deliver(&msg, &mut self.fleet, net);
+            }
+            settle(net.streams, net.timers, self.fleet.queue);
+            self.sep.open(t.0, self.fleet.agents, sc);
+            if O::ACTIVE {
+                self.fleet.obs.sample(sc, self.fleet.agents, t.0);
+            }
+            let next = self.fleet.queue.pop_until(Some(self.t_max));
+            let Some((Slot::Stream(next_id), key)) = next else {
+                return next;
+            };
+            (id, t) = (next_id, key.time());
+            if O::ACTIVE && t.0 > sc.clock.t0 && self.fleet.obs.is_new_time(t.0) {
+                self.fleet.obs.sample(sc, self.fleet.agents, t.0);
+            }
+            *self.events += 1;
+            self.sep.close(t.0, sc);
+        }
+    }
 }
 
 /// Agent `i`'s goal at t_f: the target's position then plus the agent's
@@ -317,7 +368,8 @@ impl<'a> Runner<'a> {
         let mut events: u64 = 0;
         let mut arrived = 0usize;
 
-        while let Some((slot, key)) = self.queue.pop_until(Some(t_max)) {
+        let mut next = self.queue.pop_until(Some(t_max));
+        while let Some((slot, key)) = next {
             let t = key.time();
             if O::ACTIVE && slot != Slot::Trace && t.0 > clock.t0 && obs.is_new_time(t.0) {
                 obs.sample(sc, &self.agents, t.0);
@@ -337,13 +389,16 @@ impl<'a> Runner<'a> {
             };
             match slot {
                 Slot::Stream(id) => {
-                    if let Some(msg) = net.streams.take(id, fleet.queue) {
-                        if let Some(soon) = net.streams.peek(id, PREFETCH_AHEAD) {
-                            self.topology.prefetch(&soon);
-                        }
-                        let event = NetEvent::Message(msg);
-                        network_event(event, &mut self.topology, &mut fleet, &mut net);
-                    }
+                    // Messages do not arrive agents: no arrival check.
+                    next = self.topology.with(Messages {
+                        fleet,
+                        net,
+                        sep: &mut self.sep,
+                        events: &mut events,
+                        t_max,
+                        first: (id, t),
+                    });
+                    continue;
                 }
                 Slot::Timer(id) => {
                     let event = NetEvent::Timer(id, t);
@@ -439,6 +494,7 @@ impl<'a> Runner<'a> {
             if arrived == n_agents {
                 break;
             }
+            next = self.queue.pop_until(Some(t_max));
         }
         // Agents that never arrived spend input up to t_max.
         for (i, a) in self.agents.iter_mut().enumerate() {

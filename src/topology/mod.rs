@@ -128,6 +128,15 @@ pub trait Topology: Sized {
     fn prefetch(&self, _msg: &Msg) {}
 }
 
+/// Work done on whichever topology an [`AnyTopology`] holds, compiled for
+/// each (a loop over many messages dispatches once, not once a message).
+pub trait WithTopology {
+    /// What the work returns.
+    type Out;
+    /// Does the work on `topology`.
+    fn run<T: Topology>(self, topology: &mut T) -> Self::Out;
+}
+
 /// Generates [`TopologyKind`] (the `topology` field of a network model)
 /// and [`AnyTopology`] with its dispatch: one line per topology.
 macro_rules! topologies {
@@ -205,6 +214,11 @@ macro_rules! topologies {
             #[inline]
             pub fn timer<F: Fleet>(&mut self, id: u32, t: Time, fleet: &mut F, net: &mut Net) {
                 match self { $(Self::$name(x) => x.timer(id, t, fleet, net),)* }
+            }
+            /// Runs `work` on the topology held, compiled for its type.
+            #[inline]
+            pub fn with<W: WithTopology>(&mut self, work: W) -> W::Out {
+                match self { $(Self::$name(x) => work.run(x),)* }
             }
         }
     };
