@@ -155,3 +155,27 @@ fn three_axes_meet_a_moving_target_exactly() {
         assert!((a.arrival_time() - 12.0).abs() < 1e-6);
     }
 }
+
+/// Observing a run changes nothing: for every shipped experiment (its
+/// first and last point), a traced run's metrics are the untraced run's,
+/// bit for bit. The runner delivers messages in one loop for both, with
+/// the observer's calls compiled in or out, so this guards the two.
+#[test]
+fn tracing_a_run_changes_none_of_its_metrics() {
+    for file in shipped() {
+        let pts = points(&file, &[]);
+        for point in [pts.first().unwrap(), pts.last().unwrap()] {
+            let plain = run(point, 2);
+            for (i, m) in plain.iter().enumerate() {
+                let (t, rec, _) = traced(point, i as u64);
+                assert!(!rec.samples.is_empty(), "{}", file.display());
+                assert_eq!(
+                    format!("{t:?}"),
+                    format!("{m:?}"),
+                    "{} run {i}",
+                    file.display()
+                );
+            }
+        }
+    }
+}
