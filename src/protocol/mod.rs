@@ -5,7 +5,7 @@
 //! * [`runner`] — [`Runner`]: one run over the kernel's queue.
 //! * [`delayed`] — the variants for delayed and lost messages (SPEC §17).
 //! * [`fuse`] — `rendezvous fuse`: the network part replayed from recorded
-//!   data, through the same `network_event` dispatch the runner uses.
+//!   data, through the same topology calls the runner makes.
 
 pub mod agent;
 pub mod delayed;
@@ -112,11 +112,15 @@ fn apply_timers(timers: &mut Vec<TimerRequest>, q: &mut Queue) {
     }
 }
 
-/// Hands one network event to the topology: the one dispatch both the
-/// simulator and the `fuse` replay go through.
+/// Hands one network event to the topology: every event of the `fuse`
+/// replay, and the simulator's rounds and timers (the simulator delivers
+/// its messages in its message loop, with the same [`Topology::deliver`]
+/// compiled for the topology's type).
 ///
-/// In line, so that a message (the frequent event) goes straight to its
-/// delivery; rounds and timers stay calls.
+/// In line, so that a message goes straight to its delivery; rounds and
+/// timers stay calls.
+///
+/// [`Topology::deliver`]: crate::topology::Topology::deliver
 #[inline(always)]
 pub(crate) fn network_event<F: Fleet>(
     event: NetEvent,
