@@ -389,7 +389,8 @@ impl<'a> Runner<'a> {
             };
             match slot {
                 Slot::Stream(id) => {
-                    // Messages do not arrive agents: no arrival check.
+                    // A message never makes an agent arrive: the loop's
+                    // arrival check has nothing to check after one.
                     next = self.topology.with(Messages {
                         fleet,
                         net,
