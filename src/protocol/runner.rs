@@ -62,8 +62,8 @@ struct FleetView<'a, O> {
 /// `first.0` (due at `first.1`) on, while the next event is a message: an
 /// all-to-all round at N = 1 000 delivers a million of them, and here the
 /// topology is dispatched once and the handler views are built once for
-/// all. Each message is one event, with what the run loop does for every
-/// event; the run goes on with `next`, the first event that is not a
+/// all. Each message is one event, begun and ended as the run loop begins
+/// and ends every event ([`begin_event`], [`end_event`]); the run goes on with `next`, the first event that is not a
 /// message (popped) or `None` when nothing is due by t_max.
 struct Messages<'r, O> {
     fleet: FleetView<'r, O>,
@@ -90,21 +90,59 @@ impl<O: Observer> WithTopology for Messages<'_, O> {
                 topology.deliver(&msg, &mut self.fleet, net);
             }
             settle(net.streams, net.timers, self.fleet.queue);
-            self.sep.open(t.0, self.fleet.agents, sc);
-            if O::ACTIVE {
-                self.fleet.obs.sample(sc, self.fleet.agents, t.0);
-            }
-            let next = self.fleet.queue.pop_until(Some(self.t_max));
-            let Some((Slot::Stream(next_id), key)) = next else {
+            let f = &mut self.fleet;
+            end_event(sc, f.obs, f.agents, self.sep, Slot::Stream(id), t);
+            let next = f.queue.pop_until(Some(self.t_max));
+            let Some((slot @ Slot::Stream(next_id), key)) = next else {
                 return next;
             };
             (id, t) = (next_id, key.time());
-            if O::ACTIVE && t.0 > sc.clock.t0 && self.fleet.obs.is_new_time(t.0) {
-                self.fleet.obs.sample(sc, self.fleet.agents, t.0);
-            }
-            *self.events += 1;
-            self.sep.close(t.0, sc);
+            begin_event(sc, f.obs, f.agents, self.sep, self.events, slot, t);
         }
+    }
+}
+
+/// What every event but a trace sample begins with, before its handler:
+/// the observer samples the state before a new instant, the event is
+/// counted, and the separation monitor closes its interval (every input is
+/// unchanged since the last event).
+#[inline(always)]
+fn begin_event<O: Observer>(
+    sc: &Scenario,
+    obs: &mut O,
+    agents: &[Agent],
+    sep: &mut Separation,
+    events: &mut u64,
+    slot: Slot,
+    t: Time,
+) {
+    if slot == Slot::Trace {
+        return;
+    }
+    if O::ACTIVE && t.0 > sc.clock.t0 && obs.is_new_time(t.0) {
+        obs.sample(sc, agents, t.0);
+    }
+    *events += 1;
+    sep.close(t.0, sc);
+}
+
+/// What every event ends with, after its handler and the network's settle:
+/// the separation monitor opens the next interval (not after a trace
+/// sample), and the observer samples the state after it.
+#[inline(always)]
+fn end_event<O: Observer>(
+    sc: &Scenario,
+    obs: &mut O,
+    agents: &[Agent],
+    sep: &mut Separation,
+    slot: Slot,
+    t: Time,
+) {
+    if slot != Slot::Trace {
+        sep.open(t.0, agents, sc);
+    }
+    if O::ACTIVE {
+        obs.sample(sc, agents, t.0);
     }
 }
 
@@ -371,14 +409,7 @@ impl<'a> Runner<'a> {
         let mut next = self.queue.pop_until(Some(t_max));
         while let Some((slot, key)) = next {
             let t = key.time();
-            if O::ACTIVE && slot != Slot::Trace && t.0 > clock.t0 && obs.is_new_time(t.0) {
-                obs.sample(sc, &self.agents, t.0);
-            }
-            if slot != Slot::Trace {
-                events += 1;
-                // Every input is unchanged since the last event.
-                self.sep.close(t.0, sc);
-            }
+            begin_event(sc, obs, &self.agents, &mut self.sep, &mut events, slot, t);
             let mut net = self.net.net(&sc.network.delay, sc.h_max);
             let mut fleet = FleetView {
                 sc,
@@ -486,12 +517,7 @@ impl<'a> Runner<'a> {
                 }
             }
             self.net.settle(&mut self.queue);
-            if slot != Slot::Trace {
-                self.sep.open(t.0, &self.agents, sc);
-            }
-            if O::ACTIVE {
-                obs.sample(sc, &self.agents, t.0);
-            }
+            end_event(sc, obs, &self.agents, &mut self.sep, slot, t);
             if arrived == n_agents {
                 break;
             }
