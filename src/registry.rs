@@ -18,10 +18,19 @@ macro_rules! tagged_models {
         $(pub mod $module;)*
 
         $(#[$meta])*
-        #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
+        #[derive(Clone, Debug, PartialEq, serde::Serialize, schemars::JsonSchema)]
         #[serde(tag = "model")]
         $vis enum $enum {
             $($(#[$vmeta])* #[serde(rename = $tag)] $variant($module::$ty),)*
+        }
+
+        impl<'de> serde::Deserialize<'de> for $enum {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                $crate::registry::tagged(d, Self::NAMES, |tag, rest| match tag {
+                    $($tag => Some($crate::registry::params(rest).map(Self::$variant)),)*
+                    _ => None,
+                })
+            }
         }
 
         impl $enum {
@@ -55,3 +64,81 @@ macro_rules! tagged_models {
 }
 
 pub(crate) use tagged_models;
+
+use serde::de::{DeserializeOwned, Error as _};
+use serde_json::Value;
+
+/// Marks a JSON path inside a model in an error message (see [`params`]):
+/// `MARK path MARK message`.
+pub(crate) const MARK: char = '\u{1}';
+
+/// Deserialises a family member's parameters from the object without its
+/// `model` key. A serde enum tagged by `model` buffers the object and loses
+/// the path inside it (`"mu": "100ms"` was reported at `network.delay`);
+/// this keeps it, carried in the message behind [`MARK`] for
+/// [`split_path`] to take out.
+pub(crate) fn params<T: DeserializeOwned>(rest: Value) -> Result<T, String> {
+    serde_path_to_error::deserialize::<_, T>(rest).map_err(|e| {
+        let mut path = crate::experiment::dotted(e.path());
+        let (inner, msg) = split_path(&e.inner().to_string());
+        if !inner.is_empty() {
+            path = if path.is_empty() { inner } else { format!("{path}.{inner}") };
+        }
+        format!("{MARK}{path}{MARK}{msg}")
+    })
+}
+
+/// A family tagged by `model`: reads the object, picks the member by its
+/// tag through `pick` (`None`: no such member) and deserialises its
+/// parameters with [`params`].
+pub(crate) fn tagged<'de, D, T>(
+    d: D,
+    names: &[&str],
+    pick: impl FnOnce(&str, Value) -> Option<Result<T, String>>,
+) -> Result<T, D::Error>
+where
+    D: serde::Deserializer<'de>,
+{
+    let mut map = <serde_json::Map<String, Value> as serde::Deserialize>::deserialize(d)?;
+    let tag = match map.remove("model") {
+        Some(Value::String(t)) => t,
+        Some(other) => {
+            return Err(D::Error::custom(format!(
+                "{MARK}model{MARK}expected a model name (one of {}), found {other}",
+                list(names)
+            )));
+        }
+        None => {
+            return Err(D::Error::custom(format!(
+                "missing field `model` (one of {})",
+                list(names)
+            )));
+        }
+    };
+    match pick(&tag, Value::Object(map)) {
+        Some(r) => r.map_err(D::Error::custom),
+        None => Err(D::Error::custom(format!(
+            "{MARK}model{MARK}unknown variant `{tag}`, expected one of {}",
+            list(names)
+        ))),
+    }
+}
+
+fn list(names: &[&str]) -> String {
+    names
+        .iter()
+        .map(|n| format!("`{n}`"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Splits a message made by [`params`] into (path inside the model,
+/// message); a message without a path gives an empty one.
+pub(crate) fn split_path(msg: &str) -> (String, String) {
+    if let Some(rest) = msg.strip_prefix(MARK)
+        && let Some((path, msg)) = rest.split_once(MARK)
+    {
+        return (path.to_string(), msg.to_string());
+    }
+    (String::new(), msg.to_string())
+}

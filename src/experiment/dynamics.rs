@@ -209,13 +209,20 @@ fn lti(dm: &DynamicsModel, c: &Check, path: &str, h: Horizons) -> Result<AnyPlan
             "(A, B) is not controllable: rank [B, AB, …, A^(m−1)B] < m, so no input steers every state",
         ));
     }
-    for (what, t) in [("T_min", h.t_min), ("t_max − t0", h.span)] {
+    let remedies = [
+        "a longer protocol.t_min (or control_period) helps",
+        "a shorter horizon (protocol.t_max, or tf0 when t_max is the default 3·tf0) or a stable A (no fast unstable modes, which grow the Gramian exponentially) helps",
+    ];
+    for ((what, t), remedy) in [("T_min", h.t_min), ("t_max − t0", h.span)]
+        .into_iter()
+        .zip(remedies)
+    {
         let r = p.rcond(t);
         if !(r >= RCOND_MIN) {
             return Err(c.err(
                 path,
                 format!(
-                    "the scaled reachability Gramian at the horizon {what} = {t} s has reciprocal condition number {r:.3e} < {RCOND_MIN:e}: plans over it are numerically meaningless"
+                    "the scaled reachability Gramian at the horizon {what} = {t} s has reciprocal condition number {r:.3e} < {RCOND_MIN:e}: plans over it are numerically meaningless; {remedy}"
                 ),
             ));
         }

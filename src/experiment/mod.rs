@@ -20,6 +20,7 @@
 pub mod builder;
 pub mod check;
 pub mod defaults;
+mod duplicates;
 mod dynamics;
 mod error;
 pub mod model;
@@ -74,7 +75,7 @@ pub struct Point {
 fn read_json(path: &Path, shown: &str) -> Result<Value, InputError> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| InputError::new(shown, "", format!("cannot read file: {e}")))?;
-    serde_json::from_str(&text).map_err(|e| {
+    let value = serde_json::from_str(&text).map_err(|e| {
         InputError::new(
             shown,
             "",
@@ -84,7 +85,22 @@ fn read_json(path: &Path, shown: &str) -> Result<Value, InputError> {
                 e.column()
             ),
         )
-    })
+    })?;
+    match duplicates::first_duplicate(&text) {
+        None => Ok(value),
+        Some((at, key)) => {
+            let path = if at.is_empty() {
+                key.clone()
+            } else {
+                format!("{at}.{key}")
+            };
+            Err(InputError::new(
+                shown,
+                path,
+                format!("the key `{key}` appears twice in one object (JSON would keep only the last): remove one"),
+            ))
+        }
+    }
 }
 
 impl Document {
@@ -239,9 +255,11 @@ impl Document {
             .unwrap_or_else(|| self.file.clone())
     }
 
-    /// Sets the value at a dotted path. The parent must exist; a new key
-    /// is allowed only in an object (unknown keys are then rejected by
-    /// deserialisation, naming the path).
+    /// Sets the value at a dotted path. The path must be one the JSON
+    /// Schema has (otherwise the error names the nearest valid fields);
+    /// objects along it that the document omits (or sets to null) are
+    /// created empty, so `--set actuation.u_max=1` works on a file without
+    /// `actuation`. Array elements must exist.
     pub fn patch(&mut self, path: &str, value: Value, origin: &str) -> Result<(), InputError> {
         let segs: Vec<&str> = path.split('.').collect();
         if path.is_empty() || segs.iter().any(|s| s.is_empty()) {
@@ -258,6 +276,22 @@ impl Document {
                 "the sweep itself cannot be patched",
             ));
         }
+        if let Err(unknown) = schema::check_path(&segs) {
+            let here = segs[..=unknown.at].join(".");
+            let msg = match unknown.nearest.as_slice() {
+                [] => "no such field in an experiment (see `rendezvous schema`)".to_string(),
+                names => format!(
+                    "no such field in an experiment; the nearest valid ones here: {}",
+                    names
+                        .iter()
+                        .take(5)
+                        .map(|n| format!("`{n}`"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            };
+            return Err(InputError::new(origin, here, msg));
+        }
         let mut cur = &mut self.root;
         for (i, seg) in segs.iter().enumerate() {
             let last = i + 1 == segs.len();
@@ -268,9 +302,21 @@ impl Document {
                         map.insert(seg.to_string(), value);
                         break;
                     }
-                    map.get_mut(*seg).ok_or_else(|| {
-                        InputError::new(origin, &here, "no such field in the experiment document")
-                    })?
+                    // The schema has this path: an object the file omits
+                    // (or leaves null) is created, and deserialisation
+                    // then fills its defaults or names a missing field.
+                    let slot = map.entry(seg.to_string()).or_insert(Value::Null);
+                    if slot.is_null() {
+                        if segs[i + 1].parse::<usize>().is_ok() {
+                            return Err(InputError::new(
+                                origin,
+                                &here,
+                                "not in the experiment document: give the whole array",
+                            ));
+                        }
+                        *slot = Value::Object(serde_json::Map::new());
+                    }
+                    slot
                 }
                 Value::Array(items) => {
                     let idx: usize = seg.parse().map_err(|_| {
@@ -308,8 +354,15 @@ impl Document {
     pub fn typed(&self) -> Result<ExperimentDoc, InputError> {
         let de = self.root.clone();
         serde_path_to_error::deserialize::<_, ExperimentDoc>(de).map_err(|e| {
-            let path = dotted(e.path());
-            let msg = e.inner().to_string();
+            let mut path = dotted(e.path());
+            let (inner, msg) = crate::registry::split_path(&e.inner().to_string());
+            if !inner.is_empty() {
+                path = if path.is_empty() {
+                    inner
+                } else {
+                    format!("{path}.{inner}")
+                };
+            }
             InputError::new(self.file_of(&path), path, msg)
         })
     }

@@ -23,6 +23,7 @@ pub const MAX_POINTS: usize = 100_000;
 struct Level {
     patch: Vec<Value>,
     shown: Vec<Value>,
+    label: Option<String>,
 }
 
 /// One sweep axis.
@@ -112,10 +113,15 @@ pub fn axes(
                 Some(l) => vec![Value::String(l.clone()); paths.len()],
                 None => patch.clone(),
             };
-            levels.push(Level { patch, shown });
+            levels.push(Level {
+                patch,
+                shown,
+                label,
+            });
         }
         out.push(Axis { paths, levels });
     }
+    refuse_overlaps(&out, file)?;
     let mut total: usize = 1;
     for a in &out {
         total = total.saturating_mul(a.len());
@@ -128,6 +134,61 @@ pub fn axes(
         ));
     }
     Ok(out)
+}
+
+/// Refuses two swept paths where one is, or lies inside, the other: the
+/// later patch would override part of the earlier one while the points
+/// still report both values (`network.delay.mu` beside `network.delay`
+/// labelled data with a μ it did not use). Also refuses a label given to
+/// two levels of one axis, which would make their points indistinguishable
+/// in every table and figure.
+fn refuse_overlaps(axes: &[Axis], file: &str) -> Result<(), InputError> {
+    let paths: Vec<&str> = axes
+        .iter()
+        .flat_map(|a| a.paths.iter().map(String::as_str))
+        .collect();
+    for (i, a) in paths.iter().enumerate() {
+        for b in &paths[i + 1..] {
+            let (outer, inner) = if a.len() <= b.len() { (a, b) } else { (b, a) };
+            if under(inner, outer) {
+                let why = if a == b {
+                    format!("`{a}` is swept twice")
+                } else {
+                    format!("`{inner}` lies inside `{outer}`, which is swept too")
+                };
+                return Err(InputError::new(
+                    file,
+                    "sweep",
+                    format!(
+                        "overlapping sweep paths: {why}; sweep one of them (whole objects as labelled values, or a paired axis)"
+                    ),
+                ));
+            }
+        }
+    }
+    for axis in axes {
+        for (i, l) in axis.levels.iter().enumerate() {
+            let Some(label) = &l.label else { continue };
+            if let Some(j) = axis.levels[..i]
+                .iter()
+                .position(|m| m.label.as_ref() == Some(label))
+            {
+                return Err(InputError::new(
+                    file,
+                    format!("sweep.{}.{i}", axis.paths.join("+")),
+                    format!(
+                        "the label `{label}` is already given to value {j} of this axis; labels name levels, so each must differ"
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Whether dotted path `a` is `b` or lies inside it.
+fn under(a: &str, b: &str) -> bool {
+    a == b || (a.starts_with(b) && a.as_bytes().get(b.len()) == Some(&b'.'))
 }
 
 /// Number of points of the product of `axes`.
@@ -156,7 +217,6 @@ pub fn point(axes: &[Axis], p: usize) -> Vec<(String, Value, Value)> {
 
 /// Whether `path` is, contains or lies inside a swept path.
 pub fn touches(axes: &[Axis], path: &str) -> Option<String> {
-    let under = |a: &str, b: &str| a == b || a.starts_with(&format!("{b}."));
     axes.iter()
         .flat_map(|a| a.paths.iter())
         .find(|s| under(path, s) || under(s, path))
@@ -199,5 +259,32 @@ mod tests {
         assert_eq!(touches(&a, "p").as_deref(), Some("p.x"));
         assert_eq!(touches(&a, "p.y.z").as_deref(), Some("p.y"));
         assert_eq!(touches(&a, "q"), None);
+    }
+
+    #[test]
+    fn overlapping_paths_are_refused_naming_both() {
+        let e = axes(
+            &sweep(json!({"network.delay.mu": [0.1], "network.delay": [{"model": "none"}]})),
+            "f",
+        )
+        .unwrap_err();
+        assert!(e.msg.contains("`network.delay.mu` lies inside `network.delay`"), "{e}");
+        // Either key order, and inside a paired axis.
+        assert!(axes(&sweep(json!({"a": [1], "a.b": [2]})), "f").is_err());
+        assert!(axes(&sweep(json!({"a.b+a": [[1, 2]]})), "f").is_err());
+        assert!(axes(&sweep(json!({"a.b": [1], "c+a.b": [[1, 2]]})), "f").is_err());
+        // A shared prefix of characters is not a shared path.
+        assert!(axes(&sweep(json!({"a.b": [1], "a.bc": [2]})), "f").is_ok());
+    }
+
+    #[test]
+    fn a_label_given_twice_on_one_axis_is_refused() {
+        let twice = json!({"p": [
+            {"$label": "x", "$value": 1}, {"$label": "y", "$value": 2}, {"$label": "x", "$value": 3}
+        ]});
+        let e = axes(&sweep(twice), "f").unwrap_err();
+        assert_eq!(e.path, "sweep.p.2");
+        // Plain string values equal to a label are not labels.
+        assert!(axes(&sweep(json!({"p": [{"$label": "x", "$value": 1}, "y"]})), "f").is_ok());
     }
 }

@@ -215,11 +215,28 @@ pub fn parse(text: &str, file: &str) -> Result<FuseInput, InputError> {
                     }
                 }
             }
-            _ => {
+            (delay, _) => {
+                // Delays shaped for another number of agents: the ETAs and
+                // the delays disagree, and either may be the wrong one.
+                let agents = match delay {
+                    TraceRound::Vector(v) if !all => Some(v.len()),
+                    TraceRound::Matrix(m) if all && m.iter().all(|row| row.len() == m.len()) => {
+                        Some(m.len())
+                    }
+                    _ => None,
+                };
+                if let Some(m) = agents {
+                    return Err(err(
+                        format!("rounds.{k}"),
+                        format!(
+                            "`eta` has {n} values but `delay` is shaped for {m} agents; give one ETA per agent and delays for the same agents"
+                        ),
+                    ));
+                }
                 let want = if all {
-                    format!("an {n}×{n} matrix")
+                    format!("a {n}×{n} matrix (one row per sender, {n} ETAs in `eta`)")
                 } else {
-                    format!("{n} values")
+                    format!("{n} values (one per sender, as in `eta`)")
                 };
                 return Err(err(format!("rounds.{k}.delay"), format!("expected {want}")));
             }

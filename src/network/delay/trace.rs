@@ -69,7 +69,7 @@ impl Delay for Trace {
             ));
         }
         let want = if all_to_all {
-            format!("an {n}×{n} matrix")
+            format!("a {n}×{n} matrix")
         } else {
             format!("{n} values")
         };
