@@ -288,6 +288,63 @@ pub fn progress_bar(total: u64) -> indicatif::ProgressBar {
     bar
 }
 
+/// Progress as lines for a log without a terminal: [`ProgressLog::update`]
+/// gives a line when [`ProgressLog::EVERY`] has passed since the last one.
+pub struct ProgressLog {
+    total: u64,
+    began: std::time::Instant,
+    last: std::time::Instant,
+}
+
+impl ProgressLog {
+    /// Seconds between two lines.
+    pub const EVERY: f64 = 10.0;
+
+    /// A log for `total` runs, starting now.
+    pub fn new(total: u64) -> Self {
+        let now = std::time::Instant::now();
+        ProgressLog {
+            total,
+            began: now,
+            last: now,
+        }
+    }
+
+    /// The line to print after `done` runs, if one is due.
+    pub fn update(&mut self, done: u64) -> Option<String> {
+        let now = std::time::Instant::now();
+        if now.duration_since(self.last).as_secs_f64() < Self::EVERY {
+            return None;
+        }
+        self.last = now;
+        Some(progress_line(
+            done,
+            self.total,
+            now.duration_since(self.began).as_secs_f64(),
+        ))
+    }
+}
+
+/// `progress: 1200/5000 runs (24 %), 118 runs/s, eta 32 s`.
+pub fn progress_line(done: u64, total: u64, elapsed: f64) -> String {
+    let rate = if elapsed > 0.0 {
+        done as f64 / elapsed
+    } else {
+        0.0
+    };
+    let pct = if total > 0 {
+        100.0 * done as f64 / total as f64
+    } else {
+        100.0
+    };
+    let eta = if rate > 0.0 {
+        format!("{:.0} s", total.saturating_sub(done) as f64 / rate)
+    } else {
+        "unknown".into()
+    };
+    format!("progress: {done}/{total} runs ({pct:.0} %), {rate:.1} runs/s, eta {eta}")
+}
+
 /// Runs of an invocation (points × runs of its shard).
 pub fn total_runs(inv: &Invocation) -> u64 {
     let (lo, hi) = inv.request.shard.range(inv.batch.runs);
@@ -297,6 +354,17 @@ pub fn total_runs(inv: &Invocation) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_progress_line_says_runs_rate_and_eta() {
+        assert_eq!(
+            progress_line(1200, 5000, 10.0),
+            "progress: 1200/5000 runs (24 %), 120.0 runs/s, eta 32 s"
+        );
+        assert!(progress_line(0, 10, 0.0).ends_with("eta unknown"));
+        let mut log = ProgressLog::new(10);
+        assert_eq!(log.update(1), None, "no line before 10 s");
+    }
 
     #[test]
     fn progress_rate_is_a_plain_number() {

@@ -17,8 +17,15 @@ use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-/// Runs per parallel chunk.
+/// Most runs per parallel chunk.
 pub const CHUNK: u64 = 2048;
+
+/// What a chunk should take (s): chunks grow from one run per thread
+/// towards [`CHUNK`] while they take less, so progress is reported and an
+/// interrupt acted on about this often even for runs of a second or more.
+/// Chunk boundaries never reach an output (runs are delivered in run order
+/// whatever the chunking).
+const CHUNK_SECONDS: f64 = 0.25;
 
 /// A slice of the run indices: shard `index` (1-based) of `count`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -120,39 +127,55 @@ pub fn execute<E: Send>(
     let mut events = 0u64;
     let mut complete = true;
     let mut done = 0u64;
+    let threads = opts.threads.max(1) as u64;
+    let stopped = || opts.interrupt.is_some_and(|f| f.load(Ordering::SeqCst));
+    let mut chunk = threads;
     'points: for (pi, point) in points.iter().enumerate() {
         let sc = &point.scenario;
         let (lo, hi) = opts.shard.range(batch.runs);
         let seed = point.seed;
         let mut agg = PointAgg::new();
-        // The chunk computed last and not yet given to the sink.
-        let mut pending: Option<(u64, Vec<RunMetrics>)> = None;
+        // The chunk computed last and not yet given to the sink; `None`
+        // for a run abandoned or skipped on an interrupt.
+        let mut pending: Option<(u64, Vec<Option<RunMetrics>>)> = None;
+        // Runs of this point given to the sink.
+        let mut sunk_to = lo;
         let mut at = lo;
         loop {
-            let stop = opts.interrupt.is_some_and(|f| f.load(Ordering::SeqCst));
-            let next = (!stop && at < hi).then(|| (at, (at + CHUNK).min(hi)));
+            let next = (!stopped() && at < hi).then(|| (at, (at + chunk).min(hi)));
             // The pending chunk is sunk while the next one is computed, both
             // as tasks of the pool: whichever worker finishes its part
-            // helps with the rest of the other.
+            // helps with the rest of the other. Only its leading finished
+            // runs are sunk: after an interrupt the outputs hold a prefix
+            // of the run indices.
             let mut sink_part = || {
                 pending.take().map_or(Ok(0), |(from, results)| {
-                    for (k, m) in results.iter().enumerate() {
+                    let mut n = 0u64;
+                    for m in results.iter().map_while(Option::as_ref) {
                         events += m.events;
                         agg.add(m);
-                        sink(pi, from + k as u64, m)?;
+                        sink(pi, from + n, m)?;
+                        n += 1;
                     }
-                    Ok(results.len() as u64)
+                    Ok(n)
                 })
             };
             let compute_part = || {
                 next.map(|(a, e)| {
-                    (a..e)
+                    let began = Instant::now();
+                    let results = (a..e)
                         .into_par_iter()
                         .map_init(
                             || Runner::new(sc),
-                            |r, run| r.run(RunId { seed, run }, &mut ()),
+                            |r, run| {
+                                if stopped() {
+                                    return None;
+                                }
+                                r.try_run(RunId { seed, run }, &mut (), opts.interrupt)
+                            },
                         )
-                        .collect::<Vec<_>>()
+                        .collect::<Vec<_>>();
+                    (results, began.elapsed().as_secs_f64())
                 })
             };
             let (sunk, computed) = match &pool {
@@ -160,6 +183,7 @@ pub fn execute<E: Send>(
                 None => (sink_part(), compute_part()),
             };
             let n = sunk?;
+            sunk_to += n;
             if n > 0 {
                 done += n;
                 if let Some(p) = opts.progress {
@@ -167,14 +191,15 @@ pub fn execute<E: Send>(
                 }
             }
             match (next, computed) {
-                (Some((a, e)), Some(results)) => {
+                (Some((a, e)), Some((results, took))) => {
                     pending = Some((a, results));
                     at = e;
+                    chunk = next_chunk(chunk, e - a, took, threads);
                 }
                 _ => break,
             }
         }
-        let interrupted = at < hi;
+        let interrupted = sunk_to < hi;
         aggs.push(agg);
         if interrupted {
             complete = false;
@@ -193,9 +218,40 @@ pub fn execute<E: Send>(
     })
 }
 
+/// The size of the next chunk after one of `len` runs took `took` s:
+/// scaled towards [`CHUNK_SECONDS`], at most doubling, between one run per
+/// thread and [`CHUNK`].
+fn next_chunk(chunk: u64, len: u64, took: f64, threads: u64) -> u64 {
+    if len < chunk {
+        return chunk; // a point's last, short chunk says little
+    }
+    let per_run = took / len as f64;
+    let want = if per_run > 0.0 {
+        (CHUNK_SECONDS / per_run).floor().min(CHUNK as f64) as u64
+    } else {
+        CHUNK
+    };
+    want.clamp(threads, (2 * chunk).min(CHUNK).max(threads))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn chunks_grow_for_fast_runs_and_stay_small_for_slow_ones() {
+        // Fast runs: doubling up to the cap.
+        let mut c = 2;
+        for _ in 0..20 {
+            c = next_chunk(c, c, 1e-6 * c as f64, 2);
+        }
+        assert_eq!(c, CHUNK);
+        // Runs of a second: one per thread.
+        assert_eq!(next_chunk(64, 64, 64.0, 2), 2);
+        assert_eq!(next_chunk(2, 2, 2.0, 2), 2);
+        // A short last chunk keeps the size.
+        assert_eq!(next_chunk(512, 3, 3.0, 2), 512);
+    }
 
     #[test]
     fn shards_partition_the_runs() {

@@ -62,9 +62,9 @@ pub fn summarize(values: &mut [f64]) -> Summary {
 
 /// The Wilson score 95 % interval for `k` successes in `n` trials
 /// (z = 1.959963984540054). `[0, 1]` when n = 0.
-pub fn wilson(k: u64, n: u64) -> [f64; 2] {
+pub fn wilson(k: u64, n: u64) -> Option<[f64; 2]> {
     if n == 0 {
-        return [0.0, 1.0];
+        return None;
     }
     let z = 1.959_963_984_540_054_f64;
     let nf = n as f64;
@@ -73,10 +73,10 @@ pub fn wilson(k: u64, n: u64) -> [f64; 2] {
     let denom = 1.0 + z2 / nf;
     let centre = p + z2 / (2.0 * nf);
     let half = z * (p * (1.0 - p) / nf + z2 / (4.0 * nf * nf)).sqrt();
-    [
+    Some([
         ((centre - half) / denom).max(0.0),
         ((centre + half) / denom).min(1.0),
-    ]
+    ])
 }
 
 #[cfg(test)]
@@ -85,18 +85,20 @@ mod tests {
 
     #[test]
     fn wilson_known_values() {
+        // No runs: no interval (a point that never ran has no statistics).
+        assert_eq!(wilson(0, 0), None);
         // 0/10: [0, 0.2775]; 10/10: [0.7225, 1]; 5/10: [0.2366, 0.7634].
-        let [lo, hi] = wilson(0, 10);
+        let [lo, hi] = wilson(0, 10).unwrap();
         assert!(
             lo.abs() < 1e-12 && (hi - 0.277_532).abs() < 1e-5,
             "{lo} {hi}"
         );
-        let [lo, hi] = wilson(10, 10);
+        let [lo, hi] = wilson(10, 10).unwrap();
         assert!(
             (lo - 0.722_468).abs() < 1e-5 && (hi - 1.0).abs() < 1e-12,
             "{lo} {hi}"
         );
-        let [lo, hi] = wilson(5, 10);
+        let [lo, hi] = wilson(5, 10).unwrap();
         assert!(
             (lo - 0.236_593).abs() < 1e-5 && (hi - 0.763_407).abs() < 1e-5,
             "{lo} {hi}"

@@ -1,6 +1,6 @@
 //! The `rendezvous` command line (SPEC §10): arguments ([`args`]), `run`,
 //! `validate`, `fuse` and `merge`. The only place that uses clap, anyhow,
-//! indicatif and ctrlc.
+//! indicatif and signal-hook.
 //!
 //! Exit status: 0 success; 2 invalid input (one message naming the file and
 //! JSON path, or the flag; nothing written); 130 interrupted (partial,

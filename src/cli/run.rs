@@ -89,18 +89,43 @@ pub(crate) fn app_error(e: app::Error) -> anyhow::Error {
 }
 
 fn run_batch(inv: &app::Invocation, dir: &Path) -> Result<ExitCode> {
+    // SIGINT (Ctrl-C) and SIGTERM (`kill`, a scheduler's time limit) both
+    // stop the batch within a run's control instant; the outputs are then
+    // completed with the runs finished so far.
     let interrupted = Arc::new(AtomicBool::new(false));
+    let terminated = Arc::new(AtomicBool::new(false));
+    #[cfg(unix)]
     {
-        let flag = interrupted.clone();
-        // Only the first handler can be installed per process.
-        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
+        use signal_hook::consts::{SIGINT, SIGTERM};
+        // A second signal ends the process at once (the first one's flag
+        // is set by then), as a user pressing Ctrl-C twice expects.
+        for (signal, code) in [(SIGINT, 130), (SIGTERM, 143)] {
+            signal_hook::flag::register_conditional_shutdown(signal, code, interrupted.clone())
+                .map_err(|e| anyhow::anyhow!("cannot install the signal handler: {e}"))?;
+        }
+        for (signal, flag) in [
+            (SIGINT, &interrupted),
+            (SIGTERM, &interrupted),
+            (SIGTERM, &terminated),
+        ] {
+            signal_hook::flag::register(signal, flag.clone())
+                .map_err(|e| anyhow::anyhow!("cannot install the signal handler: {e}"))?;
+        }
     }
+    let total = app::total_runs(inv);
     let bar = std::io::stderr()
         .is_terminal()
-        .then(|| app::progress_bar(app::total_runs(inv)));
-    let progress = |done: u64| {
-        if let Some(b) = &bar {
-            b.set_position(done);
+        .then(|| app::progress_bar(total));
+    let log = std::sync::Mutex::new(app::ProgressLog::new(total));
+    let progress = |done: u64| match &bar {
+        Some(b) => b.set_position(done),
+        // Without a terminal (a batch job's log), a line every ~10 s.
+        None => {
+            if let Ok(mut log) = log.lock()
+                && let Some(line) = log.update(done)
+            {
+                eprintln!("{line}");
+            }
         }
     };
     let command: Vec<String> = std::env::args().collect();
@@ -114,10 +139,15 @@ fn run_batch(inv: &app::Invocation, dir: &Path) -> Result<ExitCode> {
         dir.display()
     ))?;
     if !written.result.complete {
+        let (what, code) = if terminated.load(Ordering::SeqCst) {
+            ("terminated (SIGTERM)", 143)
+        } else {
+            ("interrupted", 130)
+        };
         eprintln!(
-            "interrupted: outputs hold the runs finished so far (summary.json has \"complete\": false)"
+            "{what}: outputs hold the runs finished so far (summary.json has \"complete\": false)"
         );
-        return Ok(ExitCode::from(130));
+        return Ok(ExitCode::from(code));
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -215,7 +215,25 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), String> {
                 dir.display()
             ));
         }
-        for name in owned().into_iter().chain(["summary.txt"]) {
+        let owned_names: Vec<String> = owned()
+            .into_iter()
+            .chain(["summary.txt"])
+            .map(String::from)
+            .collect();
+        // Temporary files a killed run of this tool left behind
+        // (`runs.csv.tmp-PID`: the atomic writes' temp files).
+        let stale: Vec<String> = fs::read_dir(dir)
+            .map_err(|e| format!("{}: {e}", dir.display()))?
+            .filter_map(|e| e.ok()?.file_name().into_string().ok())
+            .filter(|name| {
+                name.rsplit_once(".tmp-").is_some_and(|(file, pid)| {
+                    !pid.is_empty()
+                        && pid.bytes().all(|b| b.is_ascii_digit())
+                        && owned_names.iter().any(|o| o == file)
+                })
+            })
+            .collect();
+        for name in owned_names.iter().chain(&stale) {
             let p = dir.join(name);
             if p.is_dir() {
                 fs::remove_dir_all(&p).map_err(|e| format!("{}: {e}", p.display()))?;
@@ -272,13 +290,15 @@ impl PointReport {
         }
     }
 
-    /// Success rate (0 when no runs).
-    pub fn success_rate(&self) -> f64 {
-        if self.runs == 0 {
-            0.0
-        } else {
-            self.successes as f64 / self.runs as f64
-        }
+    /// Success rate; `None` for a point with no runs (an interrupted
+    /// batch's points that never ran have no statistics, not a rate of 0).
+    pub fn success_rate(&self) -> Option<f64> {
+        (self.runs > 0).then(|| self.successes as f64 / self.runs as f64)
+    }
+
+    /// Wilson 95 % interval of the success rate (`None` with no runs).
+    pub fn success_ci95(&self) -> Option<[f64; 2]> {
+        crate::stats::wilson(self.successes, self.runs)
     }
 
     /// A metric's summary by name.

@@ -5,7 +5,7 @@ use super::{Context, Exporter, Finished, PointReport, write_atomic};
 use crate::batch::BatchResult;
 use crate::experiment::Batch;
 use crate::metrics::RunMetrics;
-use crate::stats::{Summary, wilson};
+use crate::stats::Summary;
 use indexmap::IndexMap;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -19,10 +19,10 @@ pub struct PointSummary {
     pub params: IndexMap<String, Value>,
     /// Runs.
     pub runs: u64,
-    /// Successes / runs.
-    pub success_rate: f64,
-    /// Wilson 95 % interval of the success rate.
-    pub success_ci95: [f64; 2],
+    /// Successes / runs; null for a point with no runs.
+    pub success_rate: Option<f64>,
+    /// Wilson 95 % interval of the success rate; null with no runs.
+    pub success_ci95: Option<[f64; 2]>,
     /// Per metric, in output order.
     pub metrics: IndexMap<String, Summary>,
 }
@@ -97,7 +97,7 @@ impl SummaryDoc {
                 params: r.params.iter().cloned().collect(),
                 runs: r.runs,
                 success_rate: r.success_rate(),
-                success_ci95: wilson(r.successes, r.runs),
+                success_ci95: r.success_ci95(),
                 metrics: RunMetrics::NAMES
                     .iter()
                     .zip(&r.metrics)

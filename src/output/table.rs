@@ -2,7 +2,6 @@
 
 use super::{PointReport, param_label};
 use crate::batch::BatchResult;
-use crate::stats::wilson;
 
 fn short(v: Option<f64>) -> String {
     match v {
@@ -56,14 +55,17 @@ pub fn table(name: &str, reports: &[PointReport], batch: &BatchResult) -> String
                 .collect::<Vec<_>>()
                 .join(",")
         };
-        let [lo, hi] = wilson(r.successes, r.runs);
+        let ci = match r.success_ci95() {
+            Some([lo, hi]) => format!("[{lo:.3}, {hi:.3}]"),
+            None => "-".into(),
+        };
         s += &format!(
-            "{:<5} {:<28} {:>6} {:>9.4} {:>17} {:>10} {:>10} {:>10} {:>10} {:>8}\n",
+            "{:<5} {:<28} {:>6} {:>9} {:>17} {:>10} {:>10} {:>10} {:>10} {:>8}\n",
             i,
             params,
             r.runs,
-            r.success_rate(),
-            format!("[{lo:.3}, {hi:.3}]"),
+            r.success_rate().map_or("-".into(), |v| format!("{v:.4}")),
+            ci,
             short(r.metric("rendezvous_time").p50),
             short(r.metric("arrival_spread").p95),
             short(r.metric("max_miss").p95),

@@ -102,7 +102,7 @@ fn sweep_plots(
             SweepPoint {
                 params: &p.params,
                 rate: r.success_rate(),
-                ci: crate::stats::wilson(r.successes, r.runs),
+                ci: r.success_ci95(),
                 spread: [s.p05, s.p50, s.p95],
                 rendezvous: [rv.p05, rv.p50, rv.p95],
                 ecdf: [&r.ecdf[0], &r.ecdf[1]],

@@ -19,6 +19,7 @@ use crate::plant::{Factors, Goal, MAX_AXES, MAX_INPUTS, Plant};
 use crate::rng::{Purpose, Stream, stream};
 use crate::time::Time;
 use crate::topology::{AnyTopology, Fleet, Topology, WithTopology};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// How many messages ahead of a delivery its topology gets a prefetch hint
 /// (a stream's next messages are delivered in order unless another event
@@ -357,6 +358,22 @@ impl<'a> Runner<'a> {
 
     /// Runs run `id` of the scenario, reporting to `obs` (`&mut ()` for none).
     pub fn run<O: Observer>(&mut self, id: RunId, obs: &mut O) -> RunMetrics {
+        match self.try_run(id, obs, None) {
+            Some(m) => m,
+            None => unreachable!("a run without an abort flag always finishes"),
+        }
+    }
+
+    /// [`Self::run`], abandoned (`None`) when `abort` is set at a control
+    /// instant: a batch interrupted by a signal does not wait for a long
+    /// run to end (an 8-agent LTI run with actuator limits takes about a
+    /// second). The check is one load per control instant.
+    pub fn try_run<O: Observer>(
+        &mut self,
+        id: RunId,
+        obs: &mut O,
+        abort: Option<&AtomicBool>,
+    ) -> Option<RunMetrics> {
         let sc = self.sc;
         let n_agents = sc.agents();
         let d = sc.axes();
@@ -446,6 +463,9 @@ impl<'a> Runner<'a> {
                     }
                 }
                 Slot::Control => {
+                    if abort.is_some_and(|f| f.load(Ordering::Relaxed)) {
+                        return None;
+                    }
                     for (i, a) in fleet.agents.iter_mut().enumerate() {
                         if a.arrived || !(t.0 < a.tf) {
                             continue;
@@ -535,7 +555,7 @@ impl<'a> Runner<'a> {
         if O::ACTIVE && arrived < n_agents {
             obs.sample(sc, &self.agents, sc.t_max);
         }
-        RunMetrics::collect(
+        Some(RunMetrics::collect(
             sc,
             &self.agents,
             &self.miss,
@@ -544,6 +564,6 @@ impl<'a> Runner<'a> {
             events,
             self.sep.value(),
             self.topology.components(),
-        )
+        ))
     }
 }

@@ -148,3 +148,79 @@ fn sigint_keeps_finished_runs_and_exits_130() {
         .unwrap();
     assert_eq!(st.status.code(), Some(2));
 }
+
+/// SIGTERM (a `kill`, a scheduler's time limit) is handled like Ctrl-C and
+/// acts inside a long run: a 100 000-agent run of ~200 control instants
+/// (seconds each in this profile) is abandoned at its next control instant,
+/// the outputs are complete with `"complete": false`, the point that holds
+/// no run has null statistics (not a success rate of 0), and the exit
+/// status is 143. `--force` removed the temp files a killed run left.
+/// (Issue 34 items 2, 3 and 4: before, the batch waited for its whole
+/// chunk of runs, left `*.tmp-PID` files on SIGTERM and reported 0.)
+#[cfg(unix)]
+#[test]
+fn sigterm_abandons_a_long_run_and_leaves_complete_files() {
+    use std::process::{Command, Stdio};
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("o");
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("runs.csv.tmp-4242"), "half a file").unwrap();
+    std::fs::write(out.join("notes.txt.tmp-1"), "not ours").unwrap();
+    let exe = assert_cmd::cargo::cargo_bin("rendezvous");
+    let mut child = Command::new(exe)
+        .current_dir(root())
+        .args(["run", "experiments/scale-k-nearest-100000.json"])
+        .args(["--runs", "5", "--threads", "1", "--force"])
+        .args(["--set", "protocol.tf0=40", "--out"])
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while !out.join("experiment.json").exists() && start.elapsed().as_secs() < 120 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    // Inside the first run (each takes several seconds).
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let signalled = std::time::Instant::now();
+    let status = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let result = child.wait_with_output().unwrap();
+    let took = signalled.elapsed().as_secs_f64();
+    assert_eq!(result.status.code(), Some(143));
+    // Generous for a loaded machine; waiting for the run to end takes
+    // several seconds more, the whole chunk tens of seconds.
+    assert!(took < 3.0, "exited {took:.2} s after SIGTERM");
+    let s: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["complete"], json!(false));
+    let p = &s["points"][0];
+    assert_eq!(p["runs"], json!(0));
+    assert_eq!(p["success_rate"], Value::Null);
+    assert_eq!(p["success_ci95"], Value::Null);
+    assert_eq!(p["metrics"]["rendezvous_time"]["mean"], Value::Null);
+    let csv = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+    let row: Vec<&str> = csv.lines().nth(1).unwrap().split(',').collect();
+    assert_eq!(&row[1..5], ["0", "", "", ""], "{csv}");
+    let table = String::from_utf8_lossy(&result.stdout).to_string();
+    assert!(
+        !table.contains("0.0000"),
+        "no success rate for a point without runs: {table}"
+    );
+    let names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    assert!(
+        !names
+            .iter()
+            .any(|n| n.starts_with("runs.csv.tmp")
+                || n.starts_with("summary") && n.contains(".tmp-")),
+        "{names:?}"
+    );
+    assert!(names.contains(&"notes.txt.tmp-1".to_string()), "{names:?}");
+}

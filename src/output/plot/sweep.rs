@@ -35,10 +35,10 @@ pub const MAX_LINES: usize = 12;
 pub struct SweepPoint<'a> {
     /// The point's swept parameters, in sweep order.
     pub params: &'a [(String, Value)],
-    /// Success rate.
-    pub rate: f64,
-    /// Wilson interval.
-    pub ci: [f64; 2],
+    /// Success rate (`None`: the point has no runs and is not drawn).
+    pub rate: Option<f64>,
+    /// Wilson interval (`None` with no runs).
+    pub ci: Option<[f64; 2]>,
     /// Arrival spread p05, p50, p95.
     pub spread: [Option<f64>; 3],
     /// Rendezvous time p05, p50, p95.
@@ -248,15 +248,20 @@ pub fn sweep_figures(
         };
         for g in 0..l.groups.len() {
             let m = members(&l, g);
-            let pts_g: Vec<(f64, f64)> = m.iter().map(|&i| (l.xs[i], pts[i].rate)).collect();
+            let pts_g: Vec<(f64, f64)> = m
+                .iter()
+                .filter_map(|&i| pts[i].rate.map(|r| (l.xs[i], r)))
+                .collect();
             c.lines
                 .push(Line::new(group_label(g), pts_g.clone(), g, Glyph::Line));
             c.lines.push(Line::new("", pts_g, g, Glyph::Dots));
-            c.bars.extend(m.iter().map(|&i| Bar {
-                x: l.xs[i],
-                lo: pts[i].ci[0],
-                hi: pts[i].ci[1],
-                color: g,
+            c.bars.extend(m.iter().filter_map(|&i| {
+                pts[i].ci.map(|[lo, hi]| Bar {
+                    x: l.xs[i],
+                    lo,
+                    hi,
+                    color: g,
+                })
             }));
         }
         emit("sweep-success.svg", single(&c, Vec::new())?)?;
@@ -475,18 +480,20 @@ fn heatmap(title: &str, l: &Layout, pts: &[SweepPoint]) -> io::Result<String> {
             .map_err(err)?;
         let font = TextStyle::from(("sans-serif", 13).into_font());
         for (i, p) in pts.iter().enumerate() {
+            // A point with no runs stays an empty cell.
+            let Some(rate) = p.rate else { continue };
             let (cx, cy) = (col(i) as f64, l.group_of[i] as f64);
             chart
                 .draw_series(std::iter::once(Rectangle::new(
                     [(cx - 0.5, cy - 0.5), (cx + 0.5, cy + 0.5)],
-                    ramp(p.rate).filled(),
+                    ramp(rate).filled(),
                 )))
                 .map_err(err)?;
             if nx * ny <= 400 {
-                let ink = if p.rate > 0.6 { BLACK } else { WHITE };
+                let ink = if rate > 0.6 { BLACK } else { WHITE };
                 chart
                     .draw_series(std::iter::once(Text::new(
-                        format!("{:.2}", p.rate),
+                        format!("{rate:.2}"),
                         (cx, cy),
                         font.clone()
                             .color(&ink)
