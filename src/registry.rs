@@ -82,7 +82,11 @@ pub(crate) fn params<T: DeserializeOwned>(rest: Value) -> Result<T, String> {
         let mut path = crate::experiment::dotted(e.path());
         let (inner, msg) = split_path(&e.inner().to_string());
         if !inner.is_empty() {
-            path = if path.is_empty() { inner } else { format!("{path}.{inner}") };
+            path = if path.is_empty() {
+                inner
+            } else {
+                format!("{path}.{inner}")
+            };
         }
         format!("{MARK}{path}{MARK}{msg}")
     })

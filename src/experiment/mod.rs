@@ -97,7 +97,9 @@ fn read_json(path: &Path, shown: &str) -> Result<Value, InputError> {
             Err(InputError::new(
                 shown,
                 path,
-                format!("the key `{key}` appears twice in one object (JSON would keep only the last): remove one"),
+                format!(
+                    "the key `{key}` appears twice in one object (JSON would keep only the last): remove one"
+                ),
             ))
         }
     }

@@ -268,7 +268,11 @@ mod tests {
             "f",
         )
         .unwrap_err();
-        assert!(e.msg.contains("`network.delay.mu` lies inside `network.delay`"), "{e}");
+        assert!(
+            e.msg
+                .contains("`network.delay.mu` lies inside `network.delay`"),
+            "{e}"
+        );
         // Either key order, and inside a paired axis.
         assert!(axes(&sweep(json!({"a": [1], "a.b": [2]})), "f").is_err());
         assert!(axes(&sweep(json!({"a.b+a": [[1, 2]]})), "f").is_err());
@@ -285,6 +289,12 @@ mod tests {
         let e = axes(&sweep(twice), "f").unwrap_err();
         assert_eq!(e.path, "sweep.p.2");
         // Plain string values equal to a label are not labels.
-        assert!(axes(&sweep(json!({"p": [{"$label": "x", "$value": 1}, "y"]})), "f").is_ok());
+        assert!(
+            axes(
+                &sweep(json!({"p": [{"$label": "x", "$value": 1}, "y"]})),
+                "f"
+            )
+            .is_ok()
+        );
     }
 }

@@ -241,8 +241,14 @@ fn cases() -> Vec<(Case, &'static str)> {
         ),
         // Issue 34 item 8: a wrong type inside a model is reported at its
         // field, not at the model.
-        (Set("network.delay.mu", json!("100ms")), "`network.delay.mu`"),
-        (Set("network.delay.model", json!(3)), "`network.delay.model`"),
+        (
+            Set("network.delay.mu", json!("100ms")),
+            "`network.delay.mu`",
+        ),
+        (
+            Set("network.delay.model", json!(3)),
+            "`network.delay.model`",
+        ),
         (Set("disturbance.sigma", json!("2%")), "`disturbance.sigma`"),
         // Issue 34 item 1: overlapping sweep paths would mislabel data.
         (
@@ -253,7 +259,10 @@ fn cases() -> Vec<(Case, &'static str)> {
             "`network.delay.sigma` lies inside `network.delay`",
         ),
         (
-            Set("sweep", json!({"network.delay": [{"model": "none"}], "network.delay.sigma": [0.1]})),
+            Set(
+                "sweep",
+                json!({"network.delay": [{"model": "none"}], "network.delay.sigma": [0.1]}),
+            ),
             "overlapping sweep paths",
         ),
         // Issue 34 items 8 and 9: a sweep typo says it is the sweep's, a
@@ -273,7 +282,10 @@ fn cases() -> Vec<(Case, &'static str)> {
             Text("{\"name\": \"x\", \"protocol\": {\"tf0\": 20, \"tf0\": 30}}"),
             "`protocol.tf0`: the key `tf0` appears twice",
         ),
-        (Flags(&["--set", "network.delay.muu=1"]), "nearest valid ones here: `mu`"),
+        (
+            Flags(&["--set", "network.delay.muu=1"]),
+            "nearest valid ones here: `mu`",
+        ),
         (Text("{\"name\": \"x\", "), "line 1"),
         (Text("[1, 2]"), "expected a JSON object"),
         (Flags(&["--threads", "0"]), "--threads"),
@@ -353,13 +365,22 @@ fn bad_inputs_exit_2_naming_the_path_and_write_nothing() {
 fn set_creates_the_objects_a_file_omits() {
     let printed = |set: &str| {
         let out = bin()
-            .args(["validate", "experiments/thesis-3.1.1.json", "--print", "--set", set])
+            .args([
+                "validate",
+                "experiments/thesis-3.1.1.json",
+                "--print",
+                "--set",
+                set,
+            ])
             .current_dir(root())
             .assert()
             .code(0);
         serde_json::from_slice::<Value>(&out.get_output().stdout).unwrap()
     };
-    assert_eq!(printed("actuation.u_max=1")["actuation"]["u_max"], json!(1.0));
+    assert_eq!(
+        printed("actuation.u_max=1")["actuation"]["u_max"],
+        json!(1.0)
+    );
     assert_eq!(
         printed("protocol.delayed.late=accept")["protocol"]["delayed"]["late"],
         json!("accept")
@@ -383,11 +404,7 @@ fn set_creates_the_objects_a_file_omits() {
     doc.as_object_mut().unwrap().remove("plot");
     let file = tmp.path().join("relay.json");
     std::fs::write(&file, doc.to_string()).unwrap();
-    let out = bin()
-        .args(["validate"])
-        .arg(&file)
-        .assert()
-        .code(0);
+    let out = bin().args(["validate"]).arg(&file).assert().code(0);
     let said = String::from_utf8_lossy(&out.get_output().stdout).to_string();
     assert!(said.contains("2 point(s)"), "{said}");
 }
@@ -516,11 +533,17 @@ fn run_validate_fuse_and_merge_succeed_on_good_input() {
     std::fs::write(&rounds, r#"{"topology": "central-unit", "h_max": 1, "initial_tf": 20, "rounds": [{"eta": [1, 2], "delay": [0.1]}]}"#).unwrap();
     let a = bin().arg("fuse").arg(&rounds).assert().code(2);
     let err = String::from_utf8_lossy(&a.get_output().stderr).to_string();
-    assert!(err.contains("`rounds.0`: `eta` has 2 values but `delay` is shaped for 1 agents"), "{err}");
+    assert!(
+        err.contains("`rounds.0`: `eta` has 2 values but `delay` is shaped for 1 agents"),
+        "{err}"
+    );
     std::fs::write(&rounds, r#"{"topology": "all-to-all", "h_max": 1, "initial_tf": 20, "rounds": [{"eta": [1, 2], "delay": [[0, 1], [1]]}]}"#).unwrap();
     let a = bin().arg("fuse").arg(&rounds).assert().code(2);
     let err = String::from_utf8_lossy(&a.get_output().stderr).to_string();
-    assert!(err.contains("`rounds.0.delay`: expected a 2×2 matrix"), "{err}");
+    assert!(
+        err.contains("`rounds.0.delay`: expected a 2×2 matrix"),
+        "{err}"
+    );
     // merge of a missing folder.
     bin()
         .args(["merge", "/nonexistent/dir", "--out"])

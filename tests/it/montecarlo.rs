@@ -239,9 +239,18 @@ fn outputs_have_the_contract_shapes() {
         "energy_total_p05",
         "energy_total_p50",
         "energy_total_p95",
+        "energy_total_std",
         "complete",
     ] {
         assert!(header.contains(&col), "summary.csv lacks {col}: {header:?}");
+    }
+    // Columns empty at every point are left out (issue 34 item 13): this
+    // all-to-all sweep has no central unit, no relaying, no formation.
+    for col in ["downlinks_stale_mean", "max_hops_p50", "min_separation_std"] {
+        assert!(!header.contains(&col), "summary.csv has the empty {col}");
+    }
+    for line in csv.lines().skip(1) {
+        assert_eq!(line.split(',').count(), header.len());
     }
     // Sweep figures.
     for f in [
