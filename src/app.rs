@@ -288,6 +288,70 @@ pub fn progress_bar(total: u64) -> indicatif::ProgressBar {
     bar
 }
 
+/// Warnings about a valid batch that probably does not do what its author
+/// meant, one line each (printed on stderr by both front ends): a
+/// communication graph in several pieces at t0, and actuator limits under
+/// which some agent has no feasible horizon up to t_max. Each is said once
+/// per batch, naming the first point where it holds.
+pub fn warnings(points: &[Point]) -> Vec<String> {
+    let label = |p: &Point| -> String {
+        if p.params.is_empty() {
+            String::new()
+        } else {
+            let shown: Vec<String> = p
+                .params
+                .iter()
+                .map(|(k, v)| crate::output::param_label(k, v))
+                .collect();
+            format!(" ({})", shown.join(", "))
+        }
+    };
+    let mut out = Vec::new();
+    let pieces: Vec<(usize, u64)> = points
+        .iter()
+        .enumerate()
+        .filter_map(|(k, p)| {
+            let sc = &p.scenario;
+            let g = sc.network.graph.as_ref()?;
+            (sc.network.topology == crate::topology::TopologyKind::Graph)
+                .then(|| g.components_at_t0(sc.agents()))
+                .flatten()
+                .filter(|c| *c > 1)
+                .map(|c| (k, c))
+        })
+        .collect();
+    if let Some(&(k, c)) = pieces.first() {
+        out.push(format!(
+            "warning: `network.graph`: the communication graph has {c} connected components at t0 at point {k}{} ({} of {} point(s) disconnected): agents in different components never hear of each other (metric graph_components)",
+            label(&points[k]),
+            pieces.len(),
+            points.len()
+        ));
+    }
+    let beyond: Vec<(usize, Vec<usize>)> = points
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            (
+                k,
+                crate::protocol::runner::agents_beyond_limits(&p.scenario),
+            )
+        })
+        .filter(|(_, a)| !a.is_empty())
+        .collect();
+    if let Some((k, agents)) = beyond.first() {
+        let list: Vec<String> = agents.iter().map(usize::to_string).collect();
+        out.push(format!(
+            "warning: `actuation.u_max`: at point {k}{} agent(s) {} cannot meet the goal by t_max within (1 − margin)·u_max even over the whole horizon ({} of {} point(s)); they arrive only if clipped replanning brings them in",
+            label(&points[*k]),
+            list.join(", "),
+            beyond.len(),
+            points.len()
+        ));
+    }
+    out
+}
+
 /// Progress as lines for a log without a terminal: [`ProgressLog::update`]
 /// gives a line when [`ProgressLog::EVERY`] has passed since the last one.
 pub struct ProgressLog {

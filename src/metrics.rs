@@ -160,7 +160,8 @@ run_metrics! {
     /// Forwards of relayed entries (SPEC §16; counted in messages_sent too;
     /// defined with relaying).
     messages_relayed: Option<u64>,
-    /// The largest hop count of an accepted entry (defined with relaying).
+    /// The largest hop count of an accepted entry (defined when `relay` is
+    /// configured; 0 when no entry was accepted, 1 with hops 0).
     max_hops: Option<u64>,
 }
 
@@ -224,7 +225,9 @@ impl RunMetrics {
         } else {
             None
         };
-        let relaying = sc.network.relay.is_some_and(|r| r.hops > 0);
+        // Defined whenever `relay` is configured, hops 0 included (then
+        // nothing is relayed and every accepted entry travelled one hop).
+        let relaying = sc.network.relay.is_some();
         let mut finite = true;
         let mut m = RunMetrics {
             success: false,

@@ -170,7 +170,7 @@ fn run(
         .and_then(|doc| app::prepare(doc, request).map_err(app_input))
         .map_err(|e| input_error(py, &e))?;
         let dir = Path::new(&out);
-        rendezvous::output::prepare_dir(dir, force)
+        rendezvous::output::prepare_dir(dir, force, "force=True")
             .map_err(|msg| input_error(py, &InputError::new(ARGUMENTS, "out", msg)))?;
         let bar = progress.then(|| app::progress_bar(app::total_runs(&inv)));
         let show = |done: u64| {

@@ -150,6 +150,8 @@ def test_out_keeps_the_folder_and_force_replaces_it(root, tmp_path):
     with pytest.raises(rendezvous.InputError) as e:
         rendezvous.run(path, runs=3, out=out)
     assert e.value.path == "out"
+    # The remedy in Python's words, not the command line's.
+    assert "force=True" in e.value.msg and "--force" not in e.value.msg
     rendezvous.run(path, runs=5, out=out, force=True)
     assert len(rendezvous.run(path, runs=5).runs) == 5
 

@@ -147,7 +147,7 @@ pub(crate) fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<ExitCod
         ))
         .into());
     }
-    output::prepare_dir(out, force).map_err(Usage)?;
+    output::prepare_dir(out, force, "--force").map_err(Usage)?;
     let mut aggs: Vec<PointAgg> = points.iter().map(|_| PointAgg::new()).collect();
     for (p, _, m) in &rows {
         aggs[*p].add(m);

@@ -15,6 +15,7 @@ use args::{Cli, Command};
 use clap::Parser;
 use rendezvous::app::{self, Patch};
 use rendezvous::experiment::{Document, InputError, parse_value};
+use rendezvous::plant::{AnyPlant, Plant};
 use std::path::Path;
 use std::process::ExitCode;
 
@@ -82,17 +83,34 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             let doc = load(&experiment, &set, None, None)?;
             let batch = doc.batch()?;
             let points = doc.points()?;
+            for w in app::warnings(&points) {
+                eprintln!("{w}");
+            }
             if print {
                 return print_out(&serde_json::to_string_pretty(&doc.resolved(&points)?)?);
             }
             let sc = &points[0].scenario;
+            let plant = match sc.order {
+                Some(n) => format!("chains of order n = {n}"),
+                None => {
+                    let mut kinds: Vec<String> = (0..sc.agents())
+                        .map(|i| match sc.plant(i) {
+                            AnyPlant::Chain(c) => format!("chain n = {}", c.chain().order()),
+                            AnyPlant::Lti(p) => {
+                                format!("LTI m = {}, k = {}", p.states(), p.inputs())
+                            }
+                        })
+                        .collect();
+                    kinds.dedup();
+                    kinds.join(" / ")
+                }
+            };
             print_out(&format!(
-                "{}: valid — {} point(s) × {} run(s), {} agent(s), n = {}, D = {}",
+                "{}: valid — {} point(s) × {} run(s), {} agent(s), {plant}, D = {}",
                 experiment.display(),
                 points.len(),
                 batch.runs,
                 sc.agents(),
-                sc.order.unwrap_or(0),
                 sc.axes()
             ))
         }

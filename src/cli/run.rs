@@ -62,13 +62,16 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
         trace_runs,
     };
     let inv = app::prepare(doc, request).map_err(app_error)?;
+    for w in app::warnings(&inv.points) {
+        eprintln!("{w}");
+    }
     // Every input check comes before the output folder exists (SPEC §10:
     // nothing written on invalid input).
     let dir = a
         .out
         .clone()
         .unwrap_or_else(|| Path::new("results").join(&inv.batch.name));
-    output::prepare_dir(&dir, a.force).map_err(Usage)?;
+    output::prepare_dir(&dir, a.force, "--force").map_err(Usage)?;
     run_batch(&inv, &dir)
 }
 

@@ -165,6 +165,11 @@ pub struct Msg {
     /// The origin's earliest feasible arrival L when it sent it (SPEC §14;
     /// −∞ without actuator limits).
     pub earliest: f64,
+    /// The delay the timeout saw (medium wait + drawn delay), kept only
+    /// for a receiver that learns its timeout from observed delays (0
+    /// otherwise, so that the sends of one payload still share a body):
+    /// arrival − send time would round below the drawn delay.
+    pub delay: f64,
 }
 
 impl Msg {
@@ -186,6 +191,7 @@ impl Msg {
             stamp: 0,
             value,
             earliest: f64::NEG_INFINITY,
+            delay: 0.0,
         }
     }
 }
@@ -223,6 +229,7 @@ pub struct MsgBody {
     stamp: u32,
     value: f64,
     earliest: f64,
+    delay: f64,
 }
 
 impl SameBits for MsgBody {
@@ -241,6 +248,7 @@ impl SameBits for MsgBody {
             & (self.rho.to_bits() == o.rho.to_bits())
             & (self.value.to_bits() == o.value.to_bits())
             & (self.earliest.to_bits() == o.earliest.to_bits())
+            & (self.delay.to_bits() == o.delay.to_bits())
     }
 }
 
@@ -268,6 +276,7 @@ impl Keyed for Msg {
             stamp: self.stamp,
             value: self.value,
             earliest: self.earliest,
+            delay: self.delay,
         }
     }
     #[inline]
@@ -285,6 +294,7 @@ impl Keyed for Msg {
             stamp: b.stamp,
             value: b.value,
             earliest: b.earliest,
+            delay: b.delay,
         }
     }
 }
@@ -324,6 +334,9 @@ pub struct Out {
     pub timeout: f64,
     /// Deliver late messages too (flagged `late`).
     pub keep_late: bool,
+    /// Carry the delay the timeout sees ([`Msg::delay`]): the receiver
+    /// learns its timeout from observed delays.
+    pub observe: bool,
     /// The sender's earliest feasible arrival L (SPEC §14; −∞: none).
     pub earliest: f64,
     /// The link's own loss probability p_link for this message (SPEC §16:
@@ -441,6 +454,7 @@ impl Net<'_> {
             earliest: out.earliest,
             origin,
             hops,
+            delay: if out.observe { spent + h } else { 0.0 },
             ..Msg::direct(Time(t.0 + h), sent_at, round, sender, to, out.value)
         });
     }

@@ -198,9 +198,11 @@ pub fn write_csv(
 }
 
 /// Prepares an output folder: creates it, or refuses an existing non-empty
-/// one unless `force`, in which case this tool's own outputs are removed
-/// first (nothing else in the folder is touched).
-pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), String> {
+/// one unless `force`, in which case this tool's own outputs (and the temp
+/// files a killed run of it left) are removed first (nothing else in the
+/// folder is touched). `force_is` is how the caller's front end says force
+/// (`--force`, `force=True`), for the refusal's message.
+pub fn prepare_dir(dir: &Path, force: bool, force_is: &str) -> Result<(), String> {
     if dir.exists() {
         if !dir.is_dir() {
             return Err(format!("{}: exists and is not a folder", dir.display()));
@@ -211,7 +213,7 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), String> {
             .is_some();
         if non_empty && !force {
             return Err(format!(
-                "{}: output folder exists and is not empty; pass --force to replace its results or choose another --out",
+                "{}: output folder exists and is not empty; pass {force_is} to replace its results or choose another output folder",
                 dir.display()
             ));
         }

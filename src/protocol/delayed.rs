@@ -258,6 +258,12 @@ impl Delayed {
         self.late_accept || self.adaptive.is_some()
     }
 
+    /// Whether receivers learn their timeout from observed delays (and so
+    /// need each message's drawn delay, [`crate::network::Msg::delay`]).
+    pub fn observes_delays(&self) -> bool {
+        self.adaptive.is_some()
+    }
+
     /// The entry a message's ETA gives (extrapolated to the commit instant
     /// of its round under age compensation: ETA + ρ·(t_k + d − t_send), and
     /// t_send = t_k for a message sent in its own round).
@@ -587,6 +593,7 @@ mod tests {
             stamp: 0,
             value,
             earliest: f64::NEG_INFINITY,
+            delay: at - sent_at,
         }
     }
 

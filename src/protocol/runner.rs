@@ -150,6 +150,25 @@ fn end_event<O: Observer>(
 /// Agent `i`'s goal at t_f: the target's position then plus the agent's
 /// formation offset (SPEC §15), and the target's velocity.
 #[inline]
+/// The agents for which no horizon up to t_max is feasible under the
+/// scenario's actuator limits from their initial state (the unconstrained
+/// plan over the whole horizon t_max − t0 already peaks above
+/// (1 − margin)·u_max): SPEC §14's T_feas is t_max − t0 for them, and only
+/// clipped replanning can still bring them in. Empty without limits.
+pub fn agents_beyond_limits(sc: &Scenario) -> Vec<usize> {
+    let Some(limits) = sc.limits else {
+        return Vec::new();
+    };
+    let span = sc.t_max - sc.clock.t0;
+    (0..sc.agents())
+        .filter(|&i| {
+            let x = sc.initial[i];
+            let peak = sc.plant(i).plan_peak(&x, &goal(sc, i, sc.t_max), span);
+            !(peak <= limits.bound())
+        })
+        .collect()
+}
+
 fn goal(sc: &Scenario, i: usize, tf: f64) -> Goal {
     let mut g = Goal {
         position: [0.0; MAX_AXES],

@@ -223,6 +223,7 @@ impl Topology for CentralUnit {
                     rho: self.rates.rate(i, eta),
                     timeout: self.inbox.timeout(),
                     keep_late,
+                    observe: policy.observes_delays(),
                     earliest: fleet.earliest(i, t),
                     link_loss: 0.0,
                 };
@@ -255,7 +256,7 @@ impl Topology for CentralUnit {
             (Node::Infra(_), Some(from)) => from,
         };
         let policy = self.setup.delayed;
-        self.inbox.observe(&policy, msg.time.0 - msg.sent_at.0);
+        self.inbox.observe(&policy, msg.delay);
         match self.inbox.receive(from, msg, &policy, net.counters()) {
             Receipt::Ignored | Receipt::Waiting => {}
             // A commit delay, or on-arrival decisions: decide now.

@@ -171,6 +171,16 @@ impl GraphSpec {
         held.into_iter().max().unwrap_or(1)
     }
 
+    /// Connected components at t0 of a graph fixed before the run (every
+    /// kind but Erdős–Rényi, drawn per run), edges taken both ways: what
+    /// the `graph_components` metric reports, known at validation.
+    pub fn components_at_t0(&self, n: usize) -> Option<u64> {
+        match self {
+            GraphSpec::ErdosRenyi { .. } => None,
+            _ => Some(components(n, &self.arcs(n))),
+        }
+    }
+
     /// Directed edges (sender, receiver), sorted and without duplicates.
     fn arcs(&self, n: usize) -> Vec<(usize, usize)> {
         let mut arcs = Vec::new();
@@ -229,6 +239,10 @@ pub struct Graph {
     dynamic: Option<f64>,
     /// Scratch: positions at the current round (dynamic graphs).
     positions: Vec<Vec<f64>>,
+    /// `relay` is configured with hops 0 on a static graph: nothing is
+    /// forwarded, and `max_hops` is 1 once an entry is accepted (every
+    /// entry has travelled one hop).
+    one_hop: bool,
 }
 
 /// Relaying (or dynamic-graph) state: each agent's held origins grow as
@@ -389,6 +403,7 @@ impl Graph {
             rho: msg.rho,
             timeout: net.h_max(),
             keep_late: false,
+            observe: false,
             earliest: msg.earliest,
             link_loss: 0.0,
         };
@@ -435,6 +450,15 @@ impl Topology for Graph {
             Some(GraphSpec::KNearest { k }) => {
                 if *k == 0 {
                     return Err(c.err("network.graph.k", "expected k ≥ 1"));
+                }
+                if *k >= agents {
+                    return Err(c.err(
+                        "network.graph.k",
+                        format!(
+                            "expected k < N = {agents} (an agent has N − 1 = {} others; k = N − 1 links every pair)",
+                            agents.saturating_sub(1)
+                        ),
+                    ));
                 }
                 Ok(())
             }
@@ -497,6 +521,7 @@ impl Topology for Graph {
             }),
             dynamic,
             positions: Vec::new(),
+            one_hop: model.relay.is_some() && relay_hops == 0 && dynamic.is_none(),
         }
     }
 
@@ -568,7 +593,9 @@ impl Topology for Graph {
             return self.relay_deliver(r, from, msg, fleet, net);
         }
         let slot = self.slot(r, from);
-        self.peers.deliver(r, slot, msg, fleet, net);
+        if self.peers.deliver(r, slot, msg, fleet, net) && self.one_hop {
+            net.counters().max_hops = 1;
+        }
     }
 
     #[inline]
@@ -795,6 +822,7 @@ mod tests {
                 stamp: 0,
                 value,
                 earliest: f64::NEG_INFINITY,
+                delay: 0.0,
             };
             // Agent 0 holds origin 2 from round 1 (sent at 4).
             let slot = g.slot(0, 2).unwrap();

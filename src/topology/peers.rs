@@ -146,6 +146,7 @@ impl Peers {
                 rho,
                 timeout: s.h_max,
                 keep_late,
+                observe: policy.observes_delays(),
                 earliest,
                 link_loss: 0.0,
             };
@@ -167,9 +168,9 @@ impl Peers {
         msg: &Msg,
         fleet: &mut F,
         net: &mut Net,
-    ) {
+    ) -> bool {
         let Some(inbox) = self.inboxes.get_mut(r) else {
-            return;
+            return false;
         };
         if self.thesis {
             // The hot path of large fleets: only timely messages arrive.
@@ -179,10 +180,11 @@ impl Peers {
                 inbox.table.set_floor(slot, msg.earliest);
                 let fused = inbox.table.set(slot, msg.value);
                 fleet.propose(r, fused, msg.time);
+                return true;
             }
-            return;
+            return false;
         }
-        self.deliver_variant(r, slot, msg, fleet, net);
+        self.deliver_variant(r, slot, msg, fleet, net)
     }
 
     /// Prefetches entry `slot` of receiver `r`'s table (a hint that a
@@ -208,18 +210,23 @@ impl Peers {
         msg: &Msg,
         fleet: &mut F,
         net: &mut Net,
-    ) {
+    ) -> bool {
         let policy = &self.setup.delayed;
         let inbox = &mut self.inboxes[r];
-        inbox.observe(policy, msg.time.0 - msg.sent_at.0);
+        inbox.observe(policy, msg.delay);
         let Some(slot) = slot else {
-            return;
+            return false;
         };
         if !fleet.listening(r, msg.time) {
-            return;
+            return false;
         }
-        if let Receipt::Apply(fused) = inbox.receive(slot, msg, policy, net.counters()) {
-            fleet.propose(r, fused, msg.time);
+        match inbox.receive(slot, msg, policy, net.counters()) {
+            Receipt::Apply(fused) => {
+                fleet.propose(r, fused, msg.time);
+                true
+            }
+            Receipt::Waiting => true,
+            Receipt::Ignored => false,
         }
     }
 
@@ -314,6 +321,7 @@ pub(crate) mod tests {
             stamp: 0,
             value: 12.0,
             earliest: f64::NEG_INFINITY,
+            delay: 3.0,
         };
         let mut fleet = Fake {
             frozen: vec![false, true],
@@ -366,6 +374,7 @@ pub(crate) mod tests {
             stamp: 0,
             value: 18.0,
             earliest: f64::NEG_INFINITY,
+            delay: 0.2,
         };
         peers.deliver(2, Some(0), &msg, &mut fleet, &mut net);
         assert!(fleet.proposed.is_empty(), "nothing applies on arrival");

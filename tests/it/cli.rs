@@ -286,6 +286,14 @@ fn cases() -> Vec<(Case, &'static str)> {
             Flags(&["--set", "network.delay.muu=1"]),
             "nearest valid ones here: `mu`",
         ),
+        // Issue 34 item 9: k-nearest needs k < N.
+        (
+            Set(
+                "network",
+                json!({"topology": "graph", "graph": {"kind": "k-nearest", "k": 3}}),
+            ),
+            "`network.graph.k`: expected k < N = 3",
+        ),
         (Text("{\"name\": \"x\", "), "line 1"),
         (Text("[1, 2]"), "expected a JSON object"),
         (Flags(&["--threads", "0"]), "--threads"),
@@ -407,6 +415,42 @@ fn set_creates_the_objects_a_file_omits() {
     let out = bin().args(["validate"]).arg(&file).assert().code(0);
     let said = String::from_utf8_lossy(&out.get_output().stdout).to_string();
     assert!(said.contains("2 point(s)"), "{said}");
+}
+
+/// A valid batch that probably does not do what was meant gets a warning
+/// on stderr, once per batch (issue 34 item 9); a plain one gets none.
+/// `validate` names the plant it validated (it said "n = 0" for LTI).
+#[test]
+fn disconnected_graphs_and_unreachable_limits_are_warned_about() {
+    let validate = |file: &str| {
+        let out = bin()
+            .args(["validate", file])
+            .current_dir(root())
+            .assert()
+            .code(0);
+        let o = out.get_output();
+        (
+            String::from_utf8_lossy(&o.stdout).to_string(),
+            String::from_utf8_lossy(&o.stderr).to_string(),
+        )
+    };
+    let (_, err) = validate("experiments/graph-geometric-range-sweep.json");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("12 connected components at t0 at point 0"),
+        "{err}"
+    );
+    let (_, err) = validate("experiments/thesis-3.1.1-actuation-sweep.json");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("`actuation.u_max`") && err.contains("agent(s) 2 "),
+        "{err}"
+    );
+    let (said, err) = validate("experiments/thesis-3.1.1.json");
+    assert_eq!(err, "");
+    assert!(said.contains("chains of order n = 3"), "{said}");
+    let (said, _) = validate("experiments/lti-quadrotor-moving-target.json");
+    assert!(said.contains("LTI m = 6, k = 2"), "{said}");
 }
 
 /// Tracing a large fleet is refused up front (it would record every agent

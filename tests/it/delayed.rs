@@ -139,6 +139,26 @@ fn an_adaptive_timeout_converges_to_a_constant_delay() {
     assert!(fixed.iter().all(|m| m.messages_delivered == 0));
 }
 
+/// The delay an adaptive timeout learns is the drawn one, not arrival −
+/// send time: with a constant 0.8 s, 2.8 − 2 rounds to 0.7999999999999998,
+/// and a timeout learnt from that (quantile 1) made every later message
+/// late (issue 34 item 12). Now only round 1's are.
+#[test]
+fn an_adaptive_timeout_learns_the_drawn_delay_exactly() {
+    assert!(2.8 - 2.0 < 0.8, "the rounding this test is about");
+    let p = [
+        ("network.delay", r#"{"model": "constant", "value": 0.8}"#),
+        (
+            "protocol.delayed",
+            r#"{"timeout": {"adaptive": {"quantile": 1, "window": 5, "cap": 1}}}"#,
+        ),
+    ];
+    for m in run(&point0(SWEEP332, &p), 20) {
+        assert_eq!(m.messages_late, 6, "{m:?}");
+        assert!(m.messages_delivered >= 6, "{m:?}");
+    }
+}
+
 /// A cap below the delay keeps the timeout there: every message late.
 #[test]
 fn an_adaptive_timeout_never_exceeds_its_cap() {

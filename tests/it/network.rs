@@ -980,3 +980,34 @@ fn fuse_replays_graphs() {
         "graph"
     );
 }
+
+/// `max_hops` and `messages_relayed` are defined whenever `relay` is
+/// configured: with hops 0 nothing is relayed and every accepted entry has
+/// travelled one hop, so max_hops is 1 (issue 34 item 12: it was empty).
+/// Without `relay` both stay undefined.
+#[test]
+fn relay_with_hops_0_defines_max_hops_as_one() {
+    let pts = points("experiments/graph-relay-ring-12.json", &[]);
+    assert_eq!(pts[0].params[0].1, json!(0), "point 0 is hops 0");
+    for m in run(&pts[0], 20) {
+        let v = m.values();
+        let at = |name: &str| {
+            let i = rendezvous::metrics::RunMetrics::NAMES
+                .iter()
+                .position(|n| *n == name)
+                .unwrap();
+            v[i]
+        };
+        assert_eq!(at("messages_relayed"), Some(0.0));
+        let accepted = m.messages_delivered > 0;
+        assert_eq!(at("max_hops"), Some(if accepted { 1.0 } else { 0.0 }));
+        assert!(accepted);
+    }
+    let none = points("experiments/graph-geometric-range-sweep.json", &[]);
+    let m = &run(&none[0], 1)[0];
+    let i = rendezvous::metrics::RunMetrics::NAMES
+        .iter()
+        .position(|n| *n == "max_hops")
+        .unwrap();
+    assert_eq!(m.values()[i], None);
+}

@@ -167,7 +167,7 @@ fn sigterm_abandons_a_long_run_and_leaves_complete_files() {
     std::fs::write(out.join("runs.csv.tmp-4242"), "half a file").unwrap();
     std::fs::write(out.join("notes.txt.tmp-1"), "not ours").unwrap();
     let exe = assert_cmd::cargo::cargo_bin("rendezvous");
-    let mut child = Command::new(exe)
+    let child = Command::new(exe)
         .current_dir(root())
         .args(["run", "experiments/scale-k-nearest-100000.json"])
         .args(["--runs", "5", "--threads", "1", "--force"])
