@@ -11,7 +11,9 @@ fn short(v: Option<f64>) -> String {
     }
 }
 
-/// The human-readable summary table.
+/// The human-readable summary table: times in s, the miss in length units
+/// L, energy in input²·s; `tf upd/run` is the mean over runs of the
+/// per-run total of t_f changes over agents (docs/reference/metrics.md).
 pub fn table(name: &str, reports: &[PointReport], batch: &BatchResult) -> String {
     let total: u64 = reports.iter().map(|r| r.runs).sum();
     let wall = batch.wall_s.max(1e-9);
@@ -33,17 +35,17 @@ pub fn table(name: &str, reports: &[PointReport], batch: &BatchResult) -> String
         }
     );
     s += &format!(
-        "{:<5} {:<28} {:>6} {:>9} {:>17} {:>10} {:>10} {:>10} {:>10} {:>8}\n",
+        "{:<5} {:<28} {:>6} {:>9} {:>17} {:>12} {:>14} {:>12} {:>10} {:>10}\n",
         "point",
         "params",
         "runs",
         "success",
         "95% CI",
-        "t_rv p50",
-        "spread p95",
-        "miss p95",
+        "t_rv p50 (s)",
+        "spread p95 (s)",
+        "miss p95 (L)",
         "energy p50",
-        "tf upd"
+        "tf upd/run"
     );
     for (i, r) in reports.iter().enumerate() {
         let params = if r.params.is_empty() {
@@ -60,7 +62,7 @@ pub fn table(name: &str, reports: &[PointReport], batch: &BatchResult) -> String
             None => "-".into(),
         };
         s += &format!(
-            "{:<5} {:<28} {:>6} {:>9} {:>17} {:>10} {:>10} {:>10} {:>10} {:>8}\n",
+            "{:<5} {:<28} {:>6} {:>9} {:>17} {:>12} {:>14} {:>12} {:>10} {:>10}\n",
             i,
             params,
             r.runs,
