@@ -171,13 +171,26 @@ impl GraphSpec {
         held.into_iter().max().unwrap_or(1)
     }
 
-    /// Connected components at t0 of a graph fixed before the run (every
-    /// kind but Erdős–Rényi, drawn per run), edges taken both ways: what
-    /// the `graph_components` metric reports, known at validation.
+    /// Connected components at t0 of a graph fixed before the run, edges
+    /// taken both ways: what the `graph_components` metric reports, known
+    /// at validation (k-nearest and geometric graphs are resolved into
+    /// edges there; `None` for Erdős–Rényi, drawn per run, and for an
+    /// unresolved k-nearest spec).
     pub fn components_at_t0(&self, n: usize) -> Option<u64> {
+        let pairs = |edges: &[[usize; 2]]| {
+            let arcs: Vec<(usize, usize)> = edges.iter().map(|&[i, j]| (i, j)).collect();
+            components(n, &arcs)
+        };
         match self {
-            GraphSpec::ErdosRenyi { .. } => None,
-            _ => Some(components(n, &self.arcs(n))),
+            GraphSpec::ErdosRenyi { .. } | GraphSpec::KNearest { .. } => None,
+            GraphSpec::Ring => Some(u64::from(n > 0)),
+            GraphSpec::Edges { edges, .. } => Some(pairs(edges)),
+            GraphSpec::Geometric {
+                initial,
+                dynamic: true,
+                ..
+            } => Some(pairs(initial)),
+            GraphSpec::Geometric { .. } => None,
         }
     }
 
@@ -687,6 +700,14 @@ mod tests {
         assert_eq!(components(3, &[]), 3);
         let ring = GraphSpec::Ring.arcs(7);
         assert_eq!(components(7, &ring), 1);
+        // The validation-time count agrees with the run's.
+        let spec = GraphSpec::Edges {
+            edges: vec![[0, 1], [3, 2]],
+            directed: true,
+        };
+        assert_eq!(spec.components_at_t0(5), Some(3));
+        assert_eq!(spec.components_at_t0(5), Some(components(5, &spec.arcs(5))));
+        assert_eq!(GraphSpec::Ring.components_at_t0(4), Some(1));
     }
 
     mod relaying {
