@@ -204,9 +204,14 @@ impl Chain {
         // powers do (powf dominated the profile, then the square root and
         // divisions on the critical path).
         let inv = 1.0 / t;
+        // inv^e for e < N, by the products `powi`'s square-and-multiply
+        // forms for these exponents (bit for bit: 1, a, a·a, a·(a·a)),
+        // without its library call (13 % of a limited run's profile).
+        let sq = inv * inv;
+        let pow = [1.0, inv, sq, inv * sq];
         let mut sd = [0.0; N]; // T^(1/2)·S⁻¹ d
         for i in 0..N {
-            sd[i] = (goal[i] - phi[i]) * inv.powi((N - i - 1) as i32);
+            sd[i] = (goal[i] - phi[i]) * pow[N - i - 1];
         }
         let mat_vec = |m: &[[f64; MAX_ORDER]; MAX_ORDER], v: &[f64; N]| -> [f64; N] {
             std::array::from_fn(|i| (0..N).map(|j| m[i][j] * v[j]).sum())
@@ -348,12 +353,17 @@ impl PeakBound {
     /// An upper bound of peak(T) for every T in [ta, tb], 0 < ta ≤ tb.
     pub fn over(&self, ta: f64, tb: f64) -> f64 {
         let n = self.n;
+        // T^p for p = −n…0 at index p + n, by repeated division-free
+        // products (a bound's rounding is covered by the scan's margin).
+        let (ia, ib) = (1.0 / ta, 1.0 / tb);
         let mut pa = [0.0; MAX_ORDER + 1];
         let mut pb = [0.0; MAX_ORDER + 1];
-        for (pi, (a, b)) in pa.iter_mut().zip(pb.iter_mut()).enumerate().take(n + 1) {
-            let p = pi as i32 - n as i32;
-            *a = ta.powi(p);
-            *b = tb.powi(p);
+        let (mut a, mut b) = (1.0, 1.0);
+        for pi in (0..=n).rev() {
+            pa[pi] = a;
+            pb[pi] = b;
+            a *= ia;
+            b *= ib;
         }
         let mut best: f64 = 0.0;
         for axis in &self.beta[..self.d] {

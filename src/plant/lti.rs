@@ -36,6 +36,7 @@ use crate::poly::Poly;
 use nalgebra::{DMatrix, SymmetricEigen};
 use std::cell::RefCell;
 use std::collections::HashMap;
+use std::hash::BuildHasherDefault;
 use std::rc::Rc;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -47,8 +48,14 @@ pub const SAMPLES: usize = 32;
 /// Smallest reciprocal condition number of the scaled Gramian accepted at
 /// validation (SPEC §13).
 pub const RCOND_MIN: f64 = 1e-12;
-/// Entries kept per thread in each cache before it is emptied.
-const CACHE_LIMIT: usize = 1024;
+/// Bytes a thread's cache of one kind may hold before it is emptied: the
+/// T_feas scan of actuator limits (SPEC §14) visits every horizon of its
+/// grid at every round, about 1 500 a round for the shipped LTI
+/// experiments, and the same horizons in every run of a scenario, so a
+/// cache that holds a whole run's horizons serves every later run.
+const CACHE_BYTES: usize = 96 << 20;
+/// Fewest entries kept, whatever their size.
+const CACHE_MIN: usize = 1024;
 
 /// An LTI agent's state.
 pub type LtiState = [f64; MAX_STATES];
@@ -218,17 +225,40 @@ struct Horizon {
 }
 
 /// A per-thread cache keyed by (plant id, bits of a time).
-type Cache<T> = RefCell<HashMap<(u64, u64), Rc<T>>>;
+type Cache<T> = RefCell<HashMap<(u64, u64), Rc<T>, BuildHasherDefault<KeyHasher>>>;
+
+/// The caches' hasher: their keys are two integers, and the default
+/// SipHash was a tenth of a limited run's profile (a scan looks up about
+/// 1 500 horizons a round). Nothing reaches an output through the maps'
+/// order.
+#[derive(Default)]
+struct KeyHasher(u64);
+
+impl std::hash::Hasher for KeyHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.write_u64(u64::from(*b));
+        }
+    }
+    fn write_u64(&mut self, x: u64) {
+        self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+}
 
 thread_local! {
-    static STEPS: Cache<Step> = RefCell::new(HashMap::new());
-    static FREE: Cache<Dense> = RefCell::new(HashMap::new());
-    static HORIZONS: Cache<Horizon> = RefCell::new(HashMap::new());
+    static STEPS: Cache<Step> = RefCell::new(HashMap::default());
+    static FREE: Cache<Dense> = RefCell::new(HashMap::default());
+    static HORIZONS: Cache<Horizon> = RefCell::new(HashMap::default());
+    static PEAKS: Cache<PeakRows> = RefCell::new(HashMap::default());
 }
 
 fn cached<T>(
     map: &'static std::thread::LocalKey<Cache<T>>,
     key: (u64, u64),
+    limit: usize,
     make: impl FnOnce() -> T,
 ) -> Rc<T> {
     if let Some(v) = map.with(|m| m.borrow().get(&key).cloned()) {
@@ -237,10 +267,18 @@ fn cached<T>(
     let v = Rc::new(make());
     map.with(|m| {
         let mut m = m.borrow_mut();
-        if m.len() >= CACHE_LIMIT {
-            m.clear();
+        if m.len() >= limit {
+            // Full: other plants' entries go first (an earlier scenario of
+            // this thread); a full cache of this plant keeps what it has —
+            // the horizons of the scan's grid, which recur in every run —
+            // rather than trade it for horizons that do not recur (the
+            // bisection's midpoints, state dependent). Emptying it instead
+            // recomputed every Gramian of every later run.
+            m.retain(|k, _| k.0 == key.0);
         }
-        m.insert(key, v.clone());
+        if m.len() < limit {
+            m.insert(key, v.clone());
+        }
     });
     v
 }
@@ -441,8 +479,16 @@ impl LtiPlant {
         sv.iter().filter(|s| **s > 1e-10 * max).count() == m
     }
 
+    /// Entries per cache: [`CACHE_BYTES`] over the largest entry (a step
+    /// with its peak rows), at least [`CACHE_MIN`].
+    fn cache_limit(&self) -> usize {
+        let (m, k) = (self.inner.m, self.inner.k);
+        let doubles = (k + 1) * m * m + k * m * POINTS;
+        (CACHE_BYTES / (8 * doubles + 256)).max(CACHE_MIN)
+    }
+
     fn horizon(&self, t: f64) -> Rc<Horizon> {
-        cached(&HORIZONS, (self.inner.id, t.to_bits()), || {
+        cached(&HORIZONS, (self.inner.id, t.to_bits()), self.cache_limit(), || {
             let (w, phi) = self.gramian_of(&self.inner.b, t);
             let m = w.order();
             let mut dinv = [0.0; MAX_STATES];
@@ -482,34 +528,48 @@ impl LtiPlant {
 
     /// The peak's sample rows of step `s` (see [`Step::peak`]).
     fn peak_rows<'s>(&self, s: &'s Step) -> &'s PeakRows {
-        s.peak.get_or_init(|| {
-            let p = &self.inner;
-            let (m, k) = (p.m, p.k);
-            // e^{Aᵀ(τ − s_j)} = E^{SAMPLES+1−j}, E = e^{Aᵀτ/(SAMPLES+1)}.
-            let e = expm(&(p.a.transpose() * (s.tau / (SAMPLES + 1) as f64)));
-            let bt = p.b.transpose();
-            let mut v = vec![[0.0; POINTS]; k * m];
-            let mut pow = DMatrix::identity(m, m);
-            for j in (0..POINTS).rev() {
-                let rows = &bt * &pow;
-                for c in 0..k {
-                    for i in 0..m {
-                        v[c * m + i][j] = rows[(c, i)];
-                    }
+        s.peak.get_or_init(|| self.make_peak_rows(s.tau))
+    }
+
+    /// The peak's sample rows over a segment of length τ (uncached).
+    fn make_peak_rows(&self, tau: f64) -> PeakRows {
+        let p = &self.inner;
+        let (m, k) = (p.m, p.k);
+        // e^{Aᵀ(τ − s_j)} = E^{SAMPLES+1−j}, E = e^{Aᵀτ/(SAMPLES+1)}.
+        let e = expm(&(p.a.transpose() * (tau / (SAMPLES + 1) as f64)));
+        let bt = p.b.transpose();
+        let mut v = vec![[0.0; POINTS]; k * m];
+        let mut pow = DMatrix::identity(m, m);
+        for j in (0..POINTS).rev() {
+            let rows = &bt * &pow;
+            for c in 0..k {
+                for i in 0..m {
+                    v[c * m + i][j] = rows[(c, i)];
                 }
-                pow = &e * pow;
             }
-            PeakRows { m, v }
+            pow = &e * pow;
+        }
+        PeakRows { m, v }
+    }
+
+    /// The peak's sample rows over a whole plan of horizon T, for the
+    /// T_feas scan: cached apart from [`Self::step`], whose per-column
+    /// Gramians (for the energy) the scan does not need.
+    fn plan_peak_rows(&self, horizon: f64) -> Rc<PeakRows> {
+        cached(&PEAKS, (self.inner.id, horizon.to_bits()), self.cache_limit(), || {
+            self.make_peak_rows(horizon)
         })
     }
 
     fn step(&self, tau: f64) -> Rc<Step> {
-        cached(&STEPS, (self.inner.id, tau.to_bits()), || self.make_step(tau))
+        cached(&STEPS, (self.inner.id, tau.to_bits()), self.cache_limit(), || {
+            self.make_step(tau)
+        })
     }
 
     /// e^{Aτ} (the free flow).
     fn free(&self, tau: f64) -> Rc<Dense> {
-        cached(&FREE, (self.inner.id, tau.to_bits()), || {
+        cached(&FREE, (self.inner.id, tau.to_bits()), self.cache_limit(), || {
             Dense::from(&expm(&(&self.inner.a * tau)))
         })
     }
@@ -798,12 +858,19 @@ impl Plant for LtiPlant {
         if u.failed {
             return f64::INFINITY;
         }
-        let mut s = Spend::default();
-        if !u.is_zero() {
-            let mu = self.mu_at(&u, horizon);
-            self.spend_with(&self.step(horizon), &u, &mu, &mut s);
+        if u.is_zero() {
+            return 0.0;
         }
-        s.peak
+        // The peak of spend_with, without its energy.
+        let mu = self.mu_at(&u, horizon);
+        let rows = self.plan_peak_rows(horizon);
+        let mut peak: f64 = 0.0;
+        for (c, fc) in u.f[..self.inner.k].iter().enumerate() {
+            for v in rows.input(c, &mu, *fc) {
+                peak = peak.max(v.abs());
+            }
+        }
+        peak
     }
     fn advance(
         &self,

@@ -145,7 +145,8 @@ fn an_adaptive_timeout_converges_to_a_constant_delay() {
 /// late (issue 34 item 12). Now only round 1's are.
 #[test]
 fn an_adaptive_timeout_learns_the_drawn_delay_exactly() {
-    assert!(2.8 - 2.0 < 0.8, "the rounding this test is about");
+    let (sent, delay) = (std::hint::black_box(2.0), 0.8);
+    assert!((sent + delay) - sent < delay, "the rounding this test is about");
     let p = [
         ("network.delay", r#"{"model": "constant", "value": 0.8}"#),
         (
