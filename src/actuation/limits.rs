@@ -16,10 +16,12 @@ use serde::{Deserialize, Serialize};
 #[serde(deny_unknown_fields)]
 pub struct ActuationCfg {
     /// The limit U > 0 of every input component (input units).
+    #[schemars(extend("exclusiveMinimum" = 0))]
     pub u_max: f64,
     /// The feasibility margin m, 0 ≤ m < 1: a horizon is feasible when the
     /// plan's peak stays within (1 − m)·U; default 0.05.
     #[serde(default = "default_margin")]
+    #[schemars(range(min = 0), extend("exclusiveMaximum" = 1))]
     pub margin: f64,
     /// Free text.
     #[serde(default, skip_serializing_if = "String::is_empty")]

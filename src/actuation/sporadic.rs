@@ -18,8 +18,10 @@ pub struct Sporadic {
     /// Occurrence probability per control instant, ∈ [0, 1]; default 0.1
     /// (the thesis's value).
     #[serde(default = "defaults::disturbance_probability")]
+    #[schemars(range(min = 0, max = 1))]
     pub probability: f64,
     /// Standard deviation σ of w, 0 ≤ σ ≤ 10 (thesis "±2 %" is 0.02).
+    #[schemars(range(min = 0))]
     pub sigma: f64,
     /// Free text.
     #[serde(default, skip_serializing_if = "String::is_empty")]

@@ -116,6 +116,7 @@ pub struct FusionCfg {
     pub fallback: Fallback,
     /// The consensus gain ε (rule `consensus` only; 0 < ε·deg < 1).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(extend("exclusiveMinimum" = 0))]
     pub epsilon: Option<f64>,
 }
 
@@ -129,16 +130,20 @@ pub struct ProtocolCfg {
     /// Initial agreed final time tf0 (s), > t0.
     pub tf0: f64,
     /// Control period Δu (s), > 0.
+    #[schemars(extend("exclusiveMinimum" = 0))]
     pub control_period: f64,
     /// Communication period Δc (s), an integer multiple of Δu; omit with
     /// topology `none`.
     #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0))]
     pub comm_period: Option<f64>,
     /// Minimum replanning horizon T_min (s), default Δu/2.
     #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0))]
     pub t_min: Option<f64>,
     /// Freeze horizon T_freeze (s), default T_min.
     #[serde(default)]
+    #[schemars(range(min = 0))]
     pub t_freeze: Option<f64>,
     /// Horizon limit t_max (s), default t0 + 3(tf0 − t0).
     #[serde(default)]
@@ -208,13 +213,16 @@ pub struct FleetCfg {
 pub struct SuccessCfg {
     /// Largest arrival spread (s), default 0.05.
     #[serde(default = "defaults::max_spread")]
+    #[schemars(range(min = 0))]
     pub max_spread: f64,
     /// Largest miss distance (length units), default 0.1.
     #[serde(default = "defaults::max_miss")]
+    #[schemars(range(min = 0))]
     pub max_miss: f64,
     /// Smallest allowed distance between two agents (length units,
     /// SPEC §15); a run whose min_separation falls below it fails.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(range(min = 0))]
     pub min_separation: Option<f64>,
 }
 
@@ -234,6 +242,7 @@ impl Default for SuccessCfg {
 pub struct TraceCfg {
     /// Uniform sampling step (s), default Δu/4.
     #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0))]
     pub dt: Option<f64>,
 }
 

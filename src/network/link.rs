@@ -16,6 +16,7 @@ pub struct LinkModel {
     /// A message between agents farther apart than this (length units) is
     /// lost.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(extend("exclusiveMinimum" = 0))]
     pub range: Option<f64>,
     /// Loss growing with distance (logistic).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -29,6 +30,7 @@ pub struct DistanceLoss {
     /// The distance at which half the messages are lost.
     pub d50: f64,
     /// How fast the loss rises around d50 (length units, > 0).
+    #[schemars(extend("exclusiveMinimum" = 0))]
     pub width: f64,
 }
 

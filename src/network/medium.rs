@@ -25,11 +25,13 @@ pub enum Medium {
     Shared {
         /// Messages per second R > 0; each occupies the channel 1/R s,
         /// lost or not.
+        #[schemars(extend("exclusiveMinimum" = 0))]
         rate: f64,
     },
     /// Time-division multiple access.
     Tdma {
         /// Slot length s > 0 (N·s ≤ Δc).
+        #[schemars(extend("exclusiveMinimum" = 0))]
         slot: f64,
     },
 }

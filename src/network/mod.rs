@@ -48,6 +48,7 @@ pub struct NetworkModel {
     pub loss: LossModel,
     /// Timeout h_max (s), 0 < h_max ≤ Δc; default Δc.
     #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0))]
     pub h_max: Option<f64>,
     /// Central unit only: decision mode, default `on-arrival`.
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -58,6 +58,7 @@ pub enum CommitCfg {
 #[serde(deny_unknown_fields)]
 pub struct CommitDelay {
     /// The commit delay d (s), 0 < d < Δc.
+    #[schemars(extend("exclusiveMinimum" = 0))]
     pub delay: f64,
 }
 
@@ -136,12 +137,15 @@ pub enum TimeoutCfg {
 #[serde(deny_unknown_fields)]
 pub struct AdaptiveCfg {
     /// Quantile q in (0, 1] of the observed delays (linear interpolation).
+    #[schemars(range(max = 1), extend("exclusiveMinimum" = 0))]
     pub quantile: f64,
     /// Number W ≥ 1 of the most recent delays used.
+    #[schemars(range(min = 1))]
     pub window: usize,
     /// Upper bound b ≥ h_max (s); the timeout never exceeds min(b, Δc).
     /// Default Δc.
     #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0))]
     pub cap: Option<f64>,
 }
 

@@ -44,11 +44,13 @@ pub enum GraphSpec {
     /// K nearest.
     KNearest {
         /// K ≥ 1.
+        #[schemars(range(min = 1))]
         k: usize,
     },
     /// An edge when two agents' initial distance is at most `range`.
     Geometric {
         /// The range r > 0 (length units).
+        #[schemars(extend("exclusiveMinimum" = 0))]
         range: f64,
         /// Re-evaluate from the current positions at every round (fleets
         /// up to [`MAX_DYNAMIC_AGENTS`]).
@@ -65,6 +67,7 @@ pub enum GraphSpec {
     /// undirected edge when it is below p.
     ErdosRenyi {
         /// Edge probability p ∈ [0, 1].
+        #[schemars(range(min = 0, max = 1))]
         p: f64,
     },
     /// An explicit edge list.

@@ -146,7 +146,10 @@ fn an_adaptive_timeout_converges_to_a_constant_delay() {
 #[test]
 fn an_adaptive_timeout_learns_the_drawn_delay_exactly() {
     let (sent, delay) = (std::hint::black_box(2.0), 0.8);
-    assert!((sent + delay) - sent < delay, "the rounding this test is about");
+    assert!(
+        (sent + delay) - sent < delay,
+        "the rounding this test is about"
+    );
     let p = [
         ("network.delay", r#"{"model": "constant", "value": 0.8}"#),
         (

@@ -476,8 +476,8 @@ fn k_nearest_and_geometric_graphs_are_built_from_initial_positions() {
     );
     let ra = run(&a2a[0], 40);
     for graph in [
+        // k = N − 1 links every pair (k ≥ N is refused).
         r#"{"kind": "k-nearest", "k": 2}"#,
-        r#"{"kind": "k-nearest", "k": 50}"#,
         r#"{"kind": "geometric", "range": 1000}"#,
     ] {
         let g = points(
@@ -810,9 +810,13 @@ fn relaying_end_to_end() {
     let ring = "experiments/graph-relay-ring-12.json";
     let p = points(ring, &[]);
     let plain = points(ring, &[("network.relay", "null")]);
+    // With relay configured at hops 0 the two relay metrics are defined
+    // (nothing relayed, every accepted entry one hop); without relay they
+    // are not: everything else is equal.
     let strip = |mut m: Vec<rendezvous::metrics::RunMetrics>| {
         for m in &mut m {
-            assert_eq!((m.messages_relayed, m.max_hops), (None, None));
+            assert_eq!((m.messages_relayed, m.max_hops), (Some(0), Some(1)));
+            (m.messages_relayed, m.max_hops) = (None, None);
         }
         m
     };

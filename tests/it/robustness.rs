@@ -203,9 +203,12 @@ fn sigterm_abandons_a_long_run_and_leaves_complete_files() {
     assert_eq!(p["success_rate"], Value::Null);
     assert_eq!(p["success_ci95"], Value::Null);
     assert_eq!(p["metrics"]["rendezvous_time"]["mean"], Value::Null);
+    // summary.csv: no run anywhere, so the success columns are empty at
+    // every point and left out; the row says it holds 0 runs.
     let csv = std::fs::read_to_string(out.join("summary.csv")).unwrap();
-    let row: Vec<&str> = csv.lines().nth(1).unwrap().split(',').collect();
-    assert_eq!(&row[1..5], ["0", "", "", ""], "{csv}");
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("point,runs,complete"), "{csv}");
+    assert_eq!(lines.next(), Some("0,0,false"), "{csv}");
     let table = String::from_utf8_lossy(&result.stdout).to_string();
     assert!(
         !table.contains("0.0000"),

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 #[serde(deny_unknown_fields)]
 pub struct Constant {
     /// Delay (s), 0 ≤ value ≤ 1e9.
+    #[schemars(range(min = 0, max = 1e9))]
     pub value: f64,
 }
 

@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 #[serde(deny_unknown_fields)]
 pub struct Exponential {
     /// Mean (s), 0 < mean ≤ 1e9.
+    #[schemars(range(max = 1e9), extend("exclusiveMinimum" = 0))]
     pub mean: f64,
 }
 

@@ -13,8 +13,10 @@ use serde::{Deserialize, Serialize};
 pub struct FoldedNormal {
     /// Offset μ (s), default 0, |μ| ≤ 1e9.
     #[serde(default)]
+    #[schemars(range(min = -1e9, max = 1e9))]
     pub mu: f64,
     /// Scale σ (s), 0 ≤ σ ≤ 1e9.
+    #[schemars(range(min = 0, max = 1e9))]
     pub sigma: f64,
 }
 

@@ -14,6 +14,7 @@ pub struct Lognormal {
     /// μ (log-seconds), |μ| ≤ 50.
     pub mu: f64,
     /// σ (log-seconds), 0 ≤ σ ≤ 10.
+    #[schemars(range(min = 0))]
     pub sigma: f64,
 }
 

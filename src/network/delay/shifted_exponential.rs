@@ -14,8 +14,10 @@ use serde::{Deserialize, Serialize};
 #[serde(deny_unknown_fields)]
 pub struct ShiftedExponential {
     /// Fixed part (s), 0 ≤ offset ≤ 1e9.
+    #[schemars(range(min = 0))]
     pub offset: f64,
     /// Mean of the exponential part (s), 0 < mean ≤ 1e9.
+    #[schemars(extend("exclusiveMinimum" = 0))]
     pub mean: f64,
 }
 

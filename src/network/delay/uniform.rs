@@ -12,8 +12,10 @@ use serde::{Deserialize, Serialize};
 #[serde(deny_unknown_fields)]
 pub struct Uniform {
     /// Lower end (s), ≥ 0.
+    #[schemars(range(min = 0))]
     pub low: f64,
     /// Upper end (s), ≥ low, ≤ 1e9.
+    #[schemars(range(min = 0))]
     pub high: f64,
 }
 

@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 pub struct Bernoulli {
     /// Loss probability ∈ [0, 1], default 0.
     #[serde(default)]
+    #[schemars(range(min = 0, max = 1))]
     pub p: f64,
 }
 

@@ -17,14 +17,18 @@ use serde::{Deserialize, Serialize};
 #[serde(deny_unknown_fields)]
 pub struct GilbertElliott {
     /// P(good → bad) per message, ∈ [0, 1].
+    #[schemars(range(min = 0, max = 1))]
     pub p_good_bad: f64,
     /// P(bad → good) per message, ∈ [0, 1].
+    #[schemars(range(min = 0, max = 1))]
     pub p_bad_good: f64,
     /// Loss probability in the good state ∈ [0, 1], default 0.
     #[serde(default)]
+    #[schemars(range(min = 0, max = 1))]
     pub loss_good: f64,
     /// Loss probability in the bad state ∈ [0, 1], default 1.
     #[serde(default = "defaults::loss_bad")]
+    #[schemars(range(min = 0, max = 1))]
     pub loss_bad: f64,
     /// Per-link state of the current run (true: bad).
     #[serde(skip)]
