@@ -117,7 +117,8 @@ fn the_schema_carries_the_ranges_the_loader_checks() {
     use rendezvous::experiment::{Document, parse_value};
     let schema = generated();
     // (setup patches, path, refused value, accepted value)
-    let cases: &[(&[(&str, &str)], &str, f64, f64)] = &[
+    type Case<'a> = (&'a [(&'a str, &'a str)], &'a str, f64, f64);
+    let cases: &[Case] = &[
         (&[], "protocol.control_period", 0.0, 0.4),
         (&[], "protocol.t_min", 0.0, 0.1),
         (&[], "protocol.t_freeze", -0.1, 0.0),
