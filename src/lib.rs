@@ -12,7 +12,9 @@
 //! [`kernel`] queue) driving agents — their [`plant`], [`actuation`] and
 //! [`estimate`] — and the [`network`] through a [`topology`] → [`metrics`]
 //! → [`batch`] (Monte Carlo, sweeps, shards) → [`output`] (files, figures).
-//! [`observe`] hooks into a run without changing it (traces).
+//! [`observe`] hooks into a run without changing it (traces). [`input`]
+//! (input errors and the checks models validate their parameters with) is
+//! the ground floor every layer may import.
 //!
 //! Every pluggable family is a trait with one file per model and one line in
 //! its registry: plants ([`plant`]), disturbances ([`actuation`]),
@@ -45,6 +47,7 @@ pub mod app;
 pub mod batch;
 pub mod estimate;
 pub mod experiment;
+pub mod input;
 pub mod kernel;
 pub mod metrics;
 pub mod network;

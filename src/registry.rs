@@ -79,7 +79,7 @@ pub(crate) const MARK: char = '\u{1}';
 /// [`split_path`] to take out.
 pub(crate) fn params<T: DeserializeOwned>(rest: Value) -> Result<T, String> {
     serde_path_to_error::deserialize::<_, T>(rest).map_err(|e| {
-        let mut path = crate::experiment::dotted(e.path());
+        let mut path = crate::input::dotted(e.path());
         let (inner, msg) = split_path(&e.inner().to_string());
         if !inner.is_empty() {
             path = if path.is_empty() {

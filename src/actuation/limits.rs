@@ -7,8 +7,8 @@
 //! and its earliest arrival L = t + T_feas travels with its messages so
 //! that every fusion waits for the slowest feasible member.
 
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::Check;
+use crate::input::InputError;
 use serde::{Deserialize, Serialize};
 
 /// `actuation` as written.

@@ -11,8 +11,8 @@
 //!
 //! A model implements [`Disturb`] and is one line in [`Disturbance`].
 
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::Check;
+use crate::input::InputError;
 use crate::registry::tagged_models;
 use crate::rng::Stream;
 

@@ -1,8 +1,8 @@
 //! `none`: the applied input is the nominal one.
 
 use super::Disturb;
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::InputError;
+use crate::input::Check;
 use crate::rng::Stream;
 use serde::{Deserialize, Serialize};
 

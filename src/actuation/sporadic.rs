@@ -3,9 +3,8 @@
 //! does, w ~ N(0, σ²) independently per input component; otherwise w = 0.
 
 use super::Disturb;
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
-use crate::experiment::defaults;
+use crate::input::InputError;
+use crate::input::Check;
 use crate::rng::Stream;
 use rand::RngExt;
 use rand_distr::{Distribution, StandardNormal};
@@ -17,7 +16,7 @@ use serde::{Deserialize, Serialize};
 pub struct Sporadic {
     /// Occurrence probability per control instant, ∈ [0, 1]; default 0.1
     /// (the thesis's value).
-    #[serde(default = "defaults::disturbance_probability")]
+    #[serde(default = "default_probability")]
     #[schemars(range(min = 0, max = 1))]
     pub probability: f64,
     /// Standard deviation σ of w, 0 ≤ σ ≤ 10 (thesis "±2 %" is 0.02).
@@ -54,4 +53,10 @@ impl Disturb for Sporadic {
         }
         Ok(())
     }
+}
+
+/// The occurrence probability per control instant when the file gives
+/// none: the thesis's 0.1.
+fn default_probability() -> f64 {
+    0.1
 }

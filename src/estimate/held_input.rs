@@ -13,8 +13,8 @@
 
 use super::root_rule::RootRule;
 use super::{AgentView, Estimate, Setup};
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::InputError;
+use crate::input::Check;
 use crate::plant::{AnySignal, MAX_AXES, Plant};
 
 /// The held-input estimator.

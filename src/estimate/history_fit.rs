@@ -9,8 +9,8 @@
 
 use super::root_rule::RootRule;
 use super::{AgentView, Estimate, Setup};
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::InputError;
+use crate::input::Check;
 use crate::plant::{MAX_AXES, Plant};
 use crate::poly::Poly;
 

@@ -13,8 +13,8 @@
 
 pub mod root_rule;
 
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::Check;
+use crate::input::InputError;
 use crate::plant::{AnyPlant, AnySignal, AnyState, MAX_AXES};
 use serde::{Deserialize, Serialize};
 

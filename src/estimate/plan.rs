@@ -2,8 +2,8 @@
 //! control group).
 
 use super::{AgentView, Estimate, Setup};
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::InputError;
+use crate::input::Check;
 
 /// The plan estimator.
 #[derive(Clone, Debug)]

@@ -1,6 +1,7 @@
-//! Every default of the input contract, in one place. Serde attributes and
-//! validation both read them from here, and `validate --print` shows the
-//! values they produce.
+//! The defaults of the experiment's own settings (batch, protocol timing,
+//! success, trace), in one place; serde attributes and validation both read
+//! them from here, and `validate --print` shows the values they produce. A
+//! model's defaults live in the model's own file.
 
 /// Runs per point.
 pub fn runs() -> u64 {
@@ -13,14 +14,6 @@ pub fn max_spread() -> f64 {
 /// Success: largest miss distance (length units), SPEC §9.
 pub fn max_miss() -> f64 {
     0.1
-}
-/// Sporadic disturbance: occurrence probability per control instant (thesis).
-pub fn disturbance_probability() -> f64 {
-    0.1
-}
-/// Gilbert–Elliott: loss probability in the bad state.
-pub fn loss_bad() -> f64 {
-    1.0
 }
 /// T_min (s) = Δu/2.
 pub fn t_min(control_period: f64) -> f64 {

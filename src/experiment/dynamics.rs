@@ -1,9 +1,9 @@
 //! Dynamics models into plants (SPEC §2, §13): each plant model's own
 //! rules, and the agents' initial states.
 
-use super::InputError;
-use super::check::Check;
 use super::model::{AgentInit, DynamicsModel, PlantKind};
+use crate::input::Check;
+use crate::input::InputError;
 use crate::plant::chain::{ChainPlant, MAX_ORDER};
 use crate::plant::lti::{LtiPlant, MAX_STATES, RCOND_MIN};
 use crate::plant::{AnyPlant, AnyState, MAX_AXES, MAX_INPUTS, Plant};

@@ -18,19 +18,22 @@
 //! * [`builder`] — a [`Scenario`] from Rust, without JSON.
 
 pub mod builder;
-pub mod check;
 pub mod defaults;
 mod duplicates;
 mod dynamics;
-mod error;
 pub mod model;
 pub mod scenario;
 pub mod schema;
 pub mod sweep;
 pub mod validate;
 
+pub use crate::input::{InputError, dotted};
 pub use builder::ScenarioBuilder;
-pub use error::InputError;
+/// The validation context models validate themselves with (it lives at
+/// the ground floor, [`crate::input`]).
+pub mod check {
+    pub use crate::input::Check;
+}
 pub use model::ExperimentDoc;
 pub use scenario::{Batch, Scenario};
 
@@ -243,6 +246,12 @@ impl Document {
 
     /// The file a JSON path's value came from, for error messages.
     pub fn file_of(&self, path: &str) -> String {
+        crate::input::Provenance::file_of(self, path)
+    }
+}
+
+impl crate::input::Provenance for Document {
+    fn file_of(&self, path: &str) -> String {
         // A value set by a patch is the patch's fault, not the file's.
         let under = |p: &str| path == p || path.starts_with(&format!("{p}."));
         if let Some((_, origin)) = self.patched.iter().rev().find(|(p, _)| under(p)) {
@@ -256,7 +265,9 @@ impl Document {
             .map(|(_, f)| format!("{f} (included by {})", self.file))
             .unwrap_or_else(|| self.file.clone())
     }
+}
 
+impl Document {
     /// Sets the value at a dotted path. The path must be one the JSON
     /// Schema has (otherwise the error names the nearest valid fields);
     /// objects along it that the document omits (or sets to null) are
@@ -487,21 +498,6 @@ impl Document {
         }
         Ok(out)
     }
-}
-
-/// A deserialisation path in the dotted form `--set` uses (`agents.0.position`).
-pub fn dotted(path: &serde_path_to_error::Path) -> String {
-    use serde_path_to_error::Segment;
-    let parts: Vec<String> = path
-        .iter()
-        .map(|s| match s {
-            Segment::Seq { index } => index.to_string(),
-            Segment::Map { key } => key.clone(),
-            Segment::Enum { variant } => variant.clone(),
-            Segment::Unknown => "?".into(),
-        })
-        .collect();
-    parts.join(".")
 }
 
 /// Parses a `--set` value: JSON if it parses, else a string.

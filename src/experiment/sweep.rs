@@ -11,7 +11,7 @@
 //!   parameter is then the label, and `$value` is what is patched in.
 //! * `runs`, `seed` and `name` are batch settings and cannot be swept.
 
-use super::InputError;
+use crate::input::InputError;
 use serde_json::Value;
 
 /// Largest number of sweep points.

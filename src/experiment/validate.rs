@@ -3,13 +3,13 @@
 //! (`validate` of the delay, loss, disturbance, topology and estimator
 //! traits), called from here with the model's JSON path.
 
-use super::check::Check;
 use super::dynamics::{self, Horizons};
 use super::model::{ExperimentDoc, FusionCfg};
 use super::scenario::{Batch, Scenario};
 use super::{Document, InputError, defaults};
 use crate::actuation::limits::Limits;
 use crate::estimate::Setup;
+use crate::input::Check;
 use crate::network::NetworkModel;
 use crate::network::delay::LinkShape;
 use crate::network::fusion::Rule;

@@ -5,8 +5,8 @@
 //! decides (see [`crate::network::loss::LossModel::lost`]), so the streams
 //! of every link stay aligned whatever the link settings.
 
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::Check;
+use crate::input::InputError;
 use serde::{Deserialize, Serialize};
 
 /// The `link` of a network model.

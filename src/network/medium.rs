@@ -10,8 +10,8 @@
 //! The wait is part of the delay the timeout sees. Only counted sends use
 //! the medium (a central unit's downlinks do not).
 
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::Check;
+use crate::input::InputError;
 use serde::{Deserialize, Serialize};
 
 /// The `medium` of a network model.

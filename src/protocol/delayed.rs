@@ -11,8 +11,8 @@
 //! has observed. The topologies call it at rounds, arrivals and their
 //! commit or timeout timers, so each variant is written once.
 
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::Check;
+use crate::input::InputError;
 use crate::network::fusion::{Fallback, Rule, Table};
 use crate::network::{Counters, Msg};
 use serde::{Deserialize, Serialize};

@@ -9,7 +9,7 @@
 //! agent uses after each round. Agents never freeze or clamp here.
 
 use super::{NetEvent, NetState, network_event};
-use crate::experiment::InputError;
+use crate::input::InputError;
 use crate::kernel::{Queue, Slot};
 use crate::network::NetworkModel;
 use crate::network::delay::trace::Trace;
@@ -116,11 +116,7 @@ pub fn read(path: &std::path::Path) -> Result<FuseInput, InputError> {
 pub fn parse(text: &str, file: &str) -> Result<FuseInput, InputError> {
     let de = &mut serde_json::Deserializer::from_str(text);
     let input: FuseInput = serde_path_to_error::deserialize(de).map_err(|e| {
-        InputError::new(
-            file,
-            crate::experiment::dotted(e.path()),
-            e.inner().to_string(),
-        )
+        InputError::new(file, crate::input::dotted(e.path()), e.inner().to_string())
     })?;
     let err = |p: String, m: String| InputError::new(file, p, m);
     if input.topology == TopologyKind::None {

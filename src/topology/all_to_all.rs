@@ -4,8 +4,8 @@
 
 use super::peers::{Peers, Sends};
 use super::{Fleet, Setup, Topology, reject_foreign_settings};
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::InputError;
+use crate::input::Check;
 use crate::network::fusion::Table;
 use crate::network::{Msg, Net, NetworkModel, NodeId, Out};
 use crate::time::Time;

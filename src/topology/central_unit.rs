@@ -12,8 +12,8 @@
 //! downlink's delay (`downlinks_lost`).
 
 use super::{Fleet, Setup, Topology, reject_foreign_settings};
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::InputError;
+use crate::input::Check;
 use crate::network::delay::{DelayModel, Link, LinkShape};
 use crate::network::loss::LossModel;
 use crate::network::{Msg, Net, NetworkModel, Node, NodeId, Out};

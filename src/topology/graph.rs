@@ -24,8 +24,8 @@
 use super::neighbours::CellGrid;
 use super::peers::{Peers, Sends};
 use super::{Fleet, Setup, Topology, reject_foreign_settings};
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::InputError;
+use crate::input::Check;
 use crate::network::fusion::Table;
 use crate::network::{Msg, Net, NetworkModel, NodeId};
 use crate::rng::{Purpose, Stream, stream};

@@ -17,8 +17,8 @@
 //! A new topology (ring, k-nearest, random graph) is one new file plus one
 //! line in the `topologies!` list below.
 
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::Check;
+use crate::input::InputError;
 use crate::network::fusion::{Fallback, Rule};
 use crate::network::{Msg, Net, NetworkModel};
 use crate::plant::MAX_AXES;

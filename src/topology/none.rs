@@ -2,8 +2,8 @@
 //! (the thesis's §2.2 case); there are no rounds and no messages.
 
 use super::{Fleet, Setup, Topology, reject_foreign_settings};
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::InputError;
+use crate::input::Check;
 use crate::network::{Msg, Net, NetworkModel};
 use crate::time::Time;
 

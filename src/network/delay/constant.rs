@@ -1,8 +1,8 @@
 //! `constant`: h = `value`.
 
 use super::{Delay, Link, LinkShape, at_most_1e9};
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::InputError;
+use crate::input::Check;
 use crate::rng::Stream;
 use serde::{Deserialize, Serialize};
 

@@ -1,8 +1,8 @@
 //! `exponential`: h ~ Exp with mean `mean`.
 
 use super::{Delay, Link, LinkShape};
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::InputError;
+use crate::input::Check;
 use crate::rng::Stream;
 use rand_distr::{Distribution, Exp1};
 use serde::{Deserialize, Serialize};

@@ -1,8 +1,8 @@
 //! `folded-normal` (thesis eq. 3.4 and 3.11): h = |μ + σZ|, Z ~ N(0, 1).
 
 use super::{Delay, Link, LinkShape, at_most_1e9, erf};
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::InputError;
+use crate::input::Check;
 use crate::rng::Stream;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};

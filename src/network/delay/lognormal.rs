@@ -1,8 +1,8 @@
 //! `lognormal`: h = exp(μ + σZ), Z ~ N(0, 1).
 
 use super::{Delay, Link, LinkShape};
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::InputError;
+use crate::input::Check;
 use crate::rng::Stream;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};

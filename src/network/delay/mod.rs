@@ -14,8 +14,8 @@
 
 pub use trace::TraceRound;
 
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::Check;
+use crate::input::InputError;
 use crate::registry::tagged_models;
 use crate::rng::Stream;
 

@@ -1,8 +1,8 @@
 //! `none`: h = 0.
 
 use super::{Delay, Link, LinkShape};
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::InputError;
+use crate::input::Check;
 use crate::rng::Stream;
 use serde::{Deserialize, Serialize};
 

@@ -3,8 +3,8 @@
 //! first model of measured network latencies.
 
 use super::{Delay, Link, LinkShape, at_most_1e9};
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::InputError;
+use crate::input::Check;
 use crate::rng::Stream;
 use rand_distr::{Distribution, Exp1};
 use serde::{Deserialize, Serialize};

@@ -3,8 +3,8 @@
 //! run has more rounds than the trace; `null` is a lost message.
 
 use super::{Delay, Link, LinkShape};
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::InputError;
+use crate::input::Check;
 use crate::rng::Stream;
 use serde::{Deserialize, Serialize};
 

@@ -1,8 +1,8 @@
 //! `bernoulli`: each message is lost independently with probability `p`.
 
 use super::Loss;
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::InputError;
+use crate::input::Check;
 use crate::rng::Stream;
 use serde::{Deserialize, Serialize};
 

@@ -5,9 +5,8 @@
 //! with the state's probability (a second draw).
 
 use super::Loss;
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
-use crate::experiment::defaults;
+use crate::input::InputError;
+use crate::input::Check;
 use crate::rng::Stream;
 use rand::RngExt;
 use serde::{Deserialize, Serialize};
@@ -27,7 +26,7 @@ pub struct GilbertElliott {
     #[schemars(range(min = 0, max = 1))]
     pub loss_good: f64,
     /// Loss probability in the bad state ∈ [0, 1], default 1.
-    #[serde(default = "defaults::loss_bad")]
+    #[serde(default = "default_loss_bad")]
     #[schemars(range(min = 0, max = 1))]
     pub loss_bad: f64,
     /// Per-link state of the current run (true: bad).
@@ -70,4 +69,10 @@ impl Loss for GilbertElliott {
         c.prob(&format!("{path}.loss_bad"), self.loss_bad)?;
         Ok(())
     }
+}
+
+/// The loss probability in the bad state when the file gives none: every
+/// message is lost there.
+fn default_loss_bad() -> f64 {
+    1.0
 }

@@ -6,8 +6,8 @@
 //! | `bernoulli` | [`bernoulli`] | each message lost independently with probability `p` |
 //! | `gilbert-elliott` | [`gilbert_elliott`] | per-link two-state Markov chain (good/bad), each state with its own loss probability |
 
-use crate::experiment::InputError;
-use crate::experiment::check::Check;
+use crate::input::Check;
+use crate::input::InputError;
 use crate::registry::tagged_models;
 use crate::rng::Stream;
 use rand::RngExt;
