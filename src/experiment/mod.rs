@@ -289,7 +289,17 @@ impl Document {
                 "the sweep itself cannot be patched",
             ));
         }
-        if let Err(unknown) = schema::check_path(&segs) {
+        // The schema is consulted only for a path the document lacks (the
+        // common patches — `--runs`, a swept field the file has — exist).
+        let present = segs
+            .iter()
+            .try_fold(&self.root, |v, seg| match v {
+                Value::Object(m) => m.get(*seg),
+                Value::Array(a) => seg.parse::<usize>().ok().and_then(|i| a.get(i)),
+                _ => None,
+            })
+            .is_some();
+        if !present && let Err(unknown) = schema::check_path(&segs) {
             let here = segs[..=unknown.at].join(".");
             let msg = match unknown.nearest.as_slice() {
                 [] => "no such field in an experiment (see `rendezvous schema`)".to_string(),
