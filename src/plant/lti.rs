@@ -48,7 +48,7 @@ pub const SAMPLES: usize = 32;
 /// Smallest reciprocal condition number of the scaled Gramian accepted at
 /// validation (SPEC §13).
 pub const RCOND_MIN: f64 = 1e-12;
-/// Bytes a thread's cache of one kind may hold before it is emptied: the
+/// Bytes a thread's cache of one kind may hold (both generations): the
 /// T_feas scan of actuator limits (SPEC §14) visits every horizon of its
 /// grid at every round, about 1 500 a round for the shipped LTI
 /// experiments, and the same horizons in every run of a scenario, so a
@@ -224,8 +224,12 @@ struct Horizon {
     chol: Option<Dense>,
 }
 
-/// A per-thread cache keyed by (plant id, bits of a time).
-type Cache<T> = RefCell<HashMap<(u64, u64), Rc<T>, BuildHasherDefault<KeyHasher>>>;
+/// A map of one cache generation.
+type Map<T> = HashMap<(u64, u64), Rc<T>, BuildHasherDefault<KeyHasher>>;
+
+/// A per-thread cache keyed by (plant id, bits of a time), in two
+/// generations (young, old): see [`cached`].
+type Cache<T> = RefCell<(Map<T>, Map<T>)>;
 
 /// The caches' hasher: their keys are two integers, and the default
 /// SipHash was a tenth of a limited run's profile (a scan looks up about
@@ -249,10 +253,10 @@ impl std::hash::Hasher for KeyHasher {
 }
 
 thread_local! {
-    static STEPS: Cache<Step> = RefCell::new(HashMap::default());
-    static FREE: Cache<Dense> = RefCell::new(HashMap::default());
-    static HORIZONS: Cache<Horizon> = RefCell::new(HashMap::default());
-    static PEAKS: Cache<PeakRows> = RefCell::new(HashMap::default());
+    static STEPS: Cache<Step> = RefCell::new(Default::default());
+    static FREE: Cache<Dense> = RefCell::new(Default::default());
+    static HORIZONS: Cache<Horizon> = RefCell::new(Default::default());
+    static PEAKS: Cache<PeakRows> = RefCell::new(Default::default());
 }
 
 fn cached<T>(
@@ -261,24 +265,35 @@ fn cached<T>(
     limit: usize,
     make: impl FnOnce() -> T,
 ) -> Rc<T> {
-    if let Some(v) = map.with(|m| m.borrow().get(&key).cloned()) {
+    // Two generations: a hit in the old one moves the entry to the young
+    // one, and when the young one holds half the limit it becomes the old
+    // one (the former old one is dropped). What recurs — the T_feas scan's
+    // grid horizons in every run, a held-input estimator's horizons within
+    // a run — stays; what does not (replans' horizons, bisection
+    // midpoints) ages out. Emptying a full cache recomputed the scan's
+    // every Gramian in every run; keeping a full one froze out the
+    // horizons a run reuses.
+    let found = map.with(|m| {
+        let mut m = m.borrow_mut();
+        let (young, old) = &mut *m;
+        if let Some(v) = young.get(&key) {
+            return Some(v.clone());
+        }
+        let v = old.remove(&key)?;
+        young.insert(key, v.clone());
+        Some(v)
+    });
+    if let Some(v) = found {
         return v;
     }
     let v = Rc::new(make());
     map.with(|m| {
         let mut m = m.borrow_mut();
-        if m.len() >= limit {
-            // Full: other plants' entries go first (an earlier scenario of
-            // this thread); a full cache of this plant keeps what it has —
-            // the horizons of the scan's grid, which recur in every run —
-            // rather than trade it for horizons that do not recur (the
-            // bisection's midpoints, state dependent). Emptying it instead
-            // recomputed every Gramian of every later run.
-            m.retain(|k, _| k.0 == key.0);
+        let (young, old) = &mut *m;
+        if young.len() >= (limit / 2).max(1) {
+            *old = std::mem::take(young);
         }
-        if m.len() < limit {
-            m.insert(key, v.clone());
-        }
+        young.insert(key, v.clone());
     });
     v
 }
