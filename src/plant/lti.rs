@@ -48,13 +48,16 @@ pub const SAMPLES: usize = 32;
 /// Smallest reciprocal condition number of the scaled Gramian accepted at
 /// validation (SPEC §13).
 pub const RCOND_MIN: f64 = 1e-12;
-/// Bytes a thread's cache of one kind may hold (both generations): the
+/// Bytes the horizon and peak-row caches of a thread may hold (both
+/// generations each): the
 /// T_feas scan of actuator limits (SPEC §14) visits every horizon of its
 /// grid at every round, about 1 500 a round for the shipped LTI
 /// experiments, and the same horizons in every run of a scenario, so a
 /// cache that holds a whole run's horizons serves every later run.
 const CACHE_BYTES: usize = 96 << 20;
-/// Fewest entries kept, whatever their size.
+/// Entries of the caches the scan does not need (segment steps, free
+/// flows: a run's segment lengths recur within it), and the fewest of the
+/// others: a small map stays in the processor's caches.
 const CACHE_MIN: usize = 1024;
 
 /// An LTI agent's state.
@@ -577,14 +580,14 @@ impl LtiPlant {
     }
 
     fn step(&self, tau: f64) -> Rc<Step> {
-        cached(&STEPS, (self.inner.id, tau.to_bits()), self.cache_limit(), || {
+        cached(&STEPS, (self.inner.id, tau.to_bits()), CACHE_MIN, || {
             self.make_step(tau)
         })
     }
 
     /// e^{Aτ} (the free flow).
     fn free(&self, tau: f64) -> Rc<Dense> {
-        cached(&FREE, (self.inner.id, tau.to_bits()), self.cache_limit(), || {
+        cached(&FREE, (self.inner.id, tau.to_bits()), CACHE_MIN, || {
             Dense::from(&expm(&(&self.inner.a * tau)))
         })
     }
