@@ -243,7 +243,13 @@ struct KeyHasher(u64);
 
 impl std::hash::Hasher for KeyHasher {
     fn finish(&self) -> u64 {
-        self.0
+        // A final mix (SplitMix64's): a product alone carries low input
+        // bits upward only, and times such as 0.5 or 2.0 have all-zero low
+        // bits, which the map's bucket index would then share.
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
     }
     fn write(&mut self, bytes: &[u8]) {
         for b in bytes {
