@@ -79,17 +79,22 @@ pub(crate) const MARK: char = '\u{1}';
 /// [`split_path`] to take out.
 pub(crate) fn params<T: DeserializeOwned>(rest: Value) -> Result<T, String> {
     serde_path_to_error::deserialize::<_, T>(rest).map_err(|e| {
-        let mut path = crate::input::dotted(e.path());
-        let (inner, msg) = split_path(&e.inner().to_string());
-        if !inner.is_empty() {
-            path = if path.is_empty() {
-                inner
-            } else {
-                format!("{path}.{inner}")
-            };
-        }
+        let (path, msg) = full_path(&e);
         format!("{MARK}{path}{MARK}{msg}")
     })
+}
+
+/// The dotted path and message of a deserialisation error, the path
+/// extended by one a family member carried out in the message ([`MARK`]).
+pub(crate) fn full_path(e: &serde_path_to_error::Error<serde_json::Error>) -> (String, String) {
+    let path = crate::input::dotted(e.path());
+    let (inner, msg) = split_path(&e.inner().to_string());
+    let path = match (path.is_empty(), inner.is_empty()) {
+        (_, true) => path,
+        (true, false) => inner,
+        (false, false) => format!("{path}.{inner}"),
+    };
+    (path, msg)
 }
 
 /// A family tagged by `model`: reads the object, picks the member by its

@@ -377,15 +377,7 @@ impl Document {
     pub fn typed(&self) -> Result<ExperimentDoc, InputError> {
         let de = self.root.clone();
         serde_path_to_error::deserialize::<_, ExperimentDoc>(de).map_err(|e| {
-            let mut path = dotted(e.path());
-            let (inner, msg) = crate::registry::split_path(&e.inner().to_string());
-            if !inner.is_empty() {
-                path = if path.is_empty() {
-                    inner
-                } else {
-                    format!("{path}.{inner}")
-                };
-            }
+            let (path, msg) = crate::registry::full_path(&e);
             InputError::new(self.file_of(&path), path, msg)
         })
     }
