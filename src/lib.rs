@@ -45,6 +45,7 @@
 pub mod actuation;
 pub mod app;
 pub mod batch;
+pub mod cli;
 pub mod estimate;
 pub mod experiment;
 pub mod input;
@@ -56,7 +57,7 @@ pub mod output;
 pub mod plant;
 pub mod poly;
 pub mod protocol;
-mod registry;
+pub mod registry;
 pub mod rng;
 pub mod stats;
 pub mod time;

@@ -1,7 +1,6 @@
-//! The `rendezvous` binary: the command line over the library's public API.
-
-mod cli;
+//! The `rendezvous` binary: the command line of the library
+//! ([`rendezvous::cli`]) with the built-in models.
 
 fn main() -> std::process::ExitCode {
-    cli::main()
+    rendezvous::cli::main()
 }

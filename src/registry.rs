@@ -1,153 +1,300 @@
-//! The registry macro behind every pluggable model family whose file form
-//! is `{"model": "<name>", …}`: delay models, loss models, disturbances.
+//! The models a program built on the library adds to the built-in ones.
 //!
-//! `tagged_models!` declares each model's module (`pub mod <file>;`),
-//! generates the serde enum (one newtype variant per model, tagged by
-//! `model`) and `get`/`get_mut` returning the model as a trait object, so a
-//! new model is one file (its struct and trait impl) plus one line in its
-//! family's list.
+//! A downstream crate implements a family's trait on its parameters type
+//! (serde-deserialisable, with a JSON Schema), registers it under a name,
+//! and hands the registry to the command line:
+//!
+//! ```no_run
+//! use rendezvous::estimate::{AgentView, EstimateRun, EstimatorModel, Setup};
+//! use rendezvous::registry::Registry;
+//!
+//! /// The agent's t_f plus a constant bias (s).
+//! #[derive(Debug, serde::Deserialize, schemars::JsonSchema)]
+//! #[serde(deny_unknown_fields)]
+//! struct Biased {
+//!     bias: f64,
+//! }
+//!
+//! impl EstimatorModel for Biased {
+//!     fn build(&self, _setup: &Setup) -> Box<dyn EstimateRun> {
+//!         Box::new(Run(self.bias))
+//!     }
+//! }
+//!
+//! struct Run(f64);
+//!
+//! impl EstimateRun for Run {
+//!     fn reset(&mut self, _agents: usize) {}
+//!     fn eta(&mut self, _i: usize, view: &AgentView) -> f64 {
+//!         view.tf + self.0
+//!     }
+//! }
+//!
+//! fn main() -> std::process::ExitCode {
+//!     // `"estimator": {"model": "biased", "bias": 0.1}` in an experiment file.
+//!     rendezvous::cli::main_with(Registry::default().estimator::<Biased>("biased"))
+//! }
+//! ```
+//!
+//! Resolution happens when an experiment is validated: a name that is
+//! neither built in nor registered is refused at its JSON path, listing
+//! both; the parameters are deserialised into the registered type (an
+//! unknown or mistyped one is reported at its path inside the model) and
+//! then checked by the model's `validate`. Each registered model's
+//! parameter schema joins the experiment file's JSON Schema
+//! (`rendezvous schema`).
+//!
+//! One registry serves a process: [`Registry::install`] sets it before the
+//! first experiment is loaded ([`crate::cli::main_with`] does this);
+//! without one, only the built-in models exist.
 
-/// See the module docs.
-macro_rules! tagged_models {
-    (
-        $(#[$meta:meta])*
-        $vis:vis enum $enum:ident: $tr:ident {
-            $($(#[$vmeta:meta])* $variant:ident($module:ident :: $ty:ident) = $tag:literal),* $(,)?
-        }
-    ) => {
-        $(pub mod $module;)*
+use crate::estimate::{Estimator, EstimatorKind, EstimatorModel, Setup};
+use crate::input::tagged::{params, split_path};
+use crate::input::{Builtins, Check, Choice, Custom, InputError};
+use crate::network::fusion::{FuseRule, Fusion, Rule};
+use serde::de::DeserializeOwned;
+use serde_json::{Map, Value};
+use std::sync::{Arc, OnceLock};
 
-        $(#[$meta])*
-        #[derive(Clone, Debug, PartialEq, serde::Serialize, schemars::JsonSchema)]
-        #[serde(tag = "model")]
-        $vis enum $enum {
-            $($(#[$vmeta])* #[serde(rename = $tag)] $variant($module::$ty),)*
-        }
+/// Deserialises a registered model's parameters (the message carries the
+/// path inside them, see [`split_path`]).
+type Parse<T> = fn(Value) -> Result<Arc<T>, String>;
+/// A registered model's parameter schema.
+type SchemaOf = fn(&mut schemars::SchemaGenerator) -> schemars::Schema;
 
-        impl<'de> serde::Deserialize<'de> for $enum {
-            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-                $crate::registry::tagged(d, Self::NAMES, |tag, rest| match tag {
-                    $($tag => Some($crate::registry::params(rest).map(Self::$variant)),)*
-                    _ => None,
-                })
-            }
-        }
-
-        impl $enum {
-            /// The model behind its trait.
-            #[inline]
-            pub fn get(&self) -> &dyn $tr {
-                match self { $(Self::$variant(m) => m,)* }
-            }
-            /// The model behind its trait, mutably (models with run state).
-            #[inline]
-            pub fn get_mut(&mut self) -> &mut dyn $tr {
-                match self { $(Self::$variant(m) => m,)* }
-            }
-            /// Calls `f` with the model behind its trait from the model's
-            /// own match arm, where its type is known: the trait call in
-            /// `f` becomes a direct one that can be inlined (a hot path's
-            /// alternative to [`Self::get`]).
-            #[inline(always)]
-            pub fn with<R>(&self, f: impl FnOnce(&dyn $tr) -> R) -> R {
-                match self { $(Self::$variant(m) => f(m),)* }
-            }
-            /// [`Self::with`], mutably.
-            #[inline(always)]
-            pub fn with_mut<R>(&mut self, f: impl FnOnce(&mut dyn $tr) -> R) -> R {
-                match self { $(Self::$variant(m) => f(m),)* }
-            }
-            /// The `model` names, in registry order.
-            pub const NAMES: &'static [&'static str] = &[$($tag),*];
-        }
-    };
+/// One registered model.
+struct Entry<T: ?Sized> {
+    name: String,
+    parse: Parse<T>,
+    schema: SchemaOf,
 }
 
-pub(crate) use tagged_models;
+/// The models a program adds, by family (see the module docs).
+#[derive(Default)]
+pub struct Registry {
+    estimators: Vec<Entry<dyn EstimatorModel>>,
+    fusions: Vec<Entry<dyn FuseRule>>,
+}
 
-use serde::de::{DeserializeOwned, Error as _};
-use serde_json::Value;
+impl std::fmt::Debug for Registry {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Registry")
+            .field("estimators", &names(&self.estimators))
+            .field("fusions", &names(&self.fusions))
+            .finish()
+    }
+}
 
-/// Marks a JSON path inside a model in an error message (see [`params`]):
-/// `MARK path MARK message`.
-pub(crate) const MARK: char = '\u{1}';
+fn names<T: ?Sized>(entries: &[Entry<T>]) -> Vec<&str> {
+    entries.iter().map(|e| e.name.as_str()).collect()
+}
 
-/// Deserialises a family member's parameters from the object without its
-/// `model` key. A serde enum tagged by `model` buffers the object and loses
-/// the path inside it (`"mu": "100ms"` was reported at `network.delay`);
-/// this keeps it, carried in the message behind [`MARK`] for
-/// [`split_path`] to take out.
-pub(crate) fn params<T: DeserializeOwned>(rest: Value) -> Result<T, String> {
-    serde_path_to_error::deserialize::<_, T>(rest).map_err(|e| {
-        let (path, msg) = full_path(&e);
-        format!("{MARK}{path}{MARK}{msg}")
+/// Adds `name` to `entries`.
+///
+/// # Panics
+/// If `name` is a built-in member's or already registered: registration is
+/// code, and two models under one name would make a file ambiguous.
+fn register<K: Builtins, T: ?Sized>(
+    entries: &mut Vec<Entry<T>>,
+    name: &str,
+    parse: Parse<T>,
+    schema: SchemaOf,
+) {
+    assert!(
+        !K::NAMES.contains(&name) && entries.iter().all(|e| e.name != name),
+        "a {} named `{name}` exists already",
+        K::FAMILY
+    );
+    entries.push(Entry {
+        name: name.to_string(),
+        parse,
+        schema,
+    });
+}
+
+impl Registry {
+    /// Registers estimator `E` under `name` (`"estimator": {"model": name,
+    /// …}`; its other keys deserialise into `E`).
+    ///
+    /// # Panics
+    /// If `name` is taken (a built-in estimator's or registered before).
+    pub fn estimator<E>(mut self, name: &str) -> Self
+    where
+        E: EstimatorModel + DeserializeOwned + schemars::JsonSchema,
+    {
+        register::<EstimatorKind, _>(
+            &mut self.estimators,
+            name,
+            |v| params::<E>(v).map(|e| Arc::new(e) as Arc<dyn EstimatorModel>),
+            E::json_schema,
+        );
+        self
+    }
+
+    /// Registers fusion rule `F` under `name` (`"rule": {"model": name,
+    /// …}` in `protocol.fusion`; its other keys deserialise into `F`).
+    ///
+    /// # Panics
+    /// If `name` is taken (a built-in rule's or registered before).
+    pub fn fusion<F>(mut self, name: &str) -> Self
+    where
+        F: FuseRule + DeserializeOwned + schemars::JsonSchema,
+    {
+        register::<Rule, _>(
+            &mut self.fusions,
+            name,
+            |v| params::<F>(v).map(|f| Arc::new(f) as Arc<dyn FuseRule>),
+            F::json_schema,
+        );
+        self
+    }
+
+    /// Makes this the process's registry. Fails (returning it) when one is
+    /// in use already: models resolved under the old one would disagree
+    /// with files read under the new one.
+    pub fn install(self) -> Result<(), Registry> {
+        INSTALLED.set(self)
+    }
+
+    /// Resolves `protocol.estimator` (at `path`) and checks it can run in
+    /// `setup`.
+    pub(crate) fn estimator_of(
+        &self,
+        choice: &Choice<EstimatorKind>,
+        setup: &Setup,
+        c: &Check,
+        path: &str,
+    ) -> Result<Estimator, InputError> {
+        match choice {
+            Choice::Builtin(k) => {
+                k.validate(setup, c)?;
+                Ok(Estimator::Builtin(*k))
+            }
+            Choice::Named { name, params } => {
+                let custom = resolve::<EstimatorKind, _>(&self.estimators, name, params, c, path)?;
+                custom.model.validate(setup, c, path)?;
+                Ok(Estimator::Custom(custom))
+            }
+        }
+    }
+
+    /// Resolves `protocol.fusion.rule` (at `path`).
+    pub(crate) fn fusion_of(
+        &self,
+        choice: &Choice<Rule>,
+        c: &Check,
+        path: &str,
+    ) -> Result<Fusion, InputError> {
+        match choice {
+            Choice::Builtin(r) => Ok(Fusion::Builtin(*r)),
+            Choice::Named { name, params } => {
+                let custom = resolve::<Rule, _>(&self.fusions, name, params, c, path)?;
+                custom.model.validate(c, path)?;
+                Ok(Fusion::Custom(custom))
+            }
+        }
+    }
+
+    /// Per family, the schema name of its choice in the experiment schema
+    /// and each registered model's alternative there.
+    pub(crate) fn schema_alternatives(
+        &self,
+        g: &mut schemars::SchemaGenerator,
+    ) -> [(String, Vec<Value>); 2] {
+        use schemars::JsonSchema;
+        [
+            (
+                Choice::<EstimatorKind>::schema_name().into_owned(),
+                alternatives(&self.estimators, g),
+            ),
+            (
+                Choice::<Rule>::schema_name().into_owned(),
+                alternatives(&self.fusions, g),
+            ),
+        ]
+    }
+}
+
+/// Each registered model's alternatives in a family's schema: its parameter
+/// schema with `model` fixed to its name, and the bare name when it has no
+/// required parameter.
+fn alternatives<T: ?Sized>(entries: &[Entry<T>], g: &mut schemars::SchemaGenerator) -> Vec<Value> {
+    let mut out = Vec::new();
+    for e in entries {
+        let mut s = serde_json::to_value((e.schema)(g)).unwrap_or(Value::Bool(true));
+        let no_required = s
+            .get("required")
+            .and_then(Value::as_array)
+            .is_none_or(|r| r.is_empty());
+        if let Some(o) = s.as_object_mut() {
+            if let Some(p) = o
+                .entry("properties")
+                .or_insert_with(|| Value::Object(Map::new()))
+                .as_object_mut()
+            {
+                p.insert("model".into(), serde_json::json!({"const": e.name}));
+            }
+            if let Some(r) = o
+                .entry("required")
+                .or_insert_with(|| Value::Array(Vec::new()))
+                .as_array_mut()
+            {
+                r.insert(0, Value::from("model"));
+            }
+        }
+        out.push(s);
+        if no_required {
+            out.push(serde_json::json!({"const": e.name}));
+        }
+    }
+    out
+}
+
+/// `name` in `entries`, its parameters deserialised; an unknown name or a
+/// bad parameter is an error at `path` (inside it for a parameter).
+fn resolve<K: Builtins, T: ?Sized>(
+    entries: &[Entry<T>],
+    name: &str,
+    params: &Map<String, Value>,
+    c: &Check,
+    path: &str,
+) -> Result<Custom<T>, InputError> {
+    let Some(entry) = entries.iter().find(|e| e.name == name) else {
+        let mut known: Vec<String> = K::NAMES.iter().map(|n| format!("`{n}`")).collect();
+        known.extend(entries.iter().map(|e| format!("`{}`", e.name)));
+        let hint = if entries.is_empty() {
+            " (a model of your own is registered by a program built on the library: docs/EXTENDING.md)"
+        } else {
+            ""
+        };
+        return Err(c.err(
+            path,
+            format!(
+                "unknown {} `{name}`: expected one of {}{hint}",
+                K::FAMILY,
+                known.join(", ")
+            ),
+        ));
+    };
+    let model = (entry.parse)(Value::Object(params.clone())).map_err(|msg| {
+        let (inner, msg) = split_path(&msg);
+        let at = if inner.is_empty() {
+            path.to_string()
+        } else {
+            format!("{path}.{inner}")
+        };
+        c.err(&at, msg)
+    })?;
+    Ok(Custom {
+        name: name.to_string(),
+        model,
     })
 }
 
-/// The dotted path and message of a deserialisation error, the path
-/// extended by one a family member carried out in the message ([`MARK`]).
-pub(crate) fn full_path(e: &serde_path_to_error::Error<serde_json::Error>) -> (String, String) {
-    let path = crate::input::dotted(e.path());
-    let (inner, msg) = split_path(&e.inner().to_string());
-    let path = match (path.is_empty(), inner.is_empty()) {
-        (_, true) => path,
-        (true, false) => inner,
-        (false, false) => format!("{path}.{inner}"),
-    };
-    (path, msg)
-}
+static INSTALLED: OnceLock<Registry> = OnceLock::new();
 
-/// A family tagged by `model`: reads the object, picks the member by its
-/// tag through `pick` (`None`: no such member) and deserialises its
-/// parameters with [`params`].
-pub(crate) fn tagged<'de, D, T>(
-    d: D,
-    names: &[&str],
-    pick: impl FnOnce(&str, Value) -> Option<Result<T, String>>,
-) -> Result<T, D::Error>
-where
-    D: serde::Deserializer<'de>,
-{
-    let mut map = <serde_json::Map<String, Value> as serde::Deserialize>::deserialize(d)?;
-    let tag = match map.remove("model") {
-        Some(Value::String(t)) => t,
-        Some(other) => {
-            return Err(D::Error::custom(format!(
-                "{MARK}model{MARK}expected a model name (one of {}), found {other}",
-                list(names)
-            )));
-        }
-        None => {
-            return Err(D::Error::custom(format!(
-                "missing field `model` (one of {})",
-                list(names)
-            )));
-        }
-    };
-    match pick(&tag, Value::Object(map)) {
-        Some(r) => r.map_err(D::Error::custom),
-        None => Err(D::Error::custom(format!(
-            "{MARK}model{MARK}unknown variant `{tag}`, expected one of {}",
-            list(names)
-        ))),
-    }
-}
-
-fn list(names: &[&str]) -> String {
-    names
-        .iter()
-        .map(|n| format!("`{n}`"))
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
-/// Splits a message made by [`params`] into (path inside the model,
-/// message); a message without a path gives an empty one.
-pub(crate) fn split_path(msg: &str) -> (String, String) {
-    if let Some(rest) = msg.strip_prefix(MARK)
-        && let Some((path, msg)) = rest.split_once(MARK)
-    {
-        return (path.to_string(), msg.to_string());
-    }
-    (String::new(), msg.to_string())
+/// The process's registry: the installed one, else the built-in models
+/// alone.
+pub(crate) fn installed() -> &'static Registry {
+    INSTALLED.get_or_init(Registry::default)
 }

@@ -13,7 +13,7 @@
 
 use crate::input::Check;
 use crate::input::InputError;
-use crate::registry::tagged_models;
+use crate::input::tagged::tagged_models;
 use crate::rng::Stream;
 
 pub mod limits;

@@ -3,12 +3,12 @@
 
 use super::run::write_merged;
 use super::{CLI, Usage};
+use crate::batch::{self, PointAgg};
+use crate::experiment::Document;
+use crate::output::runs_csv::{Row, read_metrics};
+use crate::output::summary_json::SummaryDoc;
+use crate::output::{self};
 use anyhow::Result;
-use rendezvous::batch::{self, PointAgg};
-use rendezvous::experiment::Document;
-use rendezvous::output::runs_csv::{Row, read_metrics};
-use rendezvous::output::summary_json::SummaryDoc;
-use rendezvous::output::{self};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;

@@ -1,5 +1,6 @@
-//! The `rendezvous` command line (SPEC §10): arguments ([`args`]), `run`,
-//! `validate`, `fuse` and `merge`. The only place that uses clap, anyhow,
+//! The `rendezvous` command line: arguments (`args`), `run`, `validate`,
+//! `fuse`, `merge`, `schema` and `list`, for the built-in models
+//! ([`main`]) or with a program's own ([`main_with`]). The only place that uses clap, anyhow,
 //! indicatif and signal-hook.
 //!
 //! Exit status: 0 success; 2 invalid input (one message naming the file and
@@ -10,12 +11,13 @@ mod args;
 mod merge;
 mod run;
 
+use crate::app::{self, Patch};
+use crate::experiment::{Document, InputError, parse_value};
+use crate::plant::{AnyPlant, Plant};
+use crate::registry::Registry;
 use anyhow::Result;
 use args::{Cli, Command};
 use clap::Parser;
-use rendezvous::app::{self, Patch};
-use rendezvous::experiment::{Document, InputError, parse_value};
-use rendezvous::plant::{AnyPlant, Plant};
 use std::path::Path;
 use std::process::ExitCode;
 
@@ -32,8 +34,20 @@ pub(crate) fn flag(flag: &str, msg: impl std::fmt::Display) -> anyhow::Error {
     Usage(format!("{CLI}: {flag}: {msg}")).into()
 }
 
-/// Entry point for the binary.
+/// The command line with the built-in models: the `rendezvous` binary.
 pub fn main() -> ExitCode {
+    main_with(Registry::default())
+}
+
+/// The command line with the built-in models and `registry`'s: the entry
+/// point of a program that adds models of its own (docs/EXTENDING.md).
+/// Every subcommand, flag, output and exit status is the `rendezvous`
+/// binary's.
+pub fn main_with(registry: Registry) -> ExitCode {
+    if registry.install().is_err() {
+        eprintln!("error: a model registry was installed already in this process");
+        return ExitCode::from(1);
+    }
     let cli = Cli::parse();
     match dispatch(cli) {
         Ok(code) => code,
@@ -115,12 +129,12 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             ))
         }
         Command::Fuse { rounds } => {
-            let input = rendezvous::protocol::fuse::read(&rounds)?;
-            let out = rendezvous::protocol::fuse::replay(&input);
+            let input = crate::protocol::fuse::read(&rounds)?;
+            let out = crate::protocol::fuse::replay(&input);
             print_out(&serde_json::to_string_pretty(&out)?)
         }
         Command::Schema => {
-            let schema = rendezvous::experiment::schema::experiment_schema();
+            let schema = crate::experiment::schema::experiment_schema();
             print_out(&serde_json::to_string_pretty(&schema)?)
         }
         Command::List => list(),

@@ -1,14 +1,14 @@
 //! `rendezvous run`: parse the flags, check them through the application
-//! layer ([`rendezvous::app`]), prepare the folder, run the batch with a
+//! layer ([`crate::app`]), prepare the folder, run the batch with a
 //! progress bar and Ctrl-C, print the table.
 
 use super::args::RunArgs;
 use super::{Usage, flag, load};
+use crate::app::{self, Arg};
+use crate::batch::{self, Shard};
+use crate::experiment::{Batch, Point};
+use crate::output::{self, Context};
 use anyhow::Result;
-use rendezvous::app::{self, Arg};
-use rendezvous::batch::{self, Shard};
-use rendezvous::experiment::{Batch, Point};
-use rendezvous::output::{self, Context};
 use serde_json::{Value, json};
 use std::io::IsTerminal;
 use std::path::Path;

@@ -9,12 +9,18 @@
 //! An estimator implements [`Estimate`]: it keeps whatever per-agent memory
 //! it needs (history-fit: the velocity samples) and sees one agent at a time
 //! through an [`AgentView`]. The root rule lives in [`root_rule`]. A new
-//! estimator is one file plus one line in the `estimators!` list.
+//! built-in estimator is one file plus one line in the `estimators!` list.
+//!
+//! A program built on the library adds its own estimator without touching
+//! the crate: its parameters type implements [`EstimatorModel`] (checks
+//! them, builds the run-time part, an [`EstimateRun`]) and is registered
+//! under a name ([`crate::registry::Registry::estimator`]); an experiment
+//! file then names it like a built-in one, `"estimator": {"model":
+//! "<name>", …parameters}` (docs/EXTENDING.md).
 
 pub mod root_rule;
 
-use crate::input::Check;
-use crate::input::InputError;
+use crate::input::{Builtins, Check, Custom, InputError};
 use crate::plant::{AnyPlant, AnySignal, AnyState, MAX_AXES};
 use serde::{Deserialize, Serialize};
 
@@ -31,7 +37,8 @@ pub struct AgentView<'a> {
     pub t: f64,
     /// Its current t_f (s).
     pub tf: f64,
-    /// Target position now, per axis.
+    /// The agent's goal position now, per axis: the target's plus the
+    /// agent's formation offset (zero beyond the plant's axes).
     pub target_p: [f64; MAX_AXES],
     /// Target velocity, per axis.
     pub target_v: [f64; MAX_AXES],
@@ -66,6 +73,45 @@ pub trait Estimate: Sized {
     fn eta(&mut self, i: usize, view: &AgentView) -> f64;
 }
 
+/// An estimator a program supplies: its parameters, deserialised from the
+/// experiment file (`protocol.estimator`), and what they build.
+pub trait EstimatorModel: std::fmt::Debug + Send + Sync + 'static {
+    /// Checks that the estimator can run in `setup` with these parameters;
+    /// errors name a JSON path under `path` (`protocol.estimator`).
+    fn validate(&self, _setup: &Setup, _c: &Check, _path: &str) -> Result<(), InputError> {
+        Ok(())
+    }
+    /// The run-time estimator (one per worker thread, reset before every
+    /// run).
+    fn build(&self, setup: &Setup) -> Box<dyn EstimateRun>;
+}
+
+/// The run-time part of a program's estimator: [`Estimate`] without its
+/// construction, behind a pointer.
+pub trait EstimateRun: Send {
+    /// Forgets every agent's memory for a run of `agents`.
+    fn reset(&mut self, agents: usize);
+    /// Agent `i` reached a control instant (before it replans).
+    fn on_control(&mut self, _i: usize, _view: &AgentView) {}
+    /// Agent `i`'s ETA at a communication instant (s).
+    fn eta(&mut self, i: usize, view: &AgentView) -> f64;
+}
+
+/// The estimator of a scenario: built in, or registered by a program.
+#[derive(Clone, Debug)]
+pub enum Estimator {
+    /// A built-in estimator.
+    Builtin(EstimatorKind),
+    /// A program's estimator.
+    Custom(Custom<dyn EstimatorModel>),
+}
+
+impl From<EstimatorKind> for Estimator {
+    fn from(k: EstimatorKind) -> Self {
+        Estimator::Builtin(k)
+    }
+}
+
 /// Generates [`EstimatorKind`] (the `protocol.estimator` field) and
 /// [`AnyEstimator`] with its dispatch: one line per estimator.
 macro_rules! estimators {
@@ -82,10 +128,16 @@ macro_rules! estimators {
 
         /// Every estimator, by value (one per runner, so variant sizes do
         /// not matter).
-        #[derive(Clone, Debug)]
         #[allow(clippy::large_enum_variant)]
         pub enum AnyEstimator {
             $(#[doc = stringify!($ty)] $name($ty),)*
+            /// A program's estimator.
+            Custom(Box<dyn EstimateRun>),
+        }
+
+        impl Builtins for EstimatorKind {
+            const FAMILY: &'static str = "estimator";
+            const NAMES: &'static [&'static str] = &[$($tag),*];
         }
 
         impl EstimatorKind {
@@ -96,23 +148,35 @@ macro_rules! estimators {
         }
 
         impl AnyEstimator {
-            /// Builds the estimator of kind `kind`.
-            pub fn new(kind: EstimatorKind, setup: &Setup) -> AnyEstimator {
-                match kind { $(EstimatorKind::$name => Self::$name(<$ty>::new(setup)),)* }
+            /// Builds `estimator`.
+            pub fn new(estimator: &Estimator, setup: &Setup) -> AnyEstimator {
+                match estimator {
+                    $(Estimator::Builtin(EstimatorKind::$name) => Self::$name(<$ty>::new(setup)),)*
+                    Estimator::Custom(c) => Self::Custom(c.model.build(setup)),
+                }
             }
             /// See [`Estimate::reset`].
             pub fn reset(&mut self, agents: usize) {
-                match self { $(Self::$name(e) => e.reset(agents),)* }
+                match self {
+                    $(Self::$name(e) => e.reset(agents),)*
+                    Self::Custom(e) => e.reset(agents),
+                }
             }
             /// See [`Estimate::on_control`].
             #[inline]
             pub fn on_control(&mut self, i: usize, view: &AgentView) {
-                match self { $(Self::$name(e) => e.on_control(i, view),)* }
+                match self {
+                    $(Self::$name(e) => e.on_control(i, view),)*
+                    Self::Custom(e) => e.on_control(i, view),
+                }
             }
             /// See [`Estimate::eta`].
             #[inline]
             pub fn eta(&mut self, i: usize, view: &AgentView) -> f64 {
-                match self { $(Self::$name(e) => e.eta(i, view),)* }
+                match self {
+                    $(Self::$name(e) => e.eta(i, view),)*
+                    Self::Custom(e) => e.eta(i, view),
+                }
             }
         }
     };

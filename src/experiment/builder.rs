@@ -8,6 +8,7 @@ use super::model::{
 use super::{Batch, Document, InputError, Scenario};
 use crate::actuation::Disturbance;
 use crate::estimate::EstimatorKind;
+use crate::input::Choice;
 use crate::network::NetworkModel;
 use crate::network::fusion::{Fallback, Rule};
 use crate::topology::TopologyKind;
@@ -58,7 +59,7 @@ impl ScenarioBuilder {
                     t_min: None,
                     t_freeze: None,
                     t_max: None,
-                    estimator: EstimatorKind::Plan,
+                    estimator: Choice::Builtin(EstimatorKind::Plan),
                     fusion: FusionCfg::default(),
                     delayed: Default::default(),
                 },
@@ -102,14 +103,14 @@ impl ScenarioBuilder {
 
     /// The ETA estimator.
     pub fn estimator(mut self, e: EstimatorKind) -> Self {
-        self.doc.protocol.estimator = e;
+        self.doc.protocol.estimator = Choice::Builtin(e);
         self
     }
 
     /// Fusion rule and fallback.
     pub fn fusion(mut self, rule: Rule, fallback: Fallback) -> Self {
         self.doc.protocol.fusion = FusionCfg {
-            rule,
+            rule: Choice::Builtin(rule),
             fallback,
             epsilon: None,
         };
@@ -118,7 +119,7 @@ impl ScenarioBuilder {
 
     /// Consensus fusion with gain ε (SPEC §16).
     pub fn consensus(mut self, epsilon: f64) -> Self {
-        self.doc.protocol.fusion.rule = Rule::Consensus;
+        self.doc.protocol.fusion.rule = Choice::Builtin(Rule::Consensus);
         self.doc.protocol.fusion.epsilon = Some(epsilon);
         self
     }

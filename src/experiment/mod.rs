@@ -377,7 +377,7 @@ impl Document {
     pub fn typed(&self) -> Result<ExperimentDoc, InputError> {
         let de = self.root.clone();
         serde_path_to_error::deserialize::<_, ExperimentDoc>(de).map_err(|e| {
-            let (path, msg) = crate::registry::full_path(&e);
+            let (path, msg) = crate::input::tagged::full_path(&e);
             InputError::new(self.file_of(&path), path, msg)
         })
     }

@@ -6,6 +6,7 @@ use super::defaults;
 use crate::actuation::Disturbance;
 use crate::actuation::limits::ActuationCfg;
 use crate::estimate::EstimatorKind;
+use crate::input::Choice;
 use crate::network::NetworkModel;
 use crate::network::fusion::{Fallback, Rule};
 use indexmap::IndexMap;
@@ -105,12 +106,13 @@ pub struct TargetModel {
 }
 
 /// Fusion settings.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default, schemars::JsonSchema)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct FusionCfg {
-    /// Rule F, default `min`.
+    /// Rule F, default `min`: a built-in rule's name, or a registered
+    /// rule `{"model": name, …}`.
     #[serde(default)]
-    pub rule: Rule,
+    pub rule: Choice<Rule>,
     /// Fallback, default `last-received`.
     #[serde(default)]
     pub fallback: Fallback,
@@ -148,9 +150,10 @@ pub struct ProtocolCfg {
     /// Horizon limit t_max (s), default t0 + 3(tf0 − t0).
     #[serde(default)]
     pub t_max: Option<f64>,
-    /// ETA estimator, default `history-fit`.
+    /// ETA estimator, default `history-fit`: a built-in estimator's name,
+    /// or a registered one `{"model": name, …}`.
     #[serde(default)]
-    pub estimator: EstimatorKind,
+    pub estimator: Choice<EstimatorKind>,
     /// Fusion rule and fallback.
     #[serde(default)]
     pub fusion: FusionCfg,

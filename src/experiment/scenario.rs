@@ -3,9 +3,9 @@
 
 use crate::actuation::Disturbance;
 use crate::actuation::limits::Limits;
-use crate::estimate::{EstimatorKind, Setup};
+use crate::estimate::{Estimator, Setup};
 use crate::network::NetworkModel;
-use crate::network::fusion::{Fallback, Rule};
+use crate::network::fusion::{Fallback, Fusion};
 use crate::plant::{AnyPlant, AnyState, MAX_AXES, Plant};
 use crate::time::Clock;
 
@@ -58,9 +58,9 @@ pub struct Scenario {
     /// t_max (s).
     pub t_max: f64,
     /// Estimator.
-    pub estimator: EstimatorKind,
+    pub estimator: Estimator,
     /// Fusion rule.
-    pub rule: Rule,
+    pub rule: Fusion,
     /// Fallback.
     pub fallback: Fallback,
     /// Network.
@@ -131,7 +131,7 @@ impl Scenario {
     /// What the topology is built with.
     pub fn topology_setup(&self) -> crate::topology::Setup {
         crate::topology::Setup {
-            rule: self.rule,
+            rule: self.rule.clone(),
             fallback: self.fallback,
             delayed: self.delayed,
             h_max: self.h_max,

@@ -33,7 +33,23 @@ fn allow_schema_key(v: &mut Value) {
 /// The schema of an experiment file; model files validate against its
 /// `$defs` DynamicsModel, TargetModel, NetworkModel and Disturbance.
 pub fn experiment_schema() -> Value {
-    let mut s = serde_json::to_value(schemars::schema_for!(ExperimentDoc)).unwrap_or(Value::Null);
+    let mut g = schemars::generate::SchemaSettings::default().into_generator();
+    let mut s = serde_json::to_value(g.root_schema_for::<ExperimentDoc>()).unwrap_or(Value::Null);
+    // The models a program registered, beside the built-in ones.
+    for (def, alts) in crate::registry::installed().schema_alternatives(&mut g) {
+        if let Some(any) = s
+            .pointer_mut(&format!("/$defs/{def}/anyOf"))
+            .and_then(Value::as_array_mut)
+        {
+            any.extend(alts);
+        }
+    }
+    let more = g.take_definitions(true);
+    if let Some(defs) = s.get_mut("$defs").and_then(Value::as_object_mut) {
+        for (k, v) in more {
+            defs.entry(k).or_insert(v);
+        }
+    }
     for key in MODEL_KEYS {
         if let Some(p) = s.pointer_mut(&format!("/properties/{key}")) {
             let inner = p.take();

@@ -4,7 +4,7 @@
 //! traits), called from here with the model's JSON path.
 
 use super::dynamics::{self, Horizons};
-use super::model::{ExperimentDoc, FusionCfg};
+use super::model::ExperimentDoc;
 use super::scenario::{Batch, Scenario};
 use super::{Document, InputError, defaults};
 use crate::actuation::limits::Limits;
@@ -174,7 +174,9 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
         t0,
         t_max,
     };
-    p.estimator.validate(&setup, &c)?;
+    let registry = crate::registry::installed();
+    let estimator = registry.estimator_of(&p.estimator, &setup, &c, "protocol.estimator")?;
+    let rule = registry.fusion_of(&p.fusion.rule, &c, "protocol.fusion.rule")?;
     let dc = m.map(|m| m as f64 * du).unwrap_or(span);
     let h_max = match net.h_max {
         Some(h) => {
@@ -190,7 +192,7 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
         None => dc,
     };
     let mut delayed = Delayed::validate(&p.delayed, &c, h_max, m.map(|m| m as f64 * du))?;
-    delayed.consensus = consensus(&p.fusion, &c, net, &delayed)?;
+    delayed.consensus = consensus(rule.builtin(), p.fusion.epsilon, &c, net, &delayed)?;
     if net.relay.is_some_and(|r| r.hops > 0) && !delayed.is_thesis() {
         return Err(c.err(
             "network.relay",
@@ -325,8 +327,8 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
         t_min,
         t_freeze,
         t_max,
-        estimator: p.estimator,
-        rule: p.fusion.rule,
+        estimator,
+        rule,
         fallback: p.fusion.fallback,
         network,
         h_max,
@@ -420,20 +422,22 @@ fn agents(
     }
 }
 
-/// The consensus gain ε of `fusion` (SPEC §16), `None` for the other
-/// rules; ε·deg < 1 is checked once the graph is known.
+/// The consensus gain ε `epsilon` of `rule` (SPEC §16; `rule` `None`: a
+/// program's rule), `None` for the other rules; ε·deg < 1 is checked once
+/// the graph is known.
 fn consensus(
-    fusion: &FusionCfg,
+    rule: Option<Rule>,
+    epsilon: Option<f64>,
     c: &Check,
     net: &NetworkModel,
     delayed: &Delayed,
 ) -> Result<Option<f64>, InputError> {
-    match (fusion.rule, fusion.epsilon) {
-        (Rule::Consensus, None) => Err(c.err(
+    match (rule, epsilon) {
+        (Some(Rule::Consensus), None) => Err(c.err(
             "protocol.fusion.epsilon",
             "missing: the consensus rule needs its gain, e.g. \"epsilon\": 0.1",
         )),
-        (Rule::Consensus, Some(eps)) => {
+        (Some(Rule::Consensus), Some(eps)) => {
             c.positive("protocol.fusion.epsilon", eps)?;
             if !matches!(net.topology, TopologyKind::AllToAll | TopologyKind::Graph) {
                 return Err(c.err(

@@ -13,8 +13,17 @@
 //! with N² arrivals does not cost N³. The median keeps a sorted copy
 //! (binary search and one short memmove per update). The mean is summed in
 //! index order at each query, as SPEC §4 defines it (O(N)).
+//!
+//! A program adds a rule of its own by implementing [`FuseRule`] on its
+//! parameters type and registering it
+//! ([`crate::registry::Registry::fusion`]); such a rule is evaluated from
+//! the entries at every query (O(N) or more, its own cost), applied on
+//! arrival like `min`, and raised to the senders' earliest arrivals under
+//! actuator limits like every rule.
 
+use crate::input::{Builtins, Check, Custom, InputError};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// A fusion rule.
 #[derive(
@@ -36,6 +45,50 @@ pub enum Rule {
     Consensus,
 }
 
+impl Builtins for Rule {
+    const FAMILY: &'static str = "fusion rule";
+    const NAMES: &'static [&'static str] = &["min", "max", "median", "mean", "consensus"];
+}
+
+/// A fusion rule a program supplies: its parameters, deserialised from
+/// `protocol.fusion.rule`, and F(K) over the entries.
+pub trait FuseRule: std::fmt::Debug + Send + Sync + 'static {
+    /// Checks the parameters; errors name a JSON path under `path`
+    /// (`protocol.fusion.rule`).
+    fn validate(&self, _c: &Check, _path: &str) -> Result<(), InputError> {
+        Ok(())
+    }
+    /// F(K) over the receiver's entries, in table order (one per sender
+    /// it hears, its own included; never empty). It must be a finite time
+    /// (s) whenever the entries are.
+    fn fuse(&self, entries: &[f64]) -> f64;
+}
+
+/// The fusion rule of a scenario: built in, or registered by a program.
+#[derive(Clone, Debug)]
+pub enum Fusion {
+    /// A built-in rule.
+    Builtin(Rule),
+    /// A program's rule.
+    Custom(Custom<dyn FuseRule>),
+}
+
+impl Fusion {
+    /// The built-in rule, if it is one.
+    pub fn builtin(&self) -> Option<Rule> {
+        match self {
+            Fusion::Builtin(r) => Some(*r),
+            Fusion::Custom(_) => None,
+        }
+    }
+}
+
+impl From<Rule> for Fusion {
+    fn from(r: Rule) -> Self {
+        Fusion::Builtin(r)
+    }
+}
+
 /// What a table entry holds when no timely message arrived.
 #[derive(
     Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema,
@@ -54,7 +107,12 @@ pub enum Fallback {
 #[derive(Clone, Debug, Default)]
 pub struct Table {
     v: Vec<f64>,
+    /// The built-in rule; a program's rule keeps `Mean` here, the one
+    /// built-in rule without incremental state (its F is recomputed from
+    /// the entries at every query, like the mean's).
     rule: Rule,
+    /// A program's rule.
+    custom: Option<Arc<dyn FuseRule>>,
     fused: f64,
     /// The entries in ascending order (median rule only).
     sorted: Vec<f64>,
@@ -67,17 +125,21 @@ pub struct Table {
 
 impl Table {
     /// A table of `n` entries, all `init`.
-    pub fn new(n: usize, init: f64, rule: Rule) -> Table {
+    pub fn new(n: usize, init: f64, rule: &Fusion) -> Table {
         let mut t = Table::default();
         t.reset(n, init, rule);
         t
     }
 
     /// Re-initialises for a new run (keeps the allocation).
-    pub fn reset(&mut self, n: usize, init: f64, rule: Rule) {
+    pub fn reset(&mut self, n: usize, init: f64, rule: &Fusion) {
         self.v.clear();
         self.v.resize(n, init);
-        self.rule = rule;
+        (self.rule, self.custom) = match rule {
+            Fusion::Builtin(r) => (*r, None),
+            Fusion::Custom(c) => (Rule::Mean, Some(Arc::clone(&c.model))),
+        };
+        let rule = self.rule;
         self.fused = init;
         self.sorted.clear();
         if rule == Rule::Median {
@@ -124,6 +186,11 @@ impl Table {
 
     /// F(K) of the rule alone.
     fn rule_value(&mut self) -> f64 {
+        if let Some(custom) = &self.custom
+            && !self.v.is_empty()
+        {
+            return custom.fuse(&self.v);
+        }
         match self.rule {
             Rule::Min | Rule::Max => self.fused,
             Rule::Median => {
@@ -266,7 +333,7 @@ mod tests {
             (Rule::Median, 2.6), // sorted [1, 1.5, 2.6, 3, 4, 9], index (6−1)/2 = 2
             (Rule::Mean, 21.1 / 6.0),
         ] {
-            let mut t = Table::new(vals.len(), 0.0, rule);
+            let mut t = Table::new(vals.len(), 0.0, &rule.into());
             for (i, v) in vals.iter().enumerate() {
                 t.set(i, *v);
             }
@@ -281,7 +348,7 @@ mod tests {
         let mut next = crate::rng::test_uniforms(11);
         for case in 0..2000 {
             let n = 1 + case % 9;
-            let mut t = Table::new(n, 20.0, Rule::Consensus);
+            let mut t = Table::new(n, 20.0, &Rule::Consensus.into());
             for i in 0..n {
                 t.set(i, 10.0 + 20.0 * next());
             }
@@ -311,7 +378,7 @@ mod tests {
         let mut next = crate::rng::test_uniforms(5);
         for rule in [Rule::Min, Rule::Max, Rule::Median, Rule::Mean] {
             for n in [1usize, 2, 5, 8] {
-                let mut t = Table::new(n, 20.0, rule);
+                let mut t = Table::new(n, 20.0, &rule.into());
                 for step in 0..400 {
                     let i = (next() * n as f64) as usize % n;
                     // Repeated values exercise ties.
@@ -341,7 +408,7 @@ mod tests {
     /// largest L gives way to the next.
     #[test]
     fn a_limited_table_waits_for_the_latest_earliest_arrival() {
-        let mut t = Table::new(3, 20.0, Rule::Min);
+        let mut t = Table::new(3, 20.0, &Rule::Min.into());
         t.limit();
         assert_eq!(t.set(0, 14.0), 14.0);
         t.set_floor(1, 17.0);
@@ -354,20 +421,20 @@ mod tests {
         assert_eq!(t.fused(), 13.0);
         assert_eq!(t.set(1, 16.0), 14.0);
         // Unlimited tables ignore floors.
-        let mut u = Table::new(2, 20.0, Rule::Min);
+        let mut u = Table::new(2, 20.0, &Rule::Min.into());
         u.set_floor(0, 50.0);
         assert_eq!(u.set(1, 10.0), 10.0);
     }
 
     #[test]
     fn incremental_min_recovers_when_the_minimum_is_overwritten() {
-        let mut t = Table::new(3, 20.0, Rule::Min);
+        let mut t = Table::new(3, 20.0, &Rule::Min.into());
         assert_eq!(t.set(0, 14.0), 14.0);
         assert_eq!(t.set(1, 16.0), 14.0);
         assert_eq!(t.set(0, 19.0), 16.0);
         t.reset_except(Some(2), 17.0);
         assert_eq!(t.fused(), 17.0);
-        let mut m = Table::new(3, 1.0, Rule::Max);
+        let mut m = Table::new(3, 1.0, &Rule::Max.into());
         m.set(2, 5.0);
         assert_eq!(m.set(2, 0.5), 1.0);
     }

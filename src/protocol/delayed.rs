@@ -13,7 +13,7 @@
 
 use crate::input::Check;
 use crate::input::InputError;
-use crate::network::fusion::{Fallback, Rule, Table};
+use crate::network::fusion::{Fallback, Fusion, Table};
 use crate::network::{Counters, Msg};
 use serde::{Deserialize, Serialize};
 
@@ -369,7 +369,7 @@ pub struct Inbox {
 
 impl Inbox {
     /// Prepares for a run: `n` entries at `tf0`.
-    pub fn reset(&mut self, n: usize, tf0: f64, rule: Rule, policy: &Delayed, h_max: f64) {
+    pub fn reset(&mut self, n: usize, tf0: f64, rule: &Fusion, policy: &Delayed, h_max: f64) {
         self.table.reset(n, tf0, rule);
         self.rounds.clear();
         self.last.clear();
@@ -581,6 +581,7 @@ pub fn fallback_reset(
 mod tests {
     use super::*;
     use crate::network::NodeId;
+    use crate::network::fusion::Rule;
     use crate::time::Time;
 
     fn msg(from: u32, round: u32, sent_at: f64, at: f64, value: f64, rho: f64, late: bool) -> Msg {
@@ -613,7 +614,7 @@ mod tests {
         let policy = accept();
         let mut inbox = Inbox::default();
         let mut c = Counters::default();
-        inbox.reset(3, 20.0, Rule::Min, &policy, 0.5);
+        inbox.reset(3, 20.0, &Rule::Min.into(), &policy, 0.5);
         inbox.begin_round(2, 4.0, &policy, 0.5, None);
         // Round 2's message, then round 1's arriving late.
         let r = inbox.receive(1, &msg(1, 2, 4.0, 4.1, 15.0, 0.0, false), &policy, &mut c);
@@ -629,7 +630,7 @@ mod tests {
         // Dropped without late acceptance.
         let drop = Delayed::default();
         let mut plain = Inbox::default();
-        plain.reset(3, 20.0, Rule::Min, &drop, 0.5);
+        plain.reset(3, 20.0, &Rule::Min.into(), &drop, 0.5);
         plain.begin_round(2, 4.0, &drop, 0.5, None);
         let r = plain.receive(2, &msg(2, 2, 4.0, 4.9, 14.0, 0.0, true), &drop, &mut c);
         assert_eq!(r, Receipt::Ignored);
@@ -661,7 +662,7 @@ mod tests {
         let mut values = Vec::new();
         for _receiver in 0..3 {
             let mut inbox = Inbox::default();
-            inbox.reset(2, 40.0, Rule::Min, &policy, 1.0);
+            inbox.reset(2, 40.0, &Rule::Min.into(), &policy, 1.0);
             inbox.begin_round(2, 4.0, &policy, 1.0, None);
             let m = msg(0, 2, 4.0, 4.0 + d, eta(4.0), rho, false);
             // Arrives exactly at the commit instant: waits for it.
@@ -684,7 +685,7 @@ mod tests {
         };
         let mut inbox = Inbox::default();
         let mut c = Counters::default();
-        inbox.reset(3, 20.0, Rule::Max, &policy, 0.5);
+        inbox.reset(3, 20.0, &Rule::Max.into(), &policy, 0.5);
         inbox.begin_round(1, 2.0, &policy, 0.5, None);
         for s in 0..3 {
             let m = msg(s, 1, 2.0, 2.1, 10.0, -0.5, false);

@@ -35,6 +35,16 @@ pub struct RunId {
     pub run: u64,
 }
 
+/// Agent `i`'s goal position at `t`, per axis (zero beyond the axes).
+#[inline]
+fn goal_now(sc: &Scenario, i: usize, t: f64) -> [f64; MAX_AXES] {
+    let mut g = [0.0; MAX_AXES];
+    for (ax, p) in g.iter_mut().enumerate().take(sc.axes()) {
+        *p = sc.goal_at(i, ax, t);
+    }
+    g
+}
+
 /// Reusable per-worker state for running one scenario many times.
 pub struct Runner<'a> {
     sc: &'a Scenario,
@@ -201,17 +211,13 @@ impl<O: Observer> Fleet for FleetView<'_, O> {
         // The input applied just before t_k (SPEC §6), even when a message
         // at t_k replanned first.
         let applied = a.held_input(plant, t.0);
-        let mut target_p = [0.0; MAX_AXES];
-        for (ax, p) in target_p.iter_mut().enumerate().take(sc.axes()) {
-            *p = sc.goal_at(i, ax, t.0);
-        }
         let view = AgentView {
             plant,
             x: &a.x,
             applied: Some(&applied),
             t: t.0,
             tf: a.tf,
-            target_p,
+            target_p: goal_now(sc, i, t.0),
             target_v: sc.target_v,
         };
         let eta = self.est.eta(i, &view);
@@ -351,7 +357,7 @@ impl<'a> Runner<'a> {
                 sc.clock.t0,
             ),
             topology: AnyTopology::new(&sc.network, &sc.topology_setup()),
-            estimator: AnyEstimator::new(sc.estimator, &sc.estimator_setup()),
+            estimator: AnyEstimator::new(&sc.estimator, &sc.estimator_setup()),
             dist_rngs: Vec::new(),
             factors: [1.0; MAX_INPUTS],
             first_arrival: None,
@@ -497,7 +503,7 @@ impl<'a> Runner<'a> {
                             applied: None,
                             t: t.0,
                             tf: a.tf,
-                            target_p: [0.0; MAX_AXES],
+                            target_p: goal_now(sc, i, t.0),
                             target_v: sc.target_v,
                         };
                         fleet.est.on_control(i, &view);

@@ -164,7 +164,7 @@ impl Topology for CentralUnit {
 
     fn new(model: &NetworkModel, setup: &Setup) -> Self {
         CentralUnit {
-            setup: *setup,
+            setup: setup.clone(),
             deadline_mode: model.decision == Some(Decision::Deadline),
             downlink: model.downlink_delay.clone(),
             downlink_loss: model.downlink_loss.clone(),
@@ -187,7 +187,7 @@ impl Topology for CentralUnit {
 
     fn reset(&mut self, n: usize, tf0: f64) {
         let s = &self.setup;
-        self.inbox.reset(n, tf0, s.rule, &s.delayed, s.h_max);
+        self.inbox.reset(n, tf0, &s.rule, &s.delayed, s.h_max);
         if s.limited {
             self.inbox.limit();
         }

@@ -19,7 +19,7 @@
 
 use crate::input::Check;
 use crate::input::InputError;
-use crate::network::fusion::{Fallback, Rule};
+use crate::network::fusion::{Fallback, Fusion, Rule};
 use crate::network::{Msg, Net, NetworkModel};
 use crate::plant::MAX_AXES;
 use crate::protocol::delayed::Delayed;
@@ -56,10 +56,10 @@ pub trait Fleet {
 }
 
 /// What a topology is built with besides its network model.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct Setup {
     /// Fusion rule.
-    pub rule: Rule,
+    pub rule: Fusion,
     /// Fusion fallback.
     pub fallback: Fallback,
     /// The protocol variant for delayed and lost messages (SPEC §17).
@@ -80,7 +80,7 @@ impl Setup {
     /// (no rounds of its own: Δc and T_freeze 0), e.g. for `fuse`.
     pub fn thesis(rule: Rule, fallback: Fallback, h_max: f64) -> Setup {
         Setup {
-            rule,
+            rule: rule.into(),
             fallback,
             delayed: Delayed::default(),
             h_max,

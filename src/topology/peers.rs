@@ -52,7 +52,7 @@ impl Sends<'_> {
 impl Peers {
     pub(crate) fn new(setup: &Setup, link: Option<LinkModel>) -> Peers {
         Peers {
-            setup: *setup,
+            setup: setup.clone(),
             inboxes: Vec::new(),
             timeouts: Vec::new(),
             rates: EtaRates::default(),
@@ -76,7 +76,7 @@ impl Peers {
         let s = &self.setup;
         self.inboxes.resize_with(n, Inbox::default);
         for (r, inbox) in self.inboxes.iter_mut().enumerate() {
-            inbox.reset(entries(r), tf0, s.rule, &s.delayed, s.h_max);
+            inbox.reset(entries(r), tf0, &s.rule, &s.delayed, s.h_max);
             if s.limited {
                 inbox.limit();
             }

@@ -16,7 +16,7 @@ pub use trace::TraceRound;
 
 use crate::input::Check;
 use crate::input::InputError;
-use crate::registry::tagged_models;
+use crate::input::tagged::tagged_models;
 use crate::rng::Stream;
 
 /// The message a delay is drawn for.

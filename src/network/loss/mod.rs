@@ -8,7 +8,7 @@
 
 use crate::input::Check;
 use crate::input::InputError;
-use crate::registry::tagged_models;
+use crate::input::tagged::tagged_models;
 use crate::rng::Stream;
 use rand::RngExt;
 

@@ -9,6 +9,14 @@
 //!   included model file, a `--set` or sweep patch).
 //! * [`Check`] — range and shape checks that name the path and its file.
 //! * [`dotted`] — a deserialisation path in the dotted form `--set` uses.
+//! * [`Choice`] — a family member named in a file: built in, or registered
+//!   by a program ([`Custom`] once resolved).
+//! * `tagged` — the registry macro of the `{"model": …}` families.
+
+mod choice;
+pub(crate) mod tagged;
+
+pub use choice::{Builtins, Choice, Custom};
 
 /// Bad input: which file, which JSON path, what was expected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

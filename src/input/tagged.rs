@@ -1,0 +1,153 @@
+//! The registry macro behind every pluggable model family whose file form
+//! is `{"model": "<name>", …}`: delay models, loss models, disturbances.
+//!
+//! `tagged_models!` declares each model's module (`pub mod <file>;`),
+//! generates the serde enum (one newtype variant per model, tagged by
+//! `model`) and `get`/`get_mut` returning the model as a trait object, so a
+//! new model is one file (its struct and trait impl) plus one line in its
+//! family's list.
+
+/// See the module docs.
+macro_rules! tagged_models {
+    (
+        $(#[$meta:meta])*
+        $vis:vis enum $enum:ident: $tr:ident {
+            $($(#[$vmeta:meta])* $variant:ident($module:ident :: $ty:ident) = $tag:literal),* $(,)?
+        }
+    ) => {
+        $(pub mod $module;)*
+
+        $(#[$meta])*
+        #[derive(Clone, Debug, PartialEq, serde::Serialize, schemars::JsonSchema)]
+        #[serde(tag = "model")]
+        $vis enum $enum {
+            $($(#[$vmeta])* #[serde(rename = $tag)] $variant($module::$ty),)*
+        }
+
+        impl<'de> serde::Deserialize<'de> for $enum {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                $crate::input::tagged::tagged(d, Self::NAMES, |tag, rest| match tag {
+                    $($tag => Some($crate::input::tagged::params(rest).map(Self::$variant)),)*
+                    _ => None,
+                })
+            }
+        }
+
+        impl $enum {
+            /// The model behind its trait.
+            #[inline]
+            pub fn get(&self) -> &dyn $tr {
+                match self { $(Self::$variant(m) => m,)* }
+            }
+            /// The model behind its trait, mutably (models with run state).
+            #[inline]
+            pub fn get_mut(&mut self) -> &mut dyn $tr {
+                match self { $(Self::$variant(m) => m,)* }
+            }
+            /// Calls `f` with the model behind its trait from the model's
+            /// own match arm, where its type is known: the trait call in
+            /// `f` becomes a direct one that can be inlined (a hot path's
+            /// alternative to [`Self::get`]).
+            #[inline(always)]
+            pub fn with<R>(&self, f: impl FnOnce(&dyn $tr) -> R) -> R {
+                match self { $(Self::$variant(m) => f(m),)* }
+            }
+            /// [`Self::with`], mutably.
+            #[inline(always)]
+            pub fn with_mut<R>(&mut self, f: impl FnOnce(&mut dyn $tr) -> R) -> R {
+                match self { $(Self::$variant(m) => f(m),)* }
+            }
+            /// The `model` names, in registry order.
+            pub const NAMES: &'static [&'static str] = &[$($tag),*];
+        }
+    };
+}
+
+pub(crate) use tagged_models;
+
+use serde::de::{DeserializeOwned, Error as _};
+use serde_json::Value;
+
+/// Marks a JSON path inside a model in an error message (see [`params`]):
+/// `MARK path MARK message`.
+pub(crate) const MARK: char = '\u{1}';
+
+/// Deserialises a family member's parameters from the object without its
+/// `model` key. A serde enum tagged by `model` buffers the object and loses
+/// the path inside it (`"mu": "100ms"` was reported at `network.delay`);
+/// this keeps it, carried in the message behind [`MARK`] for
+/// [`split_path`] to take out.
+pub(crate) fn params<T: DeserializeOwned>(rest: Value) -> Result<T, String> {
+    serde_path_to_error::deserialize::<_, T>(rest).map_err(|e| {
+        let (path, msg) = full_path(&e);
+        format!("{MARK}{path}{MARK}{msg}")
+    })
+}
+
+/// The dotted path and message of a deserialisation error, the path
+/// extended by one a family member carried out in the message ([`MARK`]).
+pub(crate) fn full_path(e: &serde_path_to_error::Error<serde_json::Error>) -> (String, String) {
+    let path = crate::input::dotted(e.path());
+    let (inner, msg) = split_path(&e.inner().to_string());
+    let path = match (path.is_empty(), inner.is_empty()) {
+        (_, true) => path,
+        (true, false) => inner,
+        (false, false) => format!("{path}.{inner}"),
+    };
+    (path, msg)
+}
+
+/// A family tagged by `model`: reads the object, picks the member by its
+/// tag through `pick` (`None`: no such member) and deserialises its
+/// parameters with [`params`].
+pub(crate) fn tagged<'de, D, T>(
+    d: D,
+    names: &[&str],
+    pick: impl FnOnce(&str, Value) -> Option<Result<T, String>>,
+) -> Result<T, D::Error>
+where
+    D: serde::Deserializer<'de>,
+{
+    let mut map = <serde_json::Map<String, Value> as serde::Deserialize>::deserialize(d)?;
+    let tag = match map.remove("model") {
+        Some(Value::String(t)) => t,
+        Some(other) => {
+            return Err(D::Error::custom(format!(
+                "{MARK}model{MARK}expected a model name (one of {}), found {other}",
+                list(names)
+            )));
+        }
+        None => {
+            return Err(D::Error::custom(format!(
+                "missing field `model` (one of {})",
+                list(names)
+            )));
+        }
+    };
+    match pick(&tag, Value::Object(map)) {
+        Some(r) => r.map_err(D::Error::custom),
+        None => Err(D::Error::custom(format!(
+            "{MARK}model{MARK}unknown variant `{tag}`, expected one of {}",
+            list(names)
+        ))),
+    }
+}
+
+fn list(names: &[&str]) -> String {
+    names
+        .iter()
+        .map(|n| format!("`{n}`"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Splits a message made by [`params`] into (path inside the model,
+/// message); a message without a path gives an empty one.
+pub(crate) fn split_path(msg: &str) -> (String, String) {
+    if let Some(rest) = msg.strip_prefix(MARK)
+        && let Some((path, msg)) = rest.split_once(MARK)
+    {
+        return (path.to_string(), msg.to_string());
+    }
+    (String::new(), msg.to_string())
+}
