@@ -38,7 +38,9 @@ pub struct AgentView<'a> {
     /// Its current t_f (s).
     pub tf: f64,
     /// The agent's goal position now, per axis: the target's plus the
-    /// agent's formation offset (zero beyond the plant's axes).
+    /// agent's formation offset (zero beyond the plant's axes). At control
+    /// instants NaN for a built-in estimator that does not read it
+    /// ([`Estimate::GOAL_AT_CONTROL`]).
     pub target_p: [f64; MAX_AXES],
     /// Target velocity, per axis.
     pub target_v: [f64; MAX_AXES],
@@ -67,6 +69,10 @@ pub trait Estimate: Sized {
     fn new(setup: &Setup) -> Self;
     /// Forgets every agent's memory for a run of `agents`.
     fn reset(&mut self, _agents: usize) {}
+    /// Whether [`Estimate::on_control`] reads the goal (`target_p`): when
+    /// not, the view at control instants carries NaN there and the runner
+    /// saves computing it for every agent at every control instant.
+    const GOAL_AT_CONTROL: bool = false;
     /// Agent `i` reached a control instant (before it replans).
     fn on_control(&mut self, _i: usize, _view: &AgentView) {}
     /// Agent `i`'s ETA at a communication instant.
@@ -153,6 +159,15 @@ macro_rules! estimators {
                 match estimator {
                     $(Estimator::Builtin(EstimatorKind::$name) => Self::$name(<$ty>::new(setup)),)*
                     Estimator::Custom(c) => Self::Custom(c.model.build(setup)),
+                }
+            }
+            /// See [`Estimate::GOAL_AT_CONTROL`] (a program's estimator is
+            /// always given the goal).
+            #[inline]
+            pub fn goal_at_control(&self) -> bool {
+                match self {
+                    $(Self::$name(_) => <$ty>::GOAL_AT_CONTROL,)*
+                    Self::Custom(_) => true,
                 }
             }
             /// See [`Estimate::reset`].

@@ -491,6 +491,7 @@ impl<'a> Runner<'a> {
                     if abort.is_some_and(|f| f.load(Ordering::Relaxed)) {
                         return None;
                     }
+                    let with_goal = fleet.est.goal_at_control();
                     for (i, a) in fleet.agents.iter_mut().enumerate() {
                         if a.arrived || !(t.0 < a.tf) {
                             continue;
@@ -503,7 +504,11 @@ impl<'a> Runner<'a> {
                             applied: None,
                             t: t.0,
                             tf: a.tf,
-                            target_p: goal_now(sc, i, t.0),
+                            target_p: if with_goal {
+                                goal_now(sc, i, t.0)
+                            } else {
+                                [f64::NAN; MAX_AXES]
+                            },
                             target_v: sc.target_v,
                         };
                         fleet.est.on_control(i, &view);

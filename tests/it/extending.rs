@@ -185,3 +185,70 @@ fn a_registered_models_parameters_are_in_the_schema() {
         2
     );
 }
+
+/// A program's estimator sees the agent's goal — the moving target plus
+/// the agent's formation offset — at control instants as at communication
+/// instants (it was handed zeros at control instants).
+#[test]
+fn a_programs_estimator_sees_the_goal_at_control_instants() {
+    use rendezvous::estimate::{AgentView, EstimateRun, Estimator, EstimatorModel, Setup};
+    use rendezvous::experiment::ScenarioBuilder;
+    use rendezvous::input::Custom;
+    use rendezvous::protocol::{RunId, Runner};
+    use std::sync::{Arc, Mutex};
+
+    type Seen = Arc<Mutex<Vec<(bool, f64, f64)>>>;
+    #[derive(Debug)]
+    struct Spy(Seen);
+    struct Run(Seen);
+    impl EstimatorModel for Spy {
+        fn build(&self, _setup: &Setup) -> Box<dyn EstimateRun> {
+            Box::new(Run(Arc::clone(&self.0)))
+        }
+    }
+    impl EstimateRun for Run {
+        fn reset(&mut self, _agents: usize) {}
+        fn on_control(&mut self, _i: usize, view: &AgentView) {
+            self.0
+                .lock()
+                .unwrap()
+                .push((true, view.t, view.target_p[0]));
+        }
+        fn eta(&mut self, _i: usize, view: &AgentView) -> f64 {
+            self.0
+                .lock()
+                .unwrap()
+                .push((false, view.t, view.target_p[0]));
+            view.tf
+        }
+    }
+
+    let seen: Seen = Arc::default();
+    let (batch, mut sc) = ScenarioBuilder::new("spy")
+        .chain(2, 1)
+        .timing(10.0, 0.5, Some(1.0))
+        .target(&[3.0], &[0.25])
+        .agent(&[-4.0])
+        .agent(&[6.0])
+        .network(rendezvous::network::NetworkModel::default())
+        .build()
+        .unwrap();
+    sc.estimator = Estimator::Custom(Custom {
+        name: "spy".into(),
+        model: Arc::new(Spy(Arc::clone(&seen))),
+    });
+    let m = Runner::new(&sc).run(
+        RunId {
+            seed: batch.seed,
+            run: 0,
+        },
+        &mut (),
+    );
+    assert!(m.success);
+    let seen = seen.lock().unwrap();
+    let controls = seen.iter().filter(|s| s.0).count();
+    assert!(controls >= 2 * 19 && seen.len() > controls, "{seen:?}");
+    for &(_, t, p) in seen.iter() {
+        assert!((p - (3.0 + 0.25 * t)).abs() < 1e-12, "at t = {t}: goal {p}");
+    }
+}
