@@ -6,8 +6,9 @@
 //! fixed degree needs no norm estimates and no allocation, where a general
 //! exponential spent most of an LTI run choosing its degree.
 
-/// Largest order.
-pub const N: usize = 2 * super::lti::MAX_STATES;
+/// Largest order: the Van Loan block of the largest LTI plant, 2·12
+/// (`lti.rs` checks it against its `MAX_STATES` at compile time).
+pub const N: usize = 24;
 
 /// A square matrix of order ≤ [`N`], row-major.
 #[derive(Clone)]
