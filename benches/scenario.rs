@@ -1,7 +1,7 @@
 //! One run of thesis-3.1.2-all-to-all and of thesis-3.2.3b (reused runner),
 //! a 10 000-run batch on 1 and 2 threads (runs per second), and one run of
 //! the thesis-3.2.2 protocol with its triple integrators as a 6-state LTI
-//! plant (SPEC §13) under the `plan` and `held-input` estimators, beside
+//! plant (protocol.md "Agents") under the `plan` and `held-input` estimators, beside
 //! the chain fast path with the same estimators.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """The crate's import graph between top-level modules, read from `use`
-statements and `crate::` paths in src/: its cycles (strongly connected
+statements and `crate::` paths in src/ (comments aside): its cycles (strongly connected
 components of more than one module) and every edge. Run from the crate
 root: `python3 scripts/import-graph.py [--files]` (with --files, the graph
 between files instead of top-level modules)."""
@@ -44,8 +44,12 @@ for d, _, fs in os.walk(root):
             if f == "mod.rs":
                 mods.add(n)
             text = open(p, encoding="utf-8").read()
-            # tests inside a file do not count
+            # tests inside a file do not count, nor comments (a doc link
+            # to a higher layer is navigation, not a dependency)
             text = text.split("#[cfg(test)]")[0]
+            text = "\n".join(
+                line for line in text.split("\n") if not line.lstrip().startswith("//")
+            )
             sources.setdefault(n, []).append(text)
 
 PATH = r"((?:crate|super|self)(?:::[a-z_][a-z0-9_]*)+)"
@@ -114,6 +118,32 @@ print(f"{len(files)} nodes, {sum(len(t) for t in edges.values())} edges, "
 for c in cycles:
     inner = sum(1 for a in c for b in edges.get(a, ()) if b in c)
     print(f"cycle of {len(c)} ({inner} edges inside): {', '.join(c)}")
+# The layers of docs/ARCHITECTURE.md, bottom first: an import from a lower
+# layer to a higher one runs back up.
+LAYERS = [
+    ["input"],
+    ["time", "rng", "stats", "poly"],
+    ["kernel", "plant", "actuation", "network"],
+    ["estimate", "topology"],
+    ["protocol"],
+    ["experiment", "registry"],
+    ["batch", "output"],
+    ["app"],
+    ["cli"],
+    ["crate"],
+]
+if not by_file:
+    layer = {m: i for i, ms in enumerate(LAYERS) for m in ms}
+    up = [
+        (a, b)
+        for a in sorted(edges)
+        for b in sorted(edges[a])
+        if layer.get(a, len(LAYERS)) < layer.get(b, len(LAYERS))
+    ]
+    unplaced = sorted(files - set(layer))
+    print(f"{len(up)} import(s) back up the layers" + "".join(f"\n  {a} -> {b}" for a, b in up))
+    if unplaced:
+        print("not in a layer: " + ", ".join(unplaced))
 if "--edges" in sys.argv:
     for a in sorted(edges):
         print(a, "->", ", ".join(sorted(edges[a])))

@@ -6,9 +6,9 @@
 
 use crate::batch::{self, BatchResult, Options, Shard};
 use crate::experiment::{Batch, Document, InputError, MAX_TOTAL_RUNS, Point};
-use crate::metrics::RunMetrics;
 use crate::output::traces::MAX_TRACED_AGENTS;
 use crate::output::{self, Context, Finished, PointReport};
+use crate::protocol::metrics::RunMetrics;
 use serde_json::{Value, json};
 use std::io;
 use std::path::Path;
@@ -131,7 +131,7 @@ pub struct Invocation {
 }
 
 /// Checks a request against its document. Every input check of a run
-/// happens here, before anything is written (SPEC §10).
+/// happens here, before anything is written (the README's "Outputs").
 pub fn prepare(doc: Document, request: Request) -> Result<Invocation, Error> {
     let batch = doc.batch()?;
     let points = doc.points()?;

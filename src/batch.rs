@@ -11,7 +11,7 @@
 //! I-th of M contiguous slices of the run indices.
 
 use crate::experiment::{Batch, Point};
-use crate::metrics::RunMetrics;
+use crate::protocol::metrics::RunMetrics;
 use crate::protocol::{RunId, Runner};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};

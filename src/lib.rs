@@ -8,7 +8,7 @@
 //! The flow of one experiment, module by module:
 //!
 //! experiment file → [`experiment`] (compose, patch, validate) →
-//! [`experiment::Scenario`] → [`protocol::Runner`] (the event loop over the
+//! [`protocol::Scenario`] → [`protocol::Runner`] (the event loop over the
 //! [`kernel`] queue) driving agents — their [`plant`], [`actuation`] and
 //! [`estimate`] — and the [`network`] through a [`topology`] → [`metrics`]
 //! → [`batch`] (Monte Carlo, sweeps, shards) → [`output`] (files, figures).
@@ -20,7 +20,10 @@
 //! its registry: plants ([`plant`]), disturbances ([`actuation`]),
 //! estimators ([`estimate`]), topologies ([`topology`]), delay and loss
 //! models ([`network::delay`], [`network::loss`]), output formats
-//! ([`output`]).
+//! ([`output`]). A program built on the library adds its own ETA
+//! estimators and fusion rules through [`registry::Registry`] and runs them
+//! with the same command line ([`cli::main_with`]); docs/EXTENDING.md in
+//! the repository shows how, docs/ARCHITECTURE.md the layers.
 //!
 //! ```
 //! use rendezvous::experiment::ScenarioBuilder;
@@ -50,9 +53,7 @@ pub mod estimate;
 pub mod experiment;
 pub mod input;
 pub mod kernel;
-pub mod metrics;
 pub mod network;
-pub mod observe;
 pub mod output;
 pub mod plant;
 pub mod poly;
@@ -62,3 +63,5 @@ pub mod rng;
 pub mod stats;
 pub mod time;
 pub mod topology;
+
+pub use protocol::{metrics, observe};

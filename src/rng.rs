@@ -1,4 +1,4 @@
-//! Random streams (SPEC §8).
+//! Random streams (protocol.md "Randomness").
 //!
 //! **Derivation v1.** Every stream is a ChaCha8 generator (rand_chacha,
 //! a fixed, platform-independent algorithm) whose 32-byte key is
@@ -45,7 +45,7 @@ pub enum Purpose {
     Disturbance = 1,
     /// Network losses and delays (index 0).
     Network = 2,
-    /// Random communication graphs (index 0; SPEC §16, rev. 4).
+    /// Random communication graphs (index 0; protocol.md "Topologies", rev. 4).
     Graph = 3,
 }
 

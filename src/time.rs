@@ -4,9 +4,16 @@
 //! the event queue. Every instant of the protocol grid is computed from an
 //! integer index by [`Clock`], never by accumulating a period, so that a
 //! communication instant and the control instant it coincides with are equal
-//! bit for bit (SPEC §3).
+//! bit for bit (protocol.md "The events of a run").
 
 use std::cmp::Ordering;
+
+/// ε_tf (protocol.md "Changing t_f"): a proposed final time this close to
+/// the current t_f is rounding noise of an estimator, not an update.
+#[inline]
+pub fn tf_tolerance(tf: f64) -> f64 {
+    1e-9 * tf.abs().max(1.0)
+}
 
 /// An instant of simulated time, in seconds.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

@@ -144,7 +144,7 @@ class Result:
 
     Attributes:
         summary: summary.json as a dict (points, success rates, quantiles, perf).
-        runs: runs.csv (one row per run: the SPEC's metrics).
+        runs: runs.csv (one row per run: the metrics of docs/reference/metrics.md).
         metrics: metrics.csv (runs.csv plus the extended metrics).
         points: the resolved sweep points, one dict of swept path -> value each.
         traces: ``{(point, run): {"events", "agents", "rounds", "tf": table}}``

@@ -163,7 +163,7 @@ def test_validate_fuse_and_schema(root, cli, tmp_path):
     p = run_cli(cli, "validate", str(root / "experiments/thesis-3.1.1.json"), "--print",
                 "--set", "protocol.tf0=21")
     assert json.loads(p.stdout) == doc
-    # The SPEC §4 replay.
+    # The fusion replay (docs/reference/protocol.md, "Fusion").
     replay = {"topology": "central-unit", "rule": "min", "fallback": "previous-final-time",
               "h_max": 1.0, "initial_tf": 20.0,
               "rounds": [{"eta": [19.9982, 14.0863, 20.0015], "delay": [1.7243, 2.3702, 1.4989]},

@@ -1,4 +1,4 @@
-//! Actuator limits and feasible final times (SPEC §14).
+//! Actuator limits and feasible final times (protocol.md "Actuator limits").
 //!
 //! `actuation: {"u_max": U, "margin": 0.05}` clips every applied input
 //! component to [−U, U] (the plant does the clipping, exactly). Each agent
@@ -63,7 +63,7 @@ impl Limits {
     }
 }
 
-/// T_feas of SPEC §14: inf{T ≥ t_min : peak(T') ≤ bound for every T' in
+/// T_feas of protocol.md "Actuator limits": inf{T ≥ t_min : peak(T') ≤ bound for every T' in
 /// [T, span]}, from a downward scan of span − j·step (j = 0, 1, …; each
 /// instant from its index) and a bisection of the first violation's step
 /// to `eps`; `span` itself when peak(span) > bound (no feasible horizon),

@@ -1,8 +1,8 @@
 //! Actuation: what turns a plan's nominal input into the applied one.
-//! The disturbance (SPEC §5): a factor (1 + w) per input component, drawn
+//! The disturbance (protocol.md "Disturbances"): a factor (1 + w) per input component, drawn
 //! at each control instant from the agent's own stream, multiplying the
 //! input until the next control instant; then the actuator limits
-//! ([`limits`], SPEC §14), clipping each component to [−U, U].
+//! ([`limits`], protocol.md "Actuator limits"), clipping each component to [−U, U].
 //!
 //! | model | file | w |
 //! |---|---|---|

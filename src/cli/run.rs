@@ -65,7 +65,7 @@ pub(crate) fn run(a: RunArgs) -> Result<ExitCode> {
     for w in app::warnings(&inv.points) {
         eprintln!("{w}");
     }
-    // Every input check comes before the output folder exists (SPEC §10:
+    // Every input check comes before the output folder exists (the README's "Outputs":
     // nothing written on invalid input).
     let dir = a
         .out

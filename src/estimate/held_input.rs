@@ -2,8 +2,8 @@
 //! the input that was being applied just before t_k (disturbance factor
 //! included), continued beyond its interval. No fitting error.
 //!
-//! * Plants with polynomial motion (chains): the root rule of SPEC §6.
-//! * Other plants (LTI, SPEC §13): if ‖p̂(t_f − t_k) − g(t_f − t_k)‖ ≤
+//! * Plants with polynomial motion (chains): the root rule of protocol.md "ETA estimators".
+//! * Other plants (LTI, protocol.md "Agents"): if ‖p̂(t_f − t_k) − g(t_f − t_k)‖ ≤
 //!   10⁻⁹·max(1, ‖g‖) the ETA is t_f; otherwise t_k + the local minimiser
 //!   of ‖p̂ − g‖ nearest t_f − t_k within (0, min(t_max − t_k, 2(t_f − t_k))]:
 //!   a grid of step Δu/8 (ties to the earliest), then bisection on the sign
@@ -130,7 +130,7 @@ impl HeldInput {
         } else {
             return tk + tj;
         };
-        let eps = 0.5 * crate::protocol::tf_tolerance(tf);
+        let eps = 0.5 * crate::time::tf_tolerance(tf);
         let mut sign = |tau: f64, p: &[f64; MAX_AXES], r: &[f64; MAX_AXES]| measure(tau, p, r).1;
         let Some((lo, hi)) = plant.bisect_path(view.x, applied, lo, hi, eps, &mut sign) else {
             return tk + tj;

@@ -1,4 +1,4 @@
-//! ETA estimators (SPEC §6), evaluated at communication instants.
+//! ETA estimators (protocol.md "ETA estimators"), evaluated at communication instants.
 //!
 //! | estimator | file | ETA |
 //! |---|---|---|

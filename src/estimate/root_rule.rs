@@ -1,4 +1,4 @@
-//! The root rule shared by the polynomial ETA estimators (SPEC §6): trim,
+//! The root rule shared by the polynomial ETA estimators (protocol.md "ETA estimators"): trim,
 //! complex roots, single-linkage clusters, the largest kept real part.
 //! The roots themselves come from [`crate::poly::roots`].
 
@@ -7,7 +7,7 @@ use crate::poly::roots::{complex_roots, complex_roots_near, complex_roots_refere
 use nalgebra::Complex;
 use std::cell::RefCell;
 
-/// Tolerances of the root rule, all from SPEC §6.
+/// Tolerances of the root rule, all from protocol.md "ETA estimators".
 pub mod rule {
     /// Leading coefficients with |c_k|·H^k ≤ TRIM·max_j |c_j|·H^j are rounding noise.
     pub const TRIM: f64 = 1e-9;
@@ -39,7 +39,7 @@ pub enum AxisRoot {
     At(f64),
 }
 
-/// The root rule of SPEC §6 for `r(τ) = Σ c_k τ^k`: trim rounding-level
+/// The root rule of protocol.md "ETA estimators" for `r(τ) = Σ c_k τ^k`: trim rounding-level
 /// leading coefficients, find complex roots, merge clusters closer than
 /// 2·10⁻⁴·H by single linkage into their complex mean, keep means with
 /// |Im| ≤ 10⁻³ and Re > 0, return the largest kept real part.

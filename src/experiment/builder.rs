@@ -9,8 +9,8 @@ use super::{Batch, Document, InputError, Scenario};
 use crate::actuation::Disturbance;
 use crate::estimate::EstimatorKind;
 use crate::input::Choice;
-use crate::network::NetworkModel;
 use crate::network::fusion::{Fallback, Rule};
+use crate::topology::NetworkModel;
 use crate::topology::TopologyKind;
 
 /// Builds a scenario field by field. Every setter documents its unit; the
@@ -117,7 +117,7 @@ impl ScenarioBuilder {
         self
     }
 
-    /// Consensus fusion with gain ε (SPEC §16).
+    /// Consensus fusion with gain ε (protocol.md "Topologies").
     pub fn consensus(mut self, epsilon: f64) -> Self {
         self.doc.protocol.fusion.rule = Choice::Builtin(Rule::Consensus);
         self.doc.protocol.fusion.epsilon = Some(epsilon);

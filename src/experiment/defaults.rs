@@ -7,11 +7,11 @@
 pub fn runs() -> u64 {
     1
 }
-/// Success: largest arrival spread (s), SPEC §9.
+/// Success: largest arrival spread (s), metrics.md.
 pub fn max_spread() -> f64 {
     0.05
 }
-/// Success: largest miss distance (length units), SPEC §9.
+/// Success: largest miss distance (length units), metrics.md.
 pub fn max_miss() -> f64 {
     0.1
 }

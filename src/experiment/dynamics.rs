@@ -1,4 +1,4 @@
-//! Dynamics models into plants (SPEC §2, §13): each plant model's own
+//! Dynamics models into plants (protocol.md "Agents", §13): each plant model's own
 //! rules, and the agents' initial states.
 
 use super::model::{AgentInit, DynamicsModel, PlantKind};
@@ -9,7 +9,7 @@ use crate::plant::lti::{LtiPlant, MAX_STATES, RCOND_MIN};
 use crate::plant::{AnyPlant, AnyState, MAX_AXES, MAX_INPUTS, Plant};
 use nalgebra::DMatrix;
 
-/// The horizons a plan must be well-conditioned at (SPEC §13).
+/// The horizons a plan must be well-conditioned at (protocol.md "Agents").
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Horizons {
     /// T_min.
@@ -130,6 +130,33 @@ fn lti(dm: &DynamicsModel, c: &Check, path: &str, h: Horizons) -> Result<AnyPlan
             "missing: an LTI plant needs A (m×m), B (m×k) and position (D state indices)",
         ));
     };
+    let (a, b) = lti_matrices(c, path, a, b)?;
+    let m = a.nrows();
+    lti_indices(dm, c, path, position, m)?;
+    let p = LtiPlant::new(
+        a,
+        b,
+        position,
+        dm.velocity.as_deref(),
+        dm.goal_rest.as_deref(),
+    );
+    if !p.controllable() {
+        return Err(c.err(
+            path,
+            "(A, B) is not controllable: rank [B, AB, …, A^(m−1)B] < m, so no input steers every state",
+        ));
+    }
+    lti_conditioning(&p, c, path, h)?;
+    Ok(AnyPlant::Lti(p))
+}
+
+/// A (m×m, at most [`MAX_STATES`]) and B (m×k, at most [`MAX_INPUTS`]).
+fn lti_matrices(
+    c: &Check,
+    path: &str,
+    a: &[Vec<f64>],
+    b: &[Vec<f64>],
+) -> Result<(DMatrix<f64>, DMatrix<f64>), InputError> {
     let a = matrix(c, &format!("{path}.A"), a)?;
     let m = a.nrows();
     if a.ncols() != m {
@@ -160,6 +187,18 @@ fn lti(dm: &DynamicsModel, c: &Check, path: &str, h: Horizons) -> Result<AnyPlan
             format!("{} inputs: at most {MAX_INPUTS} are supported", b.ncols()),
         ));
     }
+    Ok((a, b))
+}
+
+/// The position and velocity state indices (one per axis, distinct) and
+/// the goal of the other states (m values).
+fn lti_indices(
+    dm: &DynamicsModel,
+    c: &Check,
+    path: &str,
+    position: &[usize],
+    m: usize,
+) -> Result<(), InputError> {
     if position.is_empty() || position.len() > MAX_AXES {
         return Err(c.err(
             &format!("{path}.position"),
@@ -196,19 +235,12 @@ fn lti(dm: &DynamicsModel, c: &Check, path: &str, h: Horizons) -> Result<AnyPlan
             c.finite(&format!("{path}.goal_rest.{i}"), *v)?;
         }
     }
-    let p = LtiPlant::new(
-        a,
-        b,
-        position,
-        dm.velocity.as_deref(),
-        dm.goal_rest.as_deref(),
-    );
-    if !p.controllable() {
-        return Err(c.err(
-            path,
-            "(A, B) is not controllable: rank [B, AB, …, A^(m−1)B] < m, so no input steers every state",
-        ));
-    }
+    Ok(())
+}
+
+/// The scaled Gramian well conditioned at the shortest and the longest
+/// horizon a run can plan over.
+fn lti_conditioning(p: &LtiPlant, c: &Check, path: &str, h: Horizons) -> Result<(), InputError> {
     let remedies = [
         "a longer protocol.t_min (or control_period) helps",
         "a shorter horizon (protocol.t_max, or tf0 when t_max is the default 3·tf0) or a stable A (no fast unstable modes, which grow the Gramian exponentially) helps",
@@ -227,7 +259,7 @@ fn lti(dm: &DynamicsModel, c: &Check, path: &str, h: Horizons) -> Result<AnyPlan
             ));
         }
     }
-    Ok(AnyPlant::Lti(p))
+    Ok(())
 }
 
 /// Agent `i`'s initial state on `plant` (path `agents.i`).

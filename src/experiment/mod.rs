@@ -68,7 +68,7 @@ pub struct Document {
 pub struct Point {
     /// Swept path → value at this point (empty without a sweep).
     pub params: Vec<(String, Value)>,
-    /// The seed its runs' streams derive from (SPEC §8: the experiment
+    /// The seed its runs' streams derive from (protocol.md "Randomness": the experiment
     /// seed, so every point sees the same draws per run index).
     pub seed: u64,
     /// The scenario.
@@ -155,7 +155,7 @@ impl Document {
                 r?;
             }
         }
-        // Per-agent dynamics (heterogeneous fleets, SPEC §13).
+        // Per-agent dynamics (heterogeneous fleets, protocol.md "Agents").
         let agents = self
             .root
             .get("agents")
@@ -275,6 +275,16 @@ impl Document {
     /// `actuation`. Array elements must exist.
     pub fn patch(&mut self, path: &str, value: Value, origin: &str) -> Result<(), InputError> {
         let segs: Vec<&str> = path.split('.').collect();
+        self.check_patch_path(path, &segs, origin)?;
+        set_at(&mut self.root, &segs, value, origin)?;
+        self.patched.push((path.to_string(), origin.to_string()));
+        // A patch may name a model file (e.g. --set network=...).
+        self.compose()
+    }
+
+    /// A patch's path is dotted field names outside the sweep, and one the
+    /// document has or the JSON Schema allows.
+    fn check_patch_path(&self, path: &str, segs: &[&str], origin: &str) -> Result<(), InputError> {
         if path.is_empty() || segs.iter().any(|s| s.is_empty()) {
             return Err(InputError::new(
                 origin,
@@ -299,7 +309,7 @@ impl Document {
                 _ => None,
             })
             .is_some();
-        if !present && let Err(unknown) = schema::check_path(&segs) {
+        if !present && let Err(unknown) = schema::check_path(segs) {
             let here = segs[..=unknown.at].join(".");
             let msg = match unknown.nearest.as_slice() {
                 [] => "no such field in an experiment (see `rendezvous schema`)".to_string(),
@@ -315,62 +325,7 @@ impl Document {
             };
             return Err(InputError::new(origin, here, msg));
         }
-        let mut cur = &mut self.root;
-        for (i, seg) in segs.iter().enumerate() {
-            let last = i + 1 == segs.len();
-            let here = segs[..=i].join(".");
-            cur = match cur {
-                Value::Object(map) => {
-                    if last {
-                        map.insert(seg.to_string(), value);
-                        break;
-                    }
-                    // The schema has this path: an object the file omits
-                    // (or leaves null) is created, and deserialisation
-                    // then fills its defaults or names a missing field.
-                    let slot = map.entry(seg.to_string()).or_insert(Value::Null);
-                    if slot.is_null() {
-                        if segs[i + 1].parse::<usize>().is_ok() {
-                            return Err(InputError::new(
-                                origin,
-                                &here,
-                                "not in the experiment document: give the whole array",
-                            ));
-                        }
-                        *slot = Value::Object(serde_json::Map::new());
-                    }
-                    slot
-                }
-                Value::Array(items) => {
-                    let idx: usize = seg.parse().map_err(|_| {
-                        InputError::new(origin, &here, "this is an array: use an index")
-                    })?;
-                    let len = items.len();
-                    let item = items.get_mut(idx).ok_or_else(|| {
-                        InputError::new(
-                            origin,
-                            &here,
-                            format!("index out of range (array has {len} items)"),
-                        )
-                    })?;
-                    if last {
-                        *item = value;
-                        break;
-                    }
-                    item
-                }
-                _ => {
-                    return Err(InputError::new(
-                        origin,
-                        &here,
-                        "the parent is not an object or array",
-                    ));
-                }
-            };
-        }
-        self.patched.push((path.to_string(), origin.to_string()));
-        // A patch may name a model file (e.g. --set network=...).
-        self.compose()
+        Ok(())
     }
 
     /// Deserialises the composed document.
@@ -505,4 +460,63 @@ impl Document {
 /// Parses a `--set` value: JSON if it parses, else a string.
 pub fn parse_value(text: &str) -> Value {
     serde_json::from_str(text).unwrap_or_else(|_| Value::String(text.to_string()))
+}
+
+/// Sets `value` at the path `segs` of `root`, creating the objects along it
+/// the document omits (array elements must exist).
+fn set_at(root: &mut Value, segs: &[&str], value: Value, origin: &str) -> Result<(), InputError> {
+    let mut cur = root;
+    for (i, seg) in segs.iter().enumerate() {
+        let last = i + 1 == segs.len();
+        let here = segs[..=i].join(".");
+        cur = match cur {
+            Value::Object(map) => {
+                if last {
+                    map.insert(seg.to_string(), value);
+                    break;
+                }
+                // The schema has this path: an object the file omits
+                // (or leaves null) is created, and deserialisation
+                // then fills its defaults or names a missing field.
+                let slot = map.entry(seg.to_string()).or_insert(Value::Null);
+                if slot.is_null() {
+                    if segs[i + 1].parse::<usize>().is_ok() {
+                        return Err(InputError::new(
+                            origin,
+                            &here,
+                            "not in the experiment document: give the whole array",
+                        ));
+                    }
+                    *slot = Value::Object(serde_json::Map::new());
+                }
+                slot
+            }
+            Value::Array(items) => {
+                let idx: usize = seg.parse().map_err(|_| {
+                    InputError::new(origin, &here, "this is an array: use an index")
+                })?;
+                let len = items.len();
+                let item = items.get_mut(idx).ok_or_else(|| {
+                    InputError::new(
+                        origin,
+                        &here,
+                        format!("index out of range (array has {len} items)"),
+                    )
+                })?;
+                if last {
+                    *item = value;
+                    break;
+                }
+                item
+            }
+            _ => {
+                return Err(InputError::new(
+                    origin,
+                    &here,
+                    "the parent is not an object or array",
+                ));
+            }
+        };
+    }
+    Ok(())
 }

@@ -7,13 +7,13 @@ use crate::actuation::Disturbance;
 use crate::actuation::limits::ActuationCfg;
 use crate::estimate::EstimatorKind;
 use crate::input::Choice;
-use crate::network::NetworkModel;
 use crate::network::fusion::{Fallback, Rule};
+use crate::topology::NetworkModel;
 use indexmap::IndexMap;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-/// How sweep points share random draws (SPEC §10).
+/// How sweep points share random draws (the README's "Outputs").
 #[derive(
     Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema,
 )]
@@ -26,7 +26,7 @@ pub enum Seeds {
     Independent,
 }
 
-/// Which plant model (SPEC §13); the registry is [`crate::plant::AnyPlant`].
+/// Which plant model (protocol.md "Agents"); the registry is [`crate::plant::AnyPlant`].
 #[derive(
     Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema,
 )]
@@ -122,7 +122,7 @@ pub struct FusionCfg {
     pub epsilon: Option<f64>,
 }
 
-/// Protocol parameters (SPEC §3).
+/// Protocol parameters (protocol.md "The events of a run").
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ProtocolCfg {
@@ -157,10 +157,10 @@ pub struct ProtocolCfg {
     /// Fusion rule and fallback.
     #[serde(default)]
     pub fusion: FusionCfg,
-    /// Variants for delayed and lost messages (SPEC §17); every default is
+    /// Variants for delayed and lost messages (protocol.md "Protocol variants"); every default is
     /// the thesis protocol.
     #[serde(default)]
-    pub delayed: crate::protocol::delayed::DelayedCfg,
+    pub delayed: crate::topology::delayed::DelayedCfg,
 }
 
 /// One agent's initial state (unset derivatives are 0: at rest).
@@ -168,7 +168,7 @@ pub struct ProtocolCfg {
 #[serde(deny_unknown_fields)]
 pub struct AgentInit {
     /// This agent's plant, overriding the experiment's `dynamics` (a model
-    /// file or inline; SPEC §13 heterogeneous fleets).
+    /// file or inline; protocol.md "Agents" heterogeneous fleets).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dynamics: Option<DynamicsModel>,
     /// The full initial state (m values; LTI plants), instead of
@@ -179,7 +179,7 @@ pub struct AgentInit {
     #[serde(default)]
     pub position: Vec<f64>,
     /// Formation offset (D values, default 0): the agent's goal is the
-    /// target's position plus this (SPEC §15).
+    /// target's position plus this (protocol.md "Agents").
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub offset: Option<Vec<f64>>,
     /// Velocity (D values; needs n ≥ 2).
@@ -210,7 +210,7 @@ pub struct FleetCfg {
     pub columns: Option<usize>,
 }
 
-/// Success tolerances (SPEC §9).
+/// Success tolerances (metrics.md).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SuccessCfg {
@@ -223,7 +223,7 @@ pub struct SuccessCfg {
     #[schemars(range(min = 0))]
     pub max_miss: f64,
     /// Smallest allowed distance between two agents (length units,
-    /// SPEC §15); a run whose min_separation falls below it fails.
+    /// protocol.md "Agents"); a run whose min_separation falls below it fails.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     #[schemars(range(min = 0))]
     pub min_separation: Option<f64>,
@@ -285,7 +285,7 @@ pub struct ExperimentDoc {
     /// Disturbance model (default none).
     #[serde(default)]
     pub disturbance: Disturbance,
-    /// Actuator limits (SPEC §14; default unlimited).
+    /// Actuator limits (protocol.md "Actuator limits"; default unlimited).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub actuation: Option<ActuationCfg>,
     /// Protocol parameters.

@@ -1,4 +1,4 @@
-//! The JSON Schema (draft 2020-12) of experiment and model files (SPEC §10
+//! The JSON Schema (draft 2020-12) of experiment and model files (the README's "Outputs"
 //! rev. 4), generated with schemars from the same types the loader parses,
 //! so it cannot drift from what is accepted. Two things the types do not
 //! say are added here: a model field of an experiment may be the path of a
@@ -59,7 +59,7 @@ pub fn experiment_schema() -> Value {
             ]});
         }
     }
-    // An agent's own dynamics may be a model file too (SPEC §13).
+    // An agent's own dynamics may be a model file too (protocol.md "Agents").
     if let Some(p) = s.pointer_mut("/$defs/AgentInit/properties/dynamics") {
         let inner = p.take();
         *p = json!({"anyOf": [

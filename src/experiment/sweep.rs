@@ -1,4 +1,4 @@
-//! Sweeps (SPEC §10): the `sweep` object of an experiment, expanded into
+//! Sweeps (the README's "Outputs"): the `sweep` object of an experiment, expanded into
 //! points.
 //!
 //! * Axes keep the order of the file; the first varies slowest (Cartesian

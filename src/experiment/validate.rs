@@ -4,20 +4,20 @@
 //! traits), called from here with the model's JSON path.
 
 use super::dynamics::{self, Horizons};
-use super::model::ExperimentDoc;
+use super::model::{ExperimentDoc, ProtocolCfg};
 use super::scenario::{Batch, Scenario};
 use super::{Document, InputError, defaults};
 use crate::actuation::limits::Limits;
 use crate::estimate::Setup;
 use crate::input::Check;
-use crate::network::NetworkModel;
 use crate::network::delay::LinkShape;
 use crate::network::fusion::Rule;
 use crate::plant::chain::MAX_ORDER;
 use crate::plant::{AnyPlant, AnyState, MAX_AXES, Plant};
-use crate::protocol::delayed::Delayed;
 use crate::time::Clock;
+use crate::topology::NetworkModel;
 use crate::topology::TopologyKind;
+use crate::topology::delayed::Delayed;
 
 /// Largest fleet.
 pub const MAX_AGENTS: usize = 1_000_000;
@@ -46,12 +46,119 @@ pub fn batch(e: &ExperimentDoc, doc: &Document) -> Result<Batch, InputError> {
     })
 }
 
-/// Validates a typed document into a [`Scenario`].
+/// Validates a typed document into a [`Scenario`]: each part in turn, in
+/// the order their errors are reported (timing, plants, rounds, estimator
+/// and fusion, timeout and protocol variants, agents, graph, target,
+/// network models, disturbance, limits, success, formation, traces).
 pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputError> {
     let c = Check::new(doc);
     batch(e, doc)?;
-    // Protocol timing.
     let p = &e.protocol;
+    let net = &e.network;
+    let tm = timing(p, &c)?;
+    let Fleet {
+        mut plants,
+        plant_of,
+        d,
+        order,
+    } = fleet_plants(e, &c, &tm)?;
+    let m = rounds(p, net, &c, tm.du)?;
+    let setup = tm.estimator_setup(order, m);
+    let registry = crate::registry::installed();
+    let estimator = registry.estimator_of(&p.estimator, &setup, &c, "protocol.estimator")?;
+    let rule = registry.fusion_of(&p.fusion.rule, &c, "protocol.fusion.rule")?;
+    let dc = m.map(|m| m as f64 * tm.du).unwrap_or(tm.span);
+    let h_max = timeout(net, &c, dc)?;
+    let delayed = variants(e, &c, h_max, m.map(|m| m as f64 * tm.du), rule.builtin())?;
+    let initial = agents(e, &c, &plants, &plant_of, d)?;
+    let count = initial.len();
+    net.topology.validate(net, &c, count)?;
+    let network = resolved_graph(net, &c, &initial, &plants, &plant_of, d)?;
+    if let Some(eps) = delayed.consensus {
+        convex_consensus(&network, &c, eps, count)?;
+    }
+    let (target_p0, target_v) = target(e, &c, d)?;
+    network_models(net, &c, count, dc)?;
+    e.disturbance.get().validate(&c, "disturbance")?;
+    let limits = match &e.actuation {
+        Some(cfg) => Some(Limits::validate(cfg, &c)?),
+        None => None,
+    };
+    let (max_spread, max_miss, min_separation) = success(e, &c)?;
+    let offsets = offsets(e, &c, d)?;
+    let separation = !offsets.is_empty() || min_separation.is_some();
+    if separation && count > MAX_SEPARATION_AGENTS {
+        return Err(c.err(
+            if min_separation.is_some() { "success.min_separation" } else { "agents" },
+            format!("min_separation compares every pair of agents: at most {MAX_SEPARATION_AGENTS} agents (this fleet has {count})"),
+        ));
+    }
+    if let Some(lim) = limits {
+        plants = plants.into_iter().map(|p| p.limited(lim.u_max)).collect();
+    }
+    let trace_dt = trace_step(e, &c, &tm)?;
+    Ok(Scenario {
+        plants,
+        plant_of,
+        order,
+        offsets,
+        separation,
+        min_separation,
+        initial,
+        target_p0,
+        target_v,
+        clock: Clock {
+            t0: tm.t0,
+            du: tm.du,
+            m,
+        },
+        tf0: tm.tf0,
+        t_min: tm.t_min,
+        t_freeze: tm.t_freeze,
+        t_max: tm.t_max,
+        estimator,
+        rule,
+        fallback: p.fusion.fallback,
+        network,
+        h_max,
+        delayed,
+        disturbance: e.disturbance.clone(),
+        limits,
+        max_spread,
+        max_miss,
+        trace_dt,
+    })
+}
+
+/// The protocol's times, checked.
+struct Timing {
+    t0: f64,
+    tf0: f64,
+    /// Δu (s).
+    du: f64,
+    /// tf0 − t0 (s).
+    span: f64,
+    t_max: f64,
+    t_min: f64,
+    t_freeze: f64,
+}
+
+impl Timing {
+    /// What the estimator is built from, for chains of `order` and rounds
+    /// every `m` control periods.
+    fn estimator_setup(&self, order: Option<usize>, m: Option<u64>) -> Setup {
+        Setup {
+            order,
+            du: self.du,
+            m,
+            t0: self.t0,
+            t_max: self.t_max,
+        }
+    }
+}
+
+/// `protocol.t0`, `tf0`, `control_period`, `t_max`, `t_min`, `t_freeze`.
+fn timing(p: &ProtocolCfg, c: &Check) -> Result<Timing, InputError> {
     let t0 = c.finite("protocol.t0", p.t0)?;
     let tf0 = c.finite("protocol.tf0", p.tf0)?;
     if !(tf0 > t0) {
@@ -95,13 +202,36 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
     if t_freeze > span {
         return Err(c.err("protocol.t_freeze", "expected T_freeze ≤ tf0 − t0"));
     }
-
-    // Plants: the experiment's, then each agent's own.
-    let horizons = Horizons {
+    Ok(Timing {
+        t0,
+        tf0,
+        du,
+        span,
+        t_max,
         t_min,
-        span: t_max - t0,
+        t_freeze,
+    })
+}
+
+/// The fleet's distinct plants.
+struct Fleet {
+    plants: Vec<AnyPlant>,
+    /// Agent i's plant index (empty: all `plants[0]`).
+    plant_of: Vec<u32>,
+    /// Axes D, shared by every agent.
+    d: usize,
+    /// Chain order n when every plant is a chain of that order.
+    order: Option<usize>,
+}
+
+/// The experiment's plant, then each agent's own (one plant per distinct
+/// model), all with the same axes.
+fn fleet_plants(e: &ExperimentDoc, c: &Check, tm: &Timing) -> Result<Fleet, InputError> {
+    let horizons = Horizons {
+        t_min: tm.t_min,
+        span: tm.t_max - tm.t0,
     };
-    let mut plants = vec![dynamics::plant(&e.dynamics, &c, "dynamics", horizons)?];
+    let mut plants = vec![dynamics::plant(&e.dynamics, c, "dynamics", horizons)?];
     let mut models = vec![&e.dynamics];
     let mut plant_of = Vec::new();
     if let Some(list) = &e.agents
@@ -114,7 +244,7 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
                     Some(k) => k,
                     None => {
                         let path = format!("agents.{i}.dynamics");
-                        plants.push(dynamics::plant(dm, &c, &path, horizons)?);
+                        plants.push(dynamics::plant(dm, c, &path, horizons)?);
                         models.push(dm);
                         plants.len() - 1
                     }
@@ -142,43 +272,51 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
     } else {
         None
     };
+    Ok(Fleet {
+        plants,
+        plant_of,
+        d,
+        order,
+    })
+}
 
-    // Network and communication period.
-    let net = &e.network;
-    let m = if !net.topology.has_rounds() {
-        None
-    } else {
-        let dc = match p.comm_period {
-            Some(v) => c.positive("protocol.comm_period", v)?,
-            None => {
-                return Err(c.err(
-                    "protocol.comm_period",
-                    "missing: a network topology needs a communication period Δc (or use topology \"none\")",
-                ));
-            }
-        };
-        let ratio = dc / du;
-        let m = ratio.round();
-        if m < 1.0 || (m - ratio).abs() > 1e-9 * ratio.max(1.0) {
+/// The communication period as a multiple m of Δu (`None`: a topology
+/// without rounds).
+fn rounds(
+    p: &ProtocolCfg,
+    net: &NetworkModel,
+    c: &Check,
+    du: f64,
+) -> Result<Option<u64>, InputError> {
+    if !net.topology.has_rounds() {
+        return Ok(None);
+    }
+    let dc = match p.comm_period {
+        Some(v) => c.positive("protocol.comm_period", v)?,
+        None => {
             return Err(c.err(
                 "protocol.comm_period",
-                format!("expected an integer multiple m ≥ 1 of the control period {du}, got Δc/Δu = {ratio}"),
+                "missing: a network topology needs a communication period Δc (or use topology \"none\")",
             ));
         }
-        Some(m as u64)
     };
-    let setup = Setup {
-        order,
-        du,
-        m,
-        t0,
-        t_max,
-    };
-    let registry = crate::registry::installed();
-    let estimator = registry.estimator_of(&p.estimator, &setup, &c, "protocol.estimator")?;
-    let rule = registry.fusion_of(&p.fusion.rule, &c, "protocol.fusion.rule")?;
-    let dc = m.map(|m| m as f64 * du).unwrap_or(span);
-    let h_max = match net.h_max {
+    let ratio = dc / du;
+    let m = ratio.round();
+    if m < 1.0 || (m - ratio).abs() > 1e-9 * ratio.max(1.0) {
+        return Err(c.err(
+            "protocol.comm_period",
+            format!(
+                "expected an integer multiple m ≥ 1 of the control period {du}, got Δc/Δu = {ratio}"
+            ),
+        ));
+    }
+    Ok(Some(m as u64))
+}
+
+/// The timeout h_max, 0 < h_max ≤ Δc (default Δc; `dc` the run's span
+/// without rounds).
+fn timeout(net: &NetworkModel, c: &Check, dc: f64) -> Result<f64, InputError> {
+    match net.h_max {
         Some(h) => {
             let h = c.positive("network.h_max", h)?;
             if h > dc * (1.0 + 1e-12) {
@@ -187,12 +325,24 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
                     format!("expected 0 < h_max ≤ Δc = {dc}, got {h}"),
                 ));
             }
-            h
+            Ok(h)
         }
-        None => dc,
-    };
-    let mut delayed = Delayed::validate(&p.delayed, &c, h_max, m.map(|m| m as f64 * du))?;
-    delayed.consensus = consensus(rule.builtin(), p.fusion.epsilon, &c, net, &delayed)?;
+        None => Ok(dc),
+    }
+}
+
+/// `protocol.delayed` and consensus fusion, and the combinations the
+/// protocol does not run.
+fn variants(
+    e: &ExperimentDoc,
+    c: &Check,
+    h_max: f64,
+    dc: Option<f64>,
+    rule: Option<Rule>,
+) -> Result<Delayed, InputError> {
+    let (p, net) = (&e.protocol, &e.network);
+    let mut delayed = Delayed::validate(&p.delayed, c, h_max, dc)?;
+    delayed.consensus = consensus(rule, p.fusion.epsilon, c, net, &delayed)?;
     if net.relay.is_some_and(|r| r.hops > 0) && !delayed.is_thesis() {
         return Err(c.err(
             "network.relay",
@@ -205,19 +355,26 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
             "a commit delay fixes when the central unit decides (t_k + d); remove network.decision or the commit delay",
         ));
     }
+    Ok(delayed)
+}
 
-    // Agents.
-    let initial = agents(e, &c, &plants, &plant_of, d)?;
-    let count = initial.len();
-    net.topology.validate(net, &c, count)?;
-    // Position-dependent graphs become edge lists from the initial positions.
+/// The network with a position-dependent graph made an edge list from
+/// the initial positions.
+fn resolved_graph(
+    net: &NetworkModel,
+    c: &Check,
+    initial: &[AnyState],
+    plants: &[AnyPlant],
+    plant_of: &[u32],
+    d: usize,
+) -> Result<NetworkModel, InputError> {
     let mut network = net.clone();
     if let Some(spec) = net.graph.as_ref().filter(|g| g.needs_positions()) {
         let positions: Vec<Vec<f64>> = initial
             .iter()
             .enumerate()
             .map(|(i, x)| {
-                let p = plant_for(&plants, &plant_of, i);
+                let p = plant_for(plants, plant_of, i);
                 (0..d).map(|ax| p.position(x, ax)).collect()
             })
             .collect();
@@ -226,21 +383,37 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
                 .map_err(|e| c.err("network.graph", e))?,
         );
     }
-    if let Some(eps) = delayed.consensus {
-        // deg: the entries an agent holds (itself and its in-neighbours).
-        let deg = match &network.graph {
-            Some(g) => g.max_held(count),
-            None => count,
-        };
-        if !(eps * (deg as f64) < 1.0) {
-            return Err(c.err(
-                "protocol.fusion.epsilon",
-                format!("expected 0 < ε·deg < 1 (a convex update), with deg = {deg} entries at the best-connected agent: ε < {}", 1.0 / deg as f64),
-            ));
-        }
-    }
+    Ok(network)
+}
 
-    // Target.
+/// ε·deg < 1 for consensus gain `eps`, deg the entries the best-connected
+/// agent holds (itself and its in-neighbours).
+fn convex_consensus(
+    network: &NetworkModel,
+    c: &Check,
+    eps: f64,
+    count: usize,
+) -> Result<(), InputError> {
+    let deg = match &network.graph {
+        Some(g) => g.max_held(count),
+        None => count,
+    };
+    if !(eps * (deg as f64) < 1.0) {
+        return Err(c.err(
+            "protocol.fusion.epsilon",
+            format!("expected 0 < ε·deg < 1 (a convex update), with deg = {deg} entries at the best-connected agent: ε < {}", 1.0 / deg as f64),
+        ));
+    }
+    Ok(())
+}
+
+/// The target's position at t0 and velocity, per axis.
+#[allow(clippy::type_complexity)]
+fn target(
+    e: &ExperimentDoc,
+    c: &Check,
+    d: usize,
+) -> Result<([f64; MAX_AXES], [f64; MAX_AXES]), InputError> {
     let mut target_p0 = [0.0; MAX_AXES];
     let mut target_v = [0.0; MAX_AXES];
     if !e.target.position.is_empty() {
@@ -251,31 +424,40 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
         c.vector("target.velocity", &e.target.velocity, d)?;
         target_v[..d].copy_from_slice(&e.target.velocity);
     }
+    Ok((target_p0, target_v))
+}
 
+/// The network's delay, loss, link and medium models, each checking its
+/// own parameters.
+fn network_models(net: &NetworkModel, c: &Check, count: usize, dc: f64) -> Result<(), InputError> {
     let shape = LinkShape {
         agents: count,
         matrix: net.topology.per_link_delays(),
     };
-    net.delay.get().validate(&c, "network.delay", shape)?;
-    net.loss.get().validate(&c, "network.loss")?;
+    net.delay.get().validate(c, "network.delay", shape)?;
+    net.loss.get().validate(c, "network.loss")?;
     if let Some(link) = &net.link {
-        link.validate(&c, "network.link")?;
+        link.validate(c, "network.link")?;
     }
     if let Some(medium) = &net.medium {
-        medium.validate(&c, "network.medium", count, dc)?;
+        medium.validate(c, "network.medium", count, dc)?;
     }
-    e.disturbance.get().validate(&c, "disturbance")?;
-    let limits = match &e.actuation {
-        Some(cfg) => Some(Limits::validate(cfg, &c)?),
-        None => None,
-    };
+    Ok(())
+}
+
+/// The success tolerances: largest spread and miss, smallest separation.
+fn success(e: &ExperimentDoc, c: &Check) -> Result<(f64, f64, Option<f64>), InputError> {
     let max_spread = c.nonneg("success.max_spread", e.success.max_spread)?;
     let max_miss = c.nonneg("success.max_miss", e.success.max_miss)?;
     let min_separation = match e.success.min_separation {
         Some(v) => Some(c.nonneg("success.min_separation", v)?),
         None => None,
     };
-    // Formation offsets (SPEC §15).
+    Ok((max_spread, max_miss, min_separation))
+}
+
+/// Formation offsets (protocol.md "Agents"; empty: none given).
+fn offsets(e: &ExperimentDoc, c: &Check, d: usize) -> Result<Vec<[f64; MAX_AXES]>, InputError> {
     let mut offsets = Vec::new();
     if let Some(list) = &e.agents
         && list.iter().any(|a| a.offset.is_some())
@@ -289,56 +471,19 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
             offsets.push(o);
         }
     }
-    let separation = !offsets.is_empty() || min_separation.is_some();
-    if separation && count > MAX_SEPARATION_AGENTS {
-        return Err(c.err(
-            if min_separation.is_some() { "success.min_separation" } else { "agents" },
-            format!("min_separation compares every pair of agents: at most {MAX_SEPARATION_AGENTS} agents (this fleet has {count})"),
-        ));
-    }
-    if let Some(lim) = limits {
-        for p in plants.iter_mut() {
-            match p {
-                AnyPlant::Chain(chain) => *chain = chain.clone().limited(lim.u_max),
-                AnyPlant::Lti(lti) => *lti = lti.clone().limited(lim.u_max),
-            }
-        }
-    }
+    Ok(offsets)
+}
+
+/// The trace step (default Δu/4), at most 10⁶ samples a run.
+fn trace_step(e: &ExperimentDoc, c: &Check, tm: &Timing) -> Result<f64, InputError> {
     let trace_dt = match e.trace.dt {
         Some(v) => c.positive("trace.dt", v)?,
-        None => defaults::trace_dt(du),
+        None => defaults::trace_dt(tm.du),
     };
-    if (t_max - t0) / trace_dt > 1e6 {
+    if (tm.t_max - tm.t0) / trace_dt > 1e6 {
         return Err(c.err("trace.dt", "more than 10⁶ trace samples per run"));
     }
-
-    Ok(Scenario {
-        plants,
-        plant_of,
-        order,
-        offsets,
-        separation,
-        min_separation,
-        initial,
-        target_p0,
-        target_v,
-        clock: Clock { t0, du, m },
-        tf0,
-        t_min,
-        t_freeze,
-        t_max,
-        estimator,
-        rule,
-        fallback: p.fusion.fallback,
-        network,
-        h_max,
-        delayed,
-        disturbance: e.disturbance.clone(),
-        limits,
-        max_spread,
-        max_miss,
-        trace_dt,
-    })
+    Ok(trace_dt)
 }
 
 /// Agent `i`'s plant (`plant_of` empty: every agent has `plants[0]`).
@@ -422,7 +567,7 @@ fn agents(
     }
 }
 
-/// The consensus gain ε `epsilon` of `rule` (SPEC §16; `rule` `None`: a
+/// The consensus gain ε `epsilon` of `rule` (protocol.md "Topologies"; `rule` `None`: a
 /// program's rule), `None` for the other rules; ε·deg < 1 is checked once
 /// the graph is known.
 fn consensus(

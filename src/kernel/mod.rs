@@ -7,7 +7,7 @@
 //!
 //! Events are ordered by the key `(time, kind, order, seq)` — [`Key`] derives
 //! `Ord` in exactly that field order (the time as its ordered bits), and
-//! [`Kind`]'s discriminants give the same-time order of SPEC §3: message
+//! [`Kind`]'s discriminants give the same-time order of protocol.md "The events of a run": message
 //! arrival, timer (central-unit deadline, commit and timeout instants),
 //! communication round, control instant, agent arrival, trace sample.
 //! `order` is the agent index the event ranks by (a message's receiver, the
@@ -46,7 +46,7 @@ pub fn prefetch<T>(x: &T) {
     let _ = x;
 }
 
-/// Event kinds in same-time processing order (SPEC §3).
+/// Event kinds in same-time processing order (protocol.md "The events of a run").
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Kind {
     /// A message reaches its receiver.

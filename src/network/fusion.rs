@@ -1,4 +1,4 @@
-//! Fusion tables and rules (SPEC §4).
+//! Fusion tables and rules (protocol.md "Fusion").
 //!
 //! | rule | F(K) |
 //! |---|---|
@@ -6,13 +6,13 @@
 //! | `max` | largest entry (thesis eq. 2.5) |
 //! | `median` | lower median, sorted[(N−1) div 2] |
 //! | `mean` | sum in index order / N |
-//! | `consensus` | t_f + ε·Σ_{refreshed j}(K\[j\] − t_f), at the commit instant only (SPEC §16) |
+//! | `consensus` | t_f + ε·Σ_{refreshed j}(K\[j\] − t_f), at the commit instant only (protocol.md "Topologies") |
 //!
 //! Min and max are maintained incrementally (O(1) per update unless the
 //! current extreme is overwritten by a worse value), so an all-to-all round
 //! with N² arrivals does not cost N³. The median keeps a sorted copy
 //! (binary search and one short memmove per update). The mean is summed in
-//! index order at each query, as SPEC §4 defines it (O(N)).
+//! index order at each query, as protocol.md "Fusion" defines it (O(N)).
 //!
 //! A program adds a rule of its own by implementing [`FuseRule`] on its
 //! parameters type and registering it
@@ -40,7 +40,7 @@ pub enum Rule {
     Median,
     /// Arithmetic mean.
     Mean,
-    /// Coordination-variable consensus (SPEC §16, `fusion.epsilon` ε):
+    /// Coordination-variable consensus (protocol.md "Topologies", `fusion.epsilon` ε):
     /// applied once a round at the commit instant, never on arrival.
     Consensus,
 }
@@ -116,7 +116,7 @@ pub struct Table {
     fused: f64,
     /// The entries in ascending order (median rule only).
     sorted: Vec<f64>,
-    /// Per entry, its sender's latest earliest arrival L (SPEC §14; empty
+    /// Per entry, its sender's latest earliest arrival L (protocol.md "Actuator limits"; empty
     /// without actuator limits), and their maximum: every F(K) is raised
     /// to it.
     floor: Vec<f64>,
@@ -150,7 +150,7 @@ impl Table {
     }
 
     /// Keeps each entry's earliest arrival L and raises every F(K) to
-    /// their maximum (SPEC §14: t_f = max(F(K), max_j L_j)); none known yet.
+    /// their maximum (protocol.md "Actuator limits": t_f = max(F(K), max_j L_j)); none known yet.
     pub fn limit(&mut self) {
         self.floor.clear();
         self.floor.resize(self.v.len(), f64::NEG_INFINITY);
@@ -212,7 +212,7 @@ impl Table {
 
     /// The consensus update t_f + ε·Σ_{j refreshed}(K\[j\] − t_f), summed in
     /// index order over the entries for which `refreshed(j)`, raised to the
-    /// largest earliest arrival when limited (SPEC §16, §14).
+    /// largest earliest arrival when limited (protocol.md "Topologies", §14).
     pub fn consensus(&self, tf: f64, epsilon: f64, refreshed: impl Fn(usize) -> bool) -> f64 {
         let sum: f64 = (0..self.v.len())
             .filter(|&j| refreshed(j))
@@ -221,7 +221,7 @@ impl Table {
         self.floored(tf + epsilon * sum)
     }
 
-    /// `f` raised to the largest earliest arrival when limited (SPEC §14).
+    /// `f` raised to the largest earliest arrival when limited (protocol.md "Actuator limits").
     #[inline]
     fn floored(&self, f: f64) -> f64 {
         if self.floor.is_empty() {
@@ -342,7 +342,7 @@ mod tests {
     }
 
     /// With ε·deg < 1 the consensus update is a convex combination of t_f
-    /// and the refreshed entries: it stays inside their range (SPEC §16).
+    /// and the refreshed entries: it stays inside their range (protocol.md "Topologies").
     #[test]
     fn a_convex_consensus_step_stays_inside_the_values() {
         let mut next = crate::rng::test_uniforms(11);
@@ -404,7 +404,7 @@ mod tests {
         }
     }
 
-    /// SPEC §14: F(K) becomes max(F(K), max_j L_j), and an overwritten
+    /// protocol.md "Actuator limits": F(K) becomes max(F(K), max_j L_j), and an overwritten
     /// largest L gives way to the next.
     #[test]
     fn a_limited_table_waits_for_the_latest_earliest_arrival() {

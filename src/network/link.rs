@@ -1,4 +1,4 @@
-//! Links whose quality depends on distance (SPEC §16), the `link` field of
+//! Links whose quality depends on distance (protocol.md "Topologies"), the `link` field of
 //! a network model: a range cut-off and a logistic loss by distance, both
 //! evaluated from the sender's and the receiver's positions at the send
 //! time. Neither makes a draw of its own: the message's loss uniform

@@ -1,4 +1,4 @@
-//! Network media (SPEC §16), the `medium` field of a network model: how
+//! Network media (protocol.md "Topologies"), the `medium` field of a network model: how
 //! long a message waits for the channel before its sampled delay starts.
 //!
 //! | model | wait |
@@ -73,7 +73,7 @@ pub(crate) struct Channel {
     agents: usize,
     /// The shared channel's current busy period: when it began and how
     /// many messages it has carried (the channel is next free at
-    /// `busy_from + busy_count / R`, computed from the count, SPEC §3).
+    /// `busy_from + busy_count / R`, computed from the count, protocol.md "The events of a run").
     busy_from: f64,
     busy_count: u64,
 }
@@ -114,7 +114,7 @@ impl Channel {
                 (self.busy_from - t) + self.busy_count as f64 / rate
             }
             Medium::Tdma { slot } => {
-                // Slot m·N + from, from its index (SPEC §3: instants from
+                // Slot m·N + from, from its index (protocol.md "The events of a run": instants from
                 // an integer index), the first starting at or after t.
                 let n = self.agents.max(1) as f64;
                 let frame = slot * n;

@@ -1,11 +1,11 @@
 //! The network: sending, classification, counting and timers, over delay
 //! and loss models, with fusion tables for the topologies.
 //!
-//! * [`delay`] — delay models (SPEC §7), one file each.
+//! * [`delay`] — delay models (the README's delay models), one file each.
 //! * [`loss`] — loss models, one file each; stateful ones own their state.
-//! * [`fusion`] — fusion tables and rules (SPEC §4).
-//! * [`link`] — range and distance loss of agent-to-agent links (SPEC §16).
-//! * [`medium`] — ideal, shared and TDMA media (SPEC §16).
+//! * [`fusion`] — fusion tables and rules (protocol.md "Fusion").
+//! * [`link`] — range and distance loss of agent-to-agent links (protocol.md "Topologies").
+//! * [`medium`] — ideal, shared and TDMA media (protocol.md "Topologies").
 //!
 //! A message is classified when it is sent (lost, late, delivered); only
 //! delivered messages are scheduled. The network owns its random stream and
@@ -21,66 +21,8 @@ pub mod medium;
 use crate::kernel::streams::{Keyed, SameBits, Streams};
 use crate::rng::Stream;
 use crate::time::Time;
-use crate::topology::TopologyKind;
-use crate::topology::central_unit::Decision;
-use crate::topology::graph::GraphSpec;
 use delay::{DelayModel, Link};
 use loss::LossModel;
-use serde::{Deserialize, Serialize};
-
-/// The network model (a `models/network/*.json` file). Topology-specific
-/// settings are optional fields here (the file format is flat, SPEC §4);
-/// each topology reads and validates its own and rejects the others'.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default, schemars::JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct NetworkModel {
-    /// Free text.
-    #[serde(default, skip_serializing_if = "String::is_empty")]
-    pub description: String,
-    /// Topology, default `all-to-all`.
-    #[serde(default)]
-    pub topology: TopologyKind,
-    /// Per-message delay, default `none`.
-    #[serde(default)]
-    pub delay: DelayModel,
-    /// Per-message loss, default Bernoulli 0.
-    #[serde(default)]
-    pub loss: LossModel,
-    /// Timeout h_max (s), 0 < h_max ≤ Δc; default Δc.
-    #[serde(default)]
-    #[schemars(extend("exclusiveMinimum" = 0))]
-    pub h_max: Option<f64>,
-    /// Central unit only: decision mode, default `on-arrival`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub decision: Option<Decision>,
-    /// Central unit only: downlink delay; default instantaneous.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub downlink_delay: Option<DelayModel>,
-    /// Central unit only: downlink loss; default none (SPEC §4 rev. 4).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub downlink_loss: Option<LossModel>,
-    /// Graph topology only: the communication graph.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub graph: Option<GraphSpec>,
-    /// Distance-dependent links (all-to-all and graph topologies).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub link: Option<link::LinkModel>,
-    /// Multi-hop relaying (graph topology), default none.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub relay: Option<RelayCfg>,
-    /// The medium, default `ideal`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub medium: Option<medium::Medium>,
-}
-
-/// Multi-hop relaying (SPEC §16), the `relay` of a network model.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct RelayCfg {
-    /// An entry is forwarded while it has travelled at most this many hops
-    /// (0: no relaying; an origin's own message has travelled 1).
-    pub hops: u8,
-}
 
 /// A node of the network: an agent, or an infrastructure node (the
 /// central unit is infrastructure node 0). Four bytes (the high bit marks
@@ -151,7 +93,7 @@ pub struct Msg {
     pub round: u32,
     /// When the origin sent it.
     pub sent_at: Time,
-    /// The origin's ETA rate ρ when it sent it (SPEC §17).
+    /// The origin's ETA rate ρ when it sent it (protocol.md "Protocol variants").
     pub rho: f64,
     /// Hops travelled (1: sent by its origin).
     pub hops: u8,
@@ -163,7 +105,7 @@ pub struct Msg {
     pub stamp: u32,
     /// Carried value (an ETA, or a central unit's t_f).
     pub value: f64,
-    /// The origin's earliest feasible arrival L when it sent it (SPEC §14;
+    /// The origin's earliest feasible arrival L when it sent it (protocol.md "Actuator limits";
     /// −∞ without actuator limits).
     pub earliest: f64,
     /// The delay the timeout saw (medium wait + drawn delay), kept only
@@ -199,7 +141,7 @@ impl Msg {
 
 /// The agent a message from `sender` to `to` ranks by at equal times: its
 /// receiver, or its sender for an uplink to an infrastructure node
-/// (SPEC §3).
+/// (protocol.md "The events of a run").
 #[inline]
 fn order(to: NodeId, sender: NodeId) -> u32 {
     let (to, sender) = (to.0, sender.0);
@@ -311,13 +253,13 @@ pub struct Counters {
     pub late: u64,
     /// Lost.
     pub lost: u64,
-    /// Downlinks ignored because a newer decision was applied (SPEC §4).
+    /// Downlinks ignored because a newer decision was applied (protocol.md "Fusion").
     pub downlinks_stale: u64,
     /// Downlinks lost.
     pub downlinks_lost: u64,
-    /// Late messages that entered a table (SPEC §17, `late: accept`).
+    /// Late messages that entered a table (protocol.md "Protocol variants", `late: accept`).
     pub late_applied: u64,
-    /// Forwards of relayed entries (SPEC §16; also counted in `sent`).
+    /// Forwards of relayed entries (protocol.md "Topologies"; also counted in `sent`).
     pub relayed: u64,
     /// The largest hop count of an accepted entry (relaying).
     pub max_hops: u64,
@@ -338,9 +280,9 @@ pub struct Out {
     /// Carry the delay the timeout sees ([`Msg::delay`]): the receiver
     /// learns its timeout from observed delays.
     pub observe: bool,
-    /// The sender's earliest feasible arrival L (SPEC §14; −∞: none).
+    /// The sender's earliest feasible arrival L (protocol.md "Actuator limits"; −∞: none).
     pub earliest: f64,
-    /// The link's own loss probability p_link for this message (SPEC §16:
+    /// The link's own loss probability p_link for this message (protocol.md "Topologies":
     /// 1 out of range, the distance loss otherwise; 0 without a link
     /// model).
     pub link_loss: f64,
@@ -380,7 +322,7 @@ impl Net<'_> {
 
     /// Sends a counted message from agent `from` to `to` on link `link` at
     /// time `t` in round `round`: one loss draw then one delay draw (always
-    /// both, SPEC §4), then the medium's wait, classified as lost, late
+    /// both, protocol.md "Fusion"), then the medium's wait, classified as lost, late
     /// (wait + delay later than `out.timeout`) or delivered; delivered ones
     /// are queued, and late ones too when `out.keep_late`.
     #[inline(always)]
@@ -390,7 +332,7 @@ impl Net<'_> {
     }
 
     /// Forwards entry `msg` from agent `from` (which just received it) to
-    /// `to` on link `link` (SPEC §16 relaying): counted as sent and
+    /// `to` on link `link` (protocol.md "Topologies" relaying): counted as sent and
     /// relayed, with its own loss and delay draws; it keeps its origin,
     /// round and send time, travels one hop more, and is late when its age
     /// at arrival exceeds `out.timeout`.
@@ -427,7 +369,7 @@ impl Net<'_> {
         };
         let h = self.delay.with(|m| m.sample(self.rng, link));
         // Waiting for the medium counts against the timeout, and a lost
-        // message occupies a shared channel too (SPEC §16).
+        // message occupies a shared channel too (protocol.md "Topologies").
         let wait = self.channel.wait(t.0, from);
         let h = h.map(|h| wait + h);
         // Age already spent before this hop (0 for an origin's own send).

@@ -1,4 +1,4 @@
-//! Output files (SPEC §10), all written atomically (temp file + rename).
+//! Output files (the README's "Outputs"), all written atomically (temp file + rename).
 //!
 //! | exporter | file | writes |
 //! |---|---|---|
@@ -22,7 +22,7 @@ pub mod traces;
 
 use crate::batch::{BatchResult, PointAgg, Shard};
 use crate::experiment::{Batch, Point};
-use crate::metrics::RunMetrics;
+use crate::protocol::metrics::RunMetrics;
 use crate::stats::{Summary, quantile_sorted, summarize};
 
 /// Steps of the ECDF quantile grid.

@@ -3,7 +3,7 @@
 //! uses to load shards' metrics.csv back.
 
 use super::{Context, Exporter, Finished, num_into, tmp_path};
-use crate::metrics::{RUNS_CSV_METRICS, RunMetrics};
+use crate::protocol::metrics::{RUNS_CSV_METRICS, RunMetrics};
 use std::fs::{self, File};
 use std::io::{self, BufWriter};
 use std::path::{Path, PathBuf};

@@ -4,7 +4,7 @@
 
 use super::runs_csv::param_cell;
 use super::{Context, Exporter, Finished, PointReport, num, write_atomic};
-use crate::metrics::RunMetrics;
+use crate::protocol::metrics::RunMetrics;
 use std::io;
 
 /// The summary.csv text. A column empty at every point (a metric whose

@@ -1,10 +1,10 @@
-//! `summary.json` (SPEC §10), as typed structs that serialise to the
+//! `summary.json` (the README's "Outputs"), as typed structs that serialise to the
 //! documented shape and deserialise back (`merge` reads shards' summaries).
 
 use super::{Context, Exporter, Finished, PointReport, write_atomic};
 use crate::batch::BatchResult;
 use crate::experiment::Batch;
-use crate::metrics::RunMetrics;
+use crate::protocol::metrics::RunMetrics;
 use crate::stats::Summary;
 use indexmap::IndexMap;
 use serde::{Deserialize, Serialize};
@@ -71,7 +71,7 @@ pub struct SummaryDoc {
     pub runs: u64,
     /// False when interrupted.
     pub complete: bool,
-    /// The RNG stream derivation (SPEC §8).
+    /// The RNG stream derivation (protocol.md "Randomness").
     pub rng: String,
     /// The tool and its version.
     pub tool: Tool,

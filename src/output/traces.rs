@@ -9,7 +9,7 @@
 use super::plot::{self, SweepPoint};
 use super::{Context, Exporter, Finished, PointReport, num, write_csv};
 use crate::experiment::Point;
-use crate::observe::trace::Recorder;
+use crate::protocol::observe::trace::Recorder;
 use crate::protocol::{RunId, Runner};
 use std::io;
 use std::path::Path;
@@ -161,7 +161,7 @@ fn write_traces(dir: &Path, prefix: &str, rec: &Recorder) -> io::Result<()> {
     )
 }
 
-/// Per-agent results of a traced run (SPEC §9's per-agent metrics).
+/// Per-agent results of a traced run (metrics.md's per-agent metrics).
 fn write_agents(dir: &Path, prefix: &str, runner: &Runner) -> io::Result<()> {
     let f = |v: f64| num(Some(v));
     let miss = runner.miss();

@@ -1,4 +1,4 @@
-//! Chain-of-integrators dynamics and closed-form minimum-energy control (SPEC §2).
+//! Chain-of-integrators dynamics and closed-form minimum-energy control (protocol.md "Agents").
 //!
 //! Per axis the state is `x = [p, v, a, …]` (n components, 1 ≤ n ≤ 4) with
 //! `x' = A x + B u`, A the shift matrix and B = e_n. This module owns the
@@ -220,7 +220,7 @@ impl Chain {
         // One step of iterative refinement: W(1)⁻¹ times a vector is not
         // backward stable (W(1) has condition ~1e4 at n = 4), and the
         // residual is the plan's miss at t_f, which splits the ETA
-        // polynomial's n-fold root there (SPEC §6).
+        // polynomial's n-fold root there (protocol.md "ETA estimators").
         let w_mu = mat_vec(&self.w1, &mu);
         let res: [f64; N] = std::array::from_fn(|i| sd[i] - w_mu[i]);
         let fix = mat_vec(&self.w1_inv, &res);
@@ -242,8 +242,8 @@ impl Chain {
     }
 }
 
-/// D independent chains of n integrators: the [`Plant`] of SPEC §2, with
-/// an optional actuator limit |u| ≤ U per axis (SPEC §14).
+/// D independent chains of n integrators: the [`Plant`] of protocol.md "Agents", with
+/// an optional actuator limit |u| ≤ U per axis (protocol.md "Actuator limits").
 #[derive(Clone, Debug)]
 pub struct ChainPlant {
     chain: Chain,
@@ -330,7 +330,7 @@ impl ChainPlant {
     }
 }
 
-/// A bound on peak(T) of SPEC §14 over intervals of T, for one chain state
+/// A bound on peak(T) of protocol.md "Actuator limits" over intervals of T, for one chain state
 /// and a goal moving at constant velocity (its position at horizon T is
 /// p + v·T): it lets the T_feas scan skip grid points it can prove
 /// feasible, with the same result as evaluating them.
@@ -581,7 +581,7 @@ impl Plant for ChainPlant {
         out
     }
     fn position_poly(&self, x: &ChainState, u: &ChainSignal, axis: usize) -> Option<Poly> {
-        // Unclipped: the estimators continue the input polynomial (SPEC §14).
+        // Unclipped: the estimators continue the input polynomial (protocol.md "Actuator limits").
         Some(self.chain.position_poly(&x[axis], &u[axis]))
     }
     fn clips(&self, u: &ChainSignal, tau: f64) -> bool {
@@ -625,7 +625,7 @@ mod tests {
         s
     }
 
-    /// Golden case, thesis eq. 2.30–2.31 (SPEC §2): n = 2, x0 = [5, 0], g = 0,
+    /// Golden case, thesis eq. 2.30–2.31 (protocol.md "Agents"): n = 2, x0 = [5, 0], g = 0,
     /// T = 5: u(t) = 12t/25 − 6/5, p = 5 − 3t²/5 + 2t³/25,
     /// v = −6t/5 + 6t²/25, J* = 1.2, W(5) = [[125/3, 25/2], [25/2, 5]].
     #[test]
@@ -754,7 +754,7 @@ mod tests {
         }
     }
 
-    /// SPEC §14: the clipped input's exact piecewise flow, energy and
+    /// protocol.md "Actuator limits": the clipped input's exact piecewise flow, energy and
     /// saturated time equal a fine-step reference of the clipped system
     /// (RK4 at 2·10⁵ steps, trapezoidal energy, midpoint-counted
     /// saturation) for every order, one to three axes, and random cubic

@@ -1,4 +1,4 @@
-//! Actuator limits on polynomial inputs (SPEC §14): clip(u, −U, U) over a
+//! Actuator limits on polynomial inputs (protocol.md "Actuator limits"): clip(u, −U, U) over a
 //! segment is piecewise polynomial, its breakpoints the real roots of
 //! u(τ) ∓ U inside the segment. [`pieces`] splits a segment there, so a
 //! chain advances exactly through each piece (its flow is exact under any

@@ -1,5 +1,5 @@
 //! Plants: what an agent is, how it moves under an input, and how it plans
-//! the minimum-energy input to a goal (SPEC §2, §13).
+//! the minimum-energy input to a goal (protocol.md "Agents", §13).
 //!
 //! | plant | file |
 //! |---|---|
@@ -52,7 +52,7 @@ pub struct Spend {
     pub energy: f64,
     /// max over components and time of |u| so far.
     pub peak: f64,
-    /// Time during which some input component was clipped (SPEC §14).
+    /// Time during which some input component was clipped (protocol.md "Actuator limits").
     pub saturated: f64,
 }
 
@@ -80,7 +80,7 @@ pub trait Plant: Clone + Debug {
     fn plan_into(&self, x: &Self::State, goal: &Goal, horizon: f64, out: &mut Self::Signal) {
         *out = self.plan(x, goal, horizon);
     }
-    /// peak(T) of SPEC §14: the unconstrained plan's largest |u| from `x`
+    /// peak(T) of protocol.md "Actuator limits": the unconstrained plan's largest |u| from `x`
     /// to `goal` over `horizon` (the default: what [`Plant::spend`] reports
     /// for the plan).
     fn plan_peak(&self, x: &Self::State, goal: &Goal, horizon: f64) -> f64 {
@@ -96,12 +96,12 @@ pub trait Plant: Clone + Debug {
         None
     }
     /// Whether the applied input `u` is clipped somewhere in [0, tau]
-    /// (actuator limits, SPEC §14).
+    /// (actuator limits, protocol.md "Actuator limits").
     fn clips(&self, _u: &Self::Signal, _tau: f64) -> bool {
         false
     }
     /// Whether `u` is a plan that could not be computed (a run-time
-    /// factorisation failure; the run fails, SPEC §13).
+    /// factorisation failure; the run fails, protocol.md "Agents").
     fn failed(&self, _u: &Self::Signal) -> bool {
         false
     }
@@ -456,6 +456,15 @@ impl AnyPlant {
         match self {
             AnyPlant::Chain(p) => Some(p),
             _ => None,
+        }
+    }
+
+    /// This plant within actuator limits ±`u_max` (protocol.md "Actuator
+    /// limits").
+    pub fn limited(self, u_max: f64) -> AnyPlant {
+        match self {
+            AnyPlant::Chain(p) => AnyPlant::Chain(p.limited(u_max)),
+            AnyPlant::Lti(p) => AnyPlant::Lti(p.limited(u_max)),
         }
     }
 }

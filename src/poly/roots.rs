@@ -13,7 +13,7 @@ use nalgebra::{Complex, SMatrix, Schur};
 /// pattern, so a sweep costs O(n). A companion matrix's entries span many
 /// orders of magnitude; unbalanced, the QR iteration's backward error
 /// splits a 4-fold root wider than the root rule's cluster radius
-/// (SPEC §6), balanced it does not.
+/// (protocol.md "ETA estimators"), balanced it does not.
 fn balance(sub: &mut [f64], last: &mut [f64], n: usize) {
     const RADIX: f64 = 2.0;
     if n < 2 {
@@ -740,7 +740,7 @@ const FACTOR_GAPS: f64 = 4.0;
 
 /// Least distance (in the polynomial's variable, s = τ/H for the root
 /// rule) between the roots of the two factors [`factor_near`] accepts:
-/// fifty cluster radii (SPEC §6), so no cluster straddles the factors.
+/// fifty cluster radii (protocol.md "ETA estimators"), so no cluster straddles the factors.
 const FACTOR_SEPARATION: f64 = 1e-2;
 
 /// `x` with Σ_j x_j·col_j = b for M = 2 or 3 columns, by cofactors (one

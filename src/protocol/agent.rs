@@ -36,12 +36,12 @@ pub struct Agent {
     left: AnySignal,
     /// When `left` was kept (NaN: never).
     left_at: f64,
-    /// Plans that could not be computed (SPEC §13: the run fails).
+    /// Plans that could not be computed (protocol.md "Agents": the run fails).
     pub(crate) failures: u64,
-    /// Latest earliest arrival L = t_k + T_feas (SPEC §14; −∞ without
+    /// Latest earliest arrival L = t_k + T_feas (protocol.md "Actuator limits"; −∞ without
     /// actuator limits or before the first round).
     pub(crate) earliest: f64,
-    /// Proposals raised to `earliest` (SPEC §14).
+    /// Proposals raised to `earliest` (protocol.md "Actuator limits").
     pub(crate) infeasible: u64,
 }
 
@@ -83,7 +83,7 @@ impl Agent {
     }
 
     /// En route and not frozen at `t`: computes, sends and accepts values
-    /// (frozen: fewer than `t_freeze` seconds left to t_f, SPEC §3).
+    /// (frozen: fewer than `t_freeze` seconds left to t_f, protocol.md "The events of a run").
     #[inline]
     pub fn listening(&self, t: f64, t_freeze: f64) -> bool {
         !self.arrived && !(self.tf - t < t_freeze)

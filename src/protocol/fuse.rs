@@ -1,4 +1,4 @@
-//! `rendezvous fuse`: replays the fusion of SPEC §4 from recorded ETAs and
+//! `rendezvous fuse`: replays the fusion of protocol.md "Fusion" from recorded ETAs and
 //! delays, through the same topology code the simulator runs.
 //!
 //! Input: `{"topology", "graph"?, "rule", "fallback", "decision"?,
@@ -11,13 +11,13 @@
 use super::{NetEvent, NetState, network_event};
 use crate::input::InputError;
 use crate::kernel::{Queue, Slot};
-use crate::network::NetworkModel;
 use crate::network::delay::trace::Trace;
 use crate::network::delay::{DelayModel, TraceRound};
 use crate::network::fusion::{Fallback, Rule};
 use crate::network::medium::Medium;
 use crate::rng::{Purpose, stream};
 use crate::time::Time;
+use crate::topology::NetworkModel;
 use crate::topology::central_unit::Decision;
 use crate::topology::graph::GraphSpec;
 use crate::topology::{AnyTopology, Fleet, TopologyKind};

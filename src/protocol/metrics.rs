@@ -1,4 +1,4 @@
-//! Metrics of one run (SPEC §9), typed.
+//! Metrics of one run (metrics.md), typed.
 //!
 //! The `run_metrics!` list below is the one place the metric columns are
 //! defined: the struct fields, their output names and order (runs.csv takes
@@ -7,8 +7,8 @@
 //! empty, skipped by aggregates). A NaN or infinity is a bug: it fails a
 //! debug assertion (tests, fuzzing) and never silently becomes "undefined".
 
-use crate::experiment::Scenario;
 use crate::network::Counters;
+use crate::protocol::Scenario;
 use crate::protocol::agent::Agent;
 use crate::topology::TopologyKind;
 use serde::{Deserialize, Serialize};
@@ -139,25 +139,25 @@ run_metrics! {
     /// Downlinks lost (central unit with `downlink_loss`).
     downlinks_lost: Option<u64>,
     /// Late messages that entered a table (`protocol.delayed.late: accept`,
-    /// SPEC §17; also counted in messages_late).
+    /// protocol.md "Protocol variants"; also counted in messages_late).
     messages_late_applied: Option<u64>,
-    /// Plans whose Gramian did not factorise (LTI plants, SPEC §13); a run
+    /// Plans whose Gramian did not factorise (LTI plants, protocol.md "Agents"); a run
     /// with one fails.
     numerical_failures: Option<u64>,
     /// Smallest distance between any two agents from t0 to the last
-    /// arrival or t_max (SPEC §15; defined with offsets or
+    /// arrival or t_max (protocol.md "Agents"; defined with offsets or
     /// `success.min_separation`).
     min_separation: Option<f64>,
     /// Proposals raised to the agent's own earliest feasible arrival
-    /// (SPEC §14; defined with actuator limits).
+    /// (protocol.md "Actuator limits"; defined with actuator limits).
     infeasible_updates: Option<u64>,
     /// Σ over agents of the time during which some input component was
-    /// clipped (s; SPEC §14, defined with actuator limits).
+    /// clipped (s; protocol.md "Actuator limits", defined with actuator limits).
     saturated_time: Option<f64>,
     /// Connected components of the communication graph at t0, edges taken
-    /// both ways (graph topology, SPEC §16).
+    /// both ways (graph topology, protocol.md "Topologies").
     graph_components: Option<u64>,
-    /// Forwards of relayed entries (SPEC §16; counted in messages_sent too;
+    /// Forwards of relayed entries (protocol.md "Topologies"; counted in messages_sent too;
     /// defined with relaying).
     messages_relayed: Option<u64>,
     /// The largest hop count of an accepted entry (defined when `relay` is

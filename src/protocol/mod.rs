@@ -1,20 +1,28 @@
-//! The reference protocol (SPEC §3): agents, the change rule, the event
+//! The reference protocol (protocol.md "The events of a run"): agents, the change rule, the event
 //! handlers and the run loop.
 //!
+//! * [`scenario`] — [`Scenario`]: everything one run needs.
+//! * [`metrics`] — what a run measures; [`observe`] — hooks that see a run
+//!   without changing it (traces).
 //! * [`agent`] — one agent's exact state, plan and spending.
 //! * [`runner`] — [`Runner`]: one run over the kernel's queue.
-//! * [`delayed`] — the variants for delayed and lost messages (SPEC §17).
+//! * [`delayed`] — the variants for delayed and lost messages (protocol.md
+//!   "Protocol variants"); the receiver side the topologies share, so it
+//!   lives beside them (`topology::delayed`).
 //! * [`fuse`] — `rendezvous fuse`: the network part replayed from recorded
 //!   data, through the same topology calls the runner makes.
 
 pub mod agent;
-pub mod delayed;
 pub mod fuse;
+pub mod metrics;
+pub mod observe;
 pub mod runner;
+pub mod scenario;
 pub mod separation;
 
-pub(crate) use runner::tf_tolerance;
+pub use crate::topology::delayed;
 pub use runner::{RunId, Runner};
+pub use scenario::Scenario;
 
 use crate::kernel::Queue;
 use crate::kernel::streams::Streams;

@@ -1,23 +1,23 @@
-//! One run of the reference protocol (SPEC §3): the event loop over the
+//! One run of the reference protocol (protocol.md "The events of a run"): the event loop over the
 //! kernel's queue, the agents' change rule, and the run's metrics.
 //!
 //! A [`Runner`] borrows its scenario and owns every buffer a run needs; it
 //! is reused across runs of one worker, so the hot loop allocates nothing
 //! after the first run.
 
+use super::Scenario;
 use super::agent::Agent;
 use super::separation::Separation;
 use super::{NetEvent, NetState, network_event, settle};
 use crate::actuation::limits::feasible_horizon;
 use crate::estimate::{AgentView, AnyEstimator};
-use crate::experiment::Scenario;
 use crate::kernel::{Key, Queue, Slot};
-use crate::metrics::RunMetrics;
 use crate::network::Net;
-use crate::observe::Observer;
 use crate::plant::{Factors, Goal, MAX_AXES, MAX_INPUTS, Plant};
+use crate::protocol::metrics::RunMetrics;
+use crate::protocol::observe::Observer;
 use crate::rng::{Purpose, Stream, stream};
-use crate::time::Time;
+use crate::time::{Time, tf_tolerance};
 use crate::topology::{AnyTopology, Fleet, Topology, WithTopology};
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -26,7 +26,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 /// comes between).
 const PREFETCH_AHEAD: usize = 4;
 
-/// Which run: the experiment seed and the run index (SPEC §8).
+/// Which run: the experiment seed and the run index (protocol.md "Randomness").
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct RunId {
     /// Experiment seed.
@@ -158,12 +158,12 @@ fn end_event<O: Observer>(
 }
 
 /// Agent `i`'s goal at t_f: the target's position then plus the agent's
-/// formation offset (SPEC §15), and the target's velocity.
+/// formation offset (protocol.md "Agents"), and the target's velocity.
 #[inline]
 /// The agents for which no horizon up to t_max is feasible under the
 /// scenario's actuator limits from their initial state (the unconstrained
 /// plan over the whole horizon t_max − t0 already peaks above
-/// (1 − margin)·u_max): SPEC §14's T_feas is t_max − t0 for them, and only
+/// (1 − margin)·u_max): the T_feas of protocol.md "Actuator limits" is t_max − t0 for them, and only
 /// clipped replanning can still bring them in. Empty without limits.
 pub fn agents_beyond_limits(sc: &Scenario) -> Vec<usize> {
     let Some(limits) = sc.limits else {
@@ -208,7 +208,7 @@ impl<O: Observer> Fleet for FleetView<'_, O> {
         let a = &mut self.agents[i];
         let plant = sc.plant(i);
         a.advance(plant, t.0);
-        // The input applied just before t_k (SPEC §6), even when a message
+        // The input applied just before t_k (protocol.md "ETA estimators"), even when a message
         // at t_k replanned first.
         let applied = a.held_input(plant, t.0);
         let view = AgentView {
@@ -244,7 +244,7 @@ impl<O: Observer> Fleet for FleetView<'_, O> {
             0.5 * tf_tolerance(a.tf),
         );
         // An earliest arrival of t + T_min adds nothing to every agent's
-        // own clamp to t + T_min (SPEC §3): it is not sent, so a limit
+        // own clamp to t + T_min (protocol.md "The events of a run"): it is not sent, so a limit
         // that never binds changes nothing, counters included.
         a.earliest = if horizon > sc.t_min {
             t.0 + horizon
@@ -276,16 +276,9 @@ impl<O: Observer> Fleet for FleetView<'_, O> {
     }
 }
 
-/// ε_tf of SPEC §3: proposals this close to the current t_f are rounding
-/// noise of an estimator, not updates.
-#[inline]
-pub(crate) fn tf_tolerance(tf: f64) -> f64 {
-    1e-9 * tf.abs().max(1.0)
-}
-
-/// The change rule of SPEC §3 for agent `i` at `t`: a proposal within ε_tf
+/// The change rule of protocol.md "The events of a run" for agent `i` at `t`: a proposal within ε_tf
 /// of t_f changes nothing, before and after the raise to the agent's own
-/// earliest arrival (SPEC §14) and the clamp to t + T_min; a change
+/// earliest arrival (protocol.md "Actuator limits") and the clamp to t + T_min; a change
 /// replans at once, keeping the control interval's factor.
 #[inline(always)]
 fn propose<O: Observer>(

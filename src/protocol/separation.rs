@@ -1,4 +1,4 @@
-//! min_separation (SPEC §15): the smallest distance between any two agents
+//! min_separation (protocol.md "Agents"): the smallest distance between any two agents
 //! from t0 to the last arrival (or t_max).
 //!
 //! Between two consecutive events no agent changes its applied input, so
@@ -6,12 +6,12 @@
 //! For two chains it is a polynomial: the squared distance is a polynomial
 //! whose minimum over [0, τ] is at an end or at a real root of its
 //! derivative (exact). A pair with another plant, or with an agent whose
-//! input is clipped inside the interval (actuator limits, SPEC §14), is
+//! input is clipped inside the interval (actuator limits, protocol.md "Actuator limits"), is
 //! sampled at both ends and [`SAMPLES`] interior points. The cost is one pass over the N(N−1)/2
 //! pairs per event, so validation limits the feature to 1 000 agents.
 
+use super::Scenario;
 use super::agent::Agent;
-use crate::experiment::Scenario;
 use crate::plant::{AnySignal, AnyState, MAX_AXES, Plant};
 use crate::poly::Poly;
 use crate::poly::roots::complex_roots_reference;
@@ -143,7 +143,7 @@ impl Separation {
         let tau = t - self.t_a;
         let d = sc.axes();
         let n = self.snaps.len();
-        // An input clipped inside the interval (SPEC §14) makes the motion
+        // An input clipped inside the interval (protocol.md "Actuator limits") makes the motion
         // piecewise polynomial: that agent's pairs are sampled.
         for (i, (_, u)) in self.snaps.iter().enumerate() {
             if self.polys[i].is_some() && sc.plant(i).clips(u, tau) {

@@ -1,13 +1,14 @@
 //! All-to-all (thesis §3.1.2, second part): every agent i sends its ETA to
 //! every j ≠ i with independent delays; each receiver fuses its own table
-//! (`topology::peers`, which carries the protocol variants of SPEC §17).
+//! (`topology::peers`, which carries the protocol variants of protocol.md "Protocol variants").
 
 use super::peers::{Peers, Sends};
 use super::{Fleet, Setup, Topology, reject_foreign_settings};
 use crate::input::InputError;
 use crate::input::Check;
 use crate::network::fusion::Table;
-use crate::network::{Msg, Net, NetworkModel, NodeId, Out};
+use super::NetworkModel;
+use crate::network::{Msg, Net, NodeId, Out};
 use crate::time::Time;
 
 /// Largest all-to-all fleet (N² links per round).
@@ -135,7 +136,7 @@ mod tests {
         (sent, counters)
     }
 
-    /// SPEC §16 links: a message farther than the range is lost, counted
+    /// protocol.md "Topologies" links: a message farther than the range is lost, counted
     /// as lost, and every other message arrives exactly as without the
     /// range (the draws are still made); a range covering everyone and a
     /// distance loss that is 0 change nothing.
@@ -181,7 +182,7 @@ mod tests {
         assert!((rate - 0.65).abs() < 0.01, "{rate}");
     }
 
-    /// SPEC §16 shared medium: with no delay, the n-th message of a
+    /// protocol.md "Topologies" shared medium: with no delay, the n-th message of a
     /// round's burst (send order) arrives no earlier than n/R after the
     /// send; a rate beyond any burst is the ideal medium exactly; late
     /// messages appear once the burst outlasts h_max.
@@ -207,7 +208,7 @@ mod tests {
         assert_eq!((c.delivered, c.late), (24, 6));
     }
 
-    /// SPEC §16 TDMA: every message leaves at the start of its sender's
+    /// protocol.md "Topologies" TDMA: every message leaves at the start of its sender's
     /// own next slot (no delay here, so it arrives then), and no two
     /// agents' slots overlap.
     #[test]

@@ -16,9 +16,10 @@ use crate::input::InputError;
 use crate::input::Check;
 use crate::network::delay::{DelayModel, Link, LinkShape};
 use crate::network::loss::LossModel;
-use crate::network::{Msg, Net, NetworkModel, Node, NodeId, Out};
-use crate::protocol::delayed::{EtaRates, Inbox, Receipt, fallback_reset};
-use crate::protocol::runner::tf_tolerance;
+use super::NetworkModel;
+use crate::network::{Msg, Net, Node, NodeId, Out};
+use crate::topology::delayed::{EtaRates, Inbox, Receipt, fallback_reset};
+use crate::time::tf_tolerance;
 use crate::time::Time;
 use serde::{Deserialize, Serialize};
 
@@ -26,7 +27,7 @@ use serde::{Deserialize, Serialize};
 pub const UNIT: NodeId = NodeId::of_infra(0);
 /// Its deadline timer (decision `deadline`).
 const DEADLINE: u32 = 0;
-/// Its commit timer (SPEC §17 commit delay).
+/// Its commit timer (protocol.md "Protocol variants" commit delay).
 const COMMIT: u32 = 1;
 /// Its timeout timer (predicted missing entries under on-arrival decisions).
 const TIMEOUT: u32 = 2;

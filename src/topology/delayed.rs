@@ -1,4 +1,4 @@
-//! Protocol variants for delayed and lost messages (SPEC §17), the
+//! Protocol variants for delayed and lost messages (protocol.md "Protocol variants"), the
 //! thesis's own future work: when a receiver applies what it fused
 //! (`commit`), whether a late message still counts (`late`), whether
 //! entries are extrapolated to a common instant (`age_compensation`), what
@@ -33,7 +33,7 @@ pub struct DelayedCfg {
     /// commit delay), default false.
     #[serde(default)]
     pub age_compensation: bool,
-    /// An entry not refreshed this round: `fallback` (default, SPEC §4) or
+    /// An entry not refreshed this round: `fallback` (default, protocol.md "Fusion") or
     /// `predict` (last value + ρ × its age).
     #[serde(default)]
     pub missing: Missing,
@@ -115,7 +115,7 @@ pub enum Late {
 )]
 #[serde(rename_all = "kebab-case")]
 pub enum Missing {
-    /// The fusion fallback of SPEC §4 (the thesis).
+    /// The fusion fallback of protocol.md "Fusion" (the thesis).
     #[default]
     Fallback,
     /// The sender's last ETA extrapolated with its ETA rate.
@@ -165,7 +165,7 @@ pub struct Delayed {
     pub predict: bool,
     /// Adaptive timeout: (quantile, window, upper bound min(b, Δc)).
     pub adaptive: Option<(f64, usize, f64)>,
-    /// Consensus fusion with gain ε (SPEC §16): values are applied only
+    /// Consensus fusion with gain ε (protocol.md "Topologies"): values are applied only
     /// at the commit instant (t_k + d, or the timeout under immediate
     /// commit), as the consensus update over the entries refreshed this
     /// round.
@@ -394,7 +394,7 @@ impl Inbox {
         self.timeout
     }
 
-    /// Starts round `k` at `t_k`: fixes the round's timeout (SPEC §17: the
+    /// Starts round `k` at `t_k`: fixes the round's timeout (protocol.md "Protocol variants": the
     /// q-quantile of the observed delays, within [h_max, min(b, Δc)]; h_max
     /// before the first observation), and resets the other entries under
     /// the previous-final-time fallback.
@@ -437,7 +437,7 @@ impl Inbox {
     }
 
     /// Keeps the entries' earliest arrivals and bounds F(K) by them
-    /// (actuator limits, SPEC §14).
+    /// (actuator limits, protocol.md "Actuator limits").
     pub fn limit(&mut self) {
         self.table.limit();
     }

@@ -1,4 +1,4 @@
-//! `graph` (SPEC §16): agents exchange ETAs with their neighbours in a
+//! `graph` (protocol.md "Topologies"): agents exchange ETAs with their neighbours in a
 //! communication graph. Each agent holds one table entry of its own and one
 //! per in-neighbour (initialised to tf0), in agent-index order, so mean and
 //! median run over the entries it holds. Rounds, fusion, fallbacks and
@@ -27,7 +27,8 @@ use super::{Fleet, Setup, Topology, reject_foreign_settings};
 use crate::input::InputError;
 use crate::input::Check;
 use crate::network::fusion::Table;
-use crate::network::{Msg, Net, NetworkModel, NodeId};
+use super::NetworkModel;
+use crate::network::{Msg, Net, NodeId};
 use crate::rng::{Purpose, Stream, stream};
 use crate::time::Time;
 use rand::RngExt;
@@ -247,7 +248,7 @@ pub struct Graph {
     n: usize,
     /// Connected components at t0.
     components: u64,
-    /// Multi-hop relaying or a dynamic graph (SPEC §16): held origins that
+    /// Multi-hop relaying or a dynamic graph (protocol.md "Topologies"): held origins that
     /// grow during a run.
     relay: Option<Relay>,
     /// A dynamic geometric graph's range: edges from the current positions
@@ -715,7 +716,7 @@ mod tests {
 
     mod relaying {
         use super::*;
-        use crate::network::RelayCfg;
+        use crate::topology::RelayCfg;
         use crate::network::delay::DelayModel;
         use crate::protocol::NetState;
         use crate::topology::peers::tests::Fake;

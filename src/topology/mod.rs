@@ -8,7 +8,9 @@
 //! | `graph` — neighbours in a communication graph (ring, edge list, k-nearest, geometric, Erdős–Rényi) | [`graph`] |
 //!
 //! `peers` is the protocol of the topologies whose agents fuse for
-//! themselves (all-to-all, graph).
+//! themselves (all-to-all, graph); [`delayed`] the receiver side every
+//! topology shares (fusion table, rounds, the protocol variants for delayed
+//! and lost messages).
 //!
 //! A topology implements [`Topology`]; it sees agents only through
 //! [`Fleet`] and the network only through [`Net`] (sending, its own
@@ -20,11 +22,16 @@
 use crate::input::Check;
 use crate::input::InputError;
 use crate::network::fusion::{Fallback, Fusion, Rule};
-use crate::network::{Msg, Net, NetworkModel};
+use crate::network::{Msg, Net};
 use crate::plant::MAX_AXES;
-use crate::protocol::delayed::Delayed;
 use crate::time::Time;
+use delayed::Delayed;
 use serde::{Deserialize, Serialize};
+
+pub mod delayed;
+pub mod model;
+
+pub use model::{NetworkModel, RelayCfg};
 
 /// What a topology may ask of the agents.
 pub trait Fleet {
@@ -42,16 +49,16 @@ pub trait Fleet {
     fn tf(&self, i: usize) -> f64;
     /// Agent i's ETA at communication instant `t` (round `k`).
     fn eta(&mut self, i: usize, k: u32, t: Time) -> f64;
-    /// Proposes a new t_f to agent i (the change rule of SPEC §3 applies).
+    /// Proposes a new t_f to agent i (the change rule of protocol.md "The events of a run" applies).
     fn propose(&mut self, i: usize, value: f64, t: Time);
     /// Agent i's earliest feasible arrival L at round instant `t`, after
-    /// its ETA (SPEC §14; −∞ without actuator limits): it travels with the
+    /// its ETA (protocol.md "Actuator limits"; −∞ without actuator limits): it travels with the
     /// agent's messages and bounds every fusion from below.
     fn earliest(&mut self, _i: usize, _t: Time) -> f64 {
         f64::NEG_INFINITY
     }
     /// Agent i's position at `t` (zero beyond its axes), without changing
-    /// its state (for distance-dependent links, SPEC §16).
+    /// its state (for distance-dependent links, protocol.md "Topologies").
     fn position(&self, i: usize, t: Time) -> [f64; MAX_AXES];
 }
 
@@ -62,7 +69,7 @@ pub struct Setup {
     pub rule: Fusion,
     /// Fusion fallback.
     pub fallback: Fallback,
-    /// The protocol variant for delayed and lost messages (SPEC §17).
+    /// The protocol variant for delayed and lost messages (protocol.md "Protocol variants").
     pub delayed: Delayed,
     /// Timeout h_max (s).
     pub h_max: f64,
@@ -71,7 +78,7 @@ pub struct Setup {
     /// Freeze horizon T_freeze (s).
     pub t_freeze: f64,
     /// Actuator limits in force: fusions are bounded by the senders'
-    /// earliest arrivals (SPEC §14).
+    /// earliest arrivals (protocol.md "Actuator limits").
     pub limited: bool,
 }
 
@@ -106,7 +113,7 @@ pub trait Topology: Sized {
     /// Number of links the topology uses (for per-link loss state).
     fn links(&self, n: usize) -> usize;
     /// Draws what is random per run before [`Topology::reset`] (a random
-    /// graph, from the run's `graph` stream of (seed, run), SPEC §8).
+    /// graph, from the run's `graph` stream of (seed, run), protocol.md "Randomness").
     fn draw(&mut self, _n: usize, _seed: u64, _run: u64) {}
     /// Prepares for a run of `n` agents starting from `tf0`.
     fn reset(&mut self, n: usize, tf0: f64);
@@ -235,7 +242,7 @@ topologies! {
     AllToAll(all_to_all::AllToAll) = "all-to-all",
     /// Agents send to a central unit, which broadcasts its fused t_f.
     CentralUnit(central_unit::CentralUnit) = "central-unit",
-    /// Agents exchange ETAs with their neighbours in a graph (SPEC §16).
+    /// Agents exchange ETAs with their neighbours in a graph (protocol.md "Topologies").
     Graph(graph::Graph) = "graph",
 }
 

@@ -1,4 +1,4 @@
-//! Position-dependent neighbour sets for the graph topology (SPEC §16):
+//! Position-dependent neighbour sets for the graph topology (protocol.md "Topologies"):
 //! k nearest agents and agents within a range, found through a uniform
 //! grid of cells instead of comparing every pair, so a fleet of 100 000
 //! builds its graph in well under a second.

@@ -4,7 +4,8 @@
 use super::{Fleet, Setup, Topology, reject_foreign_settings};
 use crate::input::InputError;
 use crate::input::Check;
-use crate::network::{Msg, Net, NetworkModel};
+use super::NetworkModel;
+use crate::network::{Msg, Net};
 use crate::time::Time;
 
 /// No network.

@@ -9,8 +9,8 @@ use super::{Fleet, Setup};
 use crate::network::link::LinkModel;
 use crate::network::{Msg, Net, Out};
 use crate::plant::MAX_AXES;
-use crate::protocol::delayed::{EtaRates, Inbox, Receipt, fallback_reset};
 use crate::time::Time;
+use crate::topology::delayed::{EtaRates, Inbox, Receipt, fallback_reset};
 
 /// The agents' inboxes and ETA rates.
 #[derive(Clone, Debug)]
@@ -23,7 +23,7 @@ pub(crate) struct Peers {
     rates: EtaRates,
     /// Every option at its default (the thesis protocol's fast path).
     thesis: bool,
-    /// Distance-dependent links (SPEC §16), and the agents' positions at
+    /// Distance-dependent links (protocol.md "Topologies"), and the agents' positions at
     /// the current round's send time when there are some.
     link: Option<LinkModel>,
     positions: Vec<[f64; MAX_AXES]>,
@@ -258,7 +258,7 @@ pub(crate) mod tests {
     use crate::network::fusion::{Fallback, Rule};
     use crate::network::loss::LossModel;
     use crate::protocol::NetState;
-    use crate::protocol::delayed::Delayed;
+    use crate::topology::delayed::Delayed;
 
     /// A fleet of agents whose t_f and ETA are 20, with the given frozen
     /// flags and fixed positions, recording the proposals it receives.
@@ -336,7 +336,7 @@ pub(crate) mod tests {
         assert_eq!(net.counters().late_applied, 1);
     }
 
-    /// Consensus (SPEC §16): arrivals only refresh entries; at the commit
+    /// Consensus (protocol.md "Topologies"): arrivals only refresh entries; at the commit
     /// instant (the timeout under immediate commit) the agent moves by
     /// ε·Σ(K[j] − t_f) over the entries refreshed this round, its own ETA
     /// included, and entries not refreshed count nothing.

@@ -1,4 +1,4 @@
-//! Actuator limits and feasible final times (SPEC §14): clipping, the
+//! Actuator limits and feasible final times (protocol.md "Actuator limits"): clipping, the
 //! feasible horizon T_feas, earliest arrivals bounding every fusion.
 
 use crate::common::{inline_points, lcg, points, relocatable, run};
@@ -308,7 +308,7 @@ fn lost_earliest_arrivals_are_raised_by_their_agent() {
     assert!(ms.iter().filter(|m| m.success).count() >= 50);
 }
 
-/// SPEC §14 for LTI plants: the clipped flow (grid-bracketed breakpoints,
+/// protocol.md "Actuator limits" for LTI plants: the clipped flow (grid-bracketed breakpoints,
 /// exact pieces) equals an RK4 reference of ẋ = Ax + B clip(u) at 10⁵
 /// steps, with Simpson energy and midpoint-counted saturation, for a
 /// damped double integrator (two inputs) and a planar quadrotor (six

@@ -360,7 +360,7 @@ fn bad_inputs_exit_2_naming_the_path_and_write_nothing() {
             "case {k}: one clear message, got {stderr:?}"
         );
         // `validate` agrees (flags aside; a run count beyond the
-        // per-invocation limit is valid for a sharded run, SPEC §10 rev. 4).
+        // per-invocation limit is valid for a sharded run, the README's "Outputs").
         if !matches!(case, Case::Flags(_)) && !needle.contains("--shard") {
             bin().args(["validate"]).arg(&file).assert().code(2);
         }
@@ -530,7 +530,7 @@ fn run_validate_fuse_and_merge_succeed_on_good_input() {
         stdout.contains("thesis-2.2-min-energy") && stdout.contains("1.2000"),
         "{stdout}"
     );
-    // SPEC §2 golden energy through the whole CLI.
+    // protocol.md "Agents" golden energy through the whole CLI.
     let s: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let mean = s["points"][0]["metrics"]["energy_total"]["mean"]
@@ -553,7 +553,7 @@ fn run_validate_fuse_and_merge_succeed_on_good_input() {
         .arg(&out)
         .assert()
         .success();
-    // fuse on the SPEC §4 replay.
+    // fuse on the protocol.md "Fusion" replay.
     let rounds = tmp.path().join("rounds.json");
     std::fs::write(
         &rounds,

@@ -1,6 +1,6 @@
-//! Protocol variants for delayed and lost messages (SPEC §17): each default
+//! Protocol variants for delayed and lost messages (protocol.md "Protocol variants"): each default
 //! is the thesis protocol exactly; commit delay, late acceptance, age
-//! compensation, predictions and adaptive timeouts do what SPEC says.
+//! compensation, predictions and adaptive timeouts do what protocol.md "Protocol variants" says.
 
 use crate::common::{points, run, traced};
 use rendezvous::experiment::Point;

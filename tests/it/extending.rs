@@ -230,7 +230,7 @@ fn a_programs_estimator_sees_the_goal_at_control_instants() {
         .target(&[3.0], &[0.25])
         .agent(&[-4.0])
         .agent(&[6.0])
-        .network(rendezvous::network::NetworkModel::default())
+        .network(rendezvous::topology::NetworkModel::default())
         .build()
         .unwrap();
     sc.estimator = Estimator::Custom(Custom {

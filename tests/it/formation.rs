@@ -1,4 +1,4 @@
-//! Formations and separation (SPEC §15): offset goals, exact
+//! Formations and separation (protocol.md "Agents"): offset goals, exact
 //! min_separation for chains, success.min_separation.
 
 use crate::common::{inline_points, points, relocatable, run};

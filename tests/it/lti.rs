@@ -1,4 +1,4 @@
-//! General LTI plants (SPEC §13): plan, flow and energy against an
+//! General LTI plants (protocol.md "Agents"): plan, flow and energy against an
 //! independent reference; chain-as-LTI against the chain fast path;
 //! undisturbed fleets; heterogeneous fleets; validation errors.
 
@@ -144,7 +144,7 @@ fn rel(a: f64, b: f64, scale: f64) -> f64 {
     (a - b).abs() / scale.max(a.abs()).max(b.abs())
 }
 
-/// SPEC §13: the Gramian (scaling and doubling), the plan's trajectory and
+/// protocol.md "Agents": the Gramian (scaling and doubling), the plan's trajectory and
 /// its exact energy equal a reference built in the test (Taylor exponential,
 /// Gauss–Legendre quadrature of W(T) and of the forced response) to 1e-9
 /// relative. One plan is flown in segments of 0.2 s (advance and shift, as
@@ -305,7 +305,7 @@ fn chain_as_lti(order: usize, axes: usize) -> serde_json::Value {
     model
 }
 
-/// SPEC §13: a chain written as an LTI plant gives the fast path's results
+/// protocol.md "Agents": a chain written as an LTI plant gives the fast path's results
 /// to 1e-9 relative with the `plan` estimator and the disturbance on, for
 /// every metric but the sampled peak_input — over the first runs of every
 /// shipped chain experiment (first sweep point).
@@ -374,7 +374,7 @@ fn chain_as_lti_reproduces_the_chain_fast_path() {
     assert!(compared >= 15, "only {compared} chain experiments compared");
 }
 
-/// SPEC §13's matched-arrival test: an undisturbed LTI fleet on a perfect
+/// protocol.md "Agents"'s matched-arrival test: an undisturbed LTI fleet on a perfect
 /// network with held-input ETAs never changes t_f, and meets exactly.
 #[test]
 fn undisturbed_lti_fleets_report_no_tf_updates() {

@@ -132,7 +132,7 @@ fn delay_offset_sweep_loses_the_rendezvous_past_the_timeout() {
     );
 }
 
-/// The undisturbed control sweep cannot fail (SPEC §12).
+/// The undisturbed control sweep cannot fail (the README's "Reproducing the thesis").
 #[test]
 fn undisturbed_delay_sweep_always_meets() {
     for point in points("experiments/thesis-3.3.2-delay-sweep-undisturbed.json", &[]) {
@@ -144,7 +144,7 @@ fn undisturbed_delay_sweep_always_meets() {
     }
 }
 
-/// summary.json, summary.csv and runs.csv have the SPEC §10 shapes.
+/// summary.json, summary.csv and runs.csv have the the README's "Outputs" shapes.
 #[test]
 fn outputs_have_the_contract_shapes() {
     let tmp = tempfile::tempdir().unwrap();
@@ -179,7 +179,7 @@ fn outputs_have_the_contract_shapes() {
     ] {
         assert!(s.get(key).is_some(), "summary.json lacks {key}");
     }
-    // SPEC §10 rev. 4: who made it and how.
+    // the README's "Outputs": who made it and how.
     assert_eq!(s["tool"]["name"], "rendezvous");
     assert_eq!(s["tool"]["version"], env!("CARGO_PKG_VERSION"));
     let cmd: Vec<&str> = s["command"]

@@ -14,7 +14,7 @@ fn replay(doc: serde_json::Value) -> Vec<Vec<f64>> {
         .collect()
 }
 
-/// SPEC §4 replay check (thesis Tables 3.1, 3.3, 3.4): central unit, min,
+/// protocol.md "Fusion" replay check (thesis Tables 3.1, 3.3, 3.4): central unit, min,
 /// previous-final-time, h_max = 1, tf0 = 20 → 20.0000, 16.0275, 16.0275.
 #[test]
 fn central_unit_replay_matches_thesis_tables_3_1_to_3_4() {
@@ -345,7 +345,7 @@ fn a_ring_agent_fuses_only_its_neighbours() {
     }
 }
 
-/// SPEC §4 rev. 4 (issue 11 item 1): with delayed downlinks an older
+/// protocol.md "Fusion" (issue 11 item 1): with delayed downlinks an older
 /// decision can land after a newer one; agents ignore it (counted in
 /// downlinks_stale), so each agent adopts the unit's decisions in the order
 /// they were made, and on-arrival keeps the success rate of the deadline
@@ -428,7 +428,7 @@ fn lost_downlinks_are_counted_and_never_applied() {
         let lost = m.get("downlinks_lost").unwrap();
         assert!(lost >= cu.decisions.len() as f64, "run {run_index}");
     }
-    // Off by default: undefined, not 0 (SPEC §9 rev. 4).
+    // Off by default: undefined, not 0 (metrics.md).
     let plain = points("experiments/central-downlink-delay.json", &[]);
     assert_eq!(run(&plain[0], 1)[0].get("downlinks_lost"), None);
     let a2a = points("experiments/thesis-3.1.1.json", &[]);
@@ -462,7 +462,7 @@ fn shifted_exponential_delays_are_at_least_their_offset() {
     }
 }
 
-/// The position-dependent graph kinds (SPEC §16, static): k-nearest with
+/// The position-dependent graph kinds (protocol.md "Topologies", static): k-nearest with
 /// k ≥ N − 1 and a geometric graph whose range covers the fleet are the
 /// complete graph, so they reproduce all-to-all exactly; a geometric range
 /// below every distance leaves each agent alone (every message a no-op:
@@ -591,7 +591,7 @@ fn a_generated_fleet_fills_a_grid_row_by_row() {
     assert_eq!(err.path, "fleet.columns", "{err:?}");
 }
 
-/// SPEC §16 links end to end: a range covering the fleet and a distance
+/// protocol.md "Topologies" links end to end: a range covering the fleet and a distance
 /// loss that is 0 at every distance reproduce the run without links
 /// exactly; a range below the initial spacing cuts the messages of the
 /// far pair while they are apart (counted as lost; that the other links'
@@ -632,7 +632,7 @@ fn links_by_distance_end_to_end() {
     assert_eq!(err.path, "network.link", "{err:?}");
 }
 
-/// SPEC §16 media end to end: a shared channel of 10³⁰⁰ messages/s is
+/// protocol.md "Topologies" media end to end: a shared channel of 10³⁰⁰ messages/s is
 /// the ideal medium bit for bit; in the shipped sweeps success falls from
 /// the ample end to the saturated end; a TDMA frame longer than Δc is
 /// refused.
@@ -667,7 +667,7 @@ fn media_end_to_end() {
     assert!(err.to_string().contains("Δc"), "{err}");
 }
 
-/// SPEC §16 consensus end to end: without disturbance every ETA equals
+/// protocol.md "Topologies" consensus end to end: without disturbance every ETA equals
 /// t_f, so consensus changes nothing (no t_f update at all); on the
 /// shipped comparison a small gain narrows the arrival spread below min
 /// fusion's; validation refuses a missing gain, a gain on another rule, a
@@ -733,7 +733,7 @@ fn consensus_fusion_end_to_end() {
     assert_eq!(err.path, "protocol.fusion.rule", "{err:?}");
 }
 
-/// SPEC §16 Erdős–Rényi graphs, drawn per run from the `graph` stream: p = 1
+/// protocol.md "Topologies" Erdős–Rényi graphs, drawn per run from the `graph` stream: p = 1
 /// is the complete graph, so all-to-all exactly (the network stream is
 /// untouched by the draw); p = 0 leaves every agent alone (N components, no
 /// message); in between the graph changes from run to run and the run's
@@ -799,7 +799,7 @@ fn the_geometric_range_sweep_connects_the_fleet() {
     );
 }
 
-/// SPEC §16 relaying end to end: hops 0 is the graph without relaying,
+/// protocol.md "Topologies" relaying end to end: hops 0 is the graph without relaying,
 /// exactly; a ring of 12 relaying 6 hops with no delay fuses the whole
 /// fleet every round, so it meets as all-to-all does (the same arrivals
 /// to rounding: only the order of equal-time proposals differs); in the
@@ -876,7 +876,7 @@ fn relaying_end_to_end() {
     assert_eq!(err.path, "network.relay", "{err:?}");
 }
 
-/// SPEC §16 dynamic geometric graphs: with a range covering the fleet at
+/// protocol.md "Topologies" dynamic geometric graphs: with a range covering the fleet at
 /// every round the graph is complete throughout, so the run is
 /// all-to-all's exactly (bursty per-link losses included: a dynamic graph
 /// keys link states by ordered pair, as all-to-all); with a range below
@@ -931,7 +931,7 @@ fn dynamic_geometric_graphs_follow_the_agents() {
     assert_eq!(err.path, "network.graph.dynamic", "{err:?}");
 }
 
-/// `fuse` replays graph topologies through the same code (SPEC §16): on a
+/// `fuse` replays graph topologies through the same code (protocol.md "Topologies"): on a
 /// ring of 5 with no delay each agent fuses only itself and its two
 /// neighbours; a complete edge list replays as all-to-all; a position- or
 /// draw-dependent graph is refused.

@@ -83,7 +83,7 @@ fn thesis_3_1_1_updates_tf_and_mostly_meets() {
         .count();
     let met = runs.iter().filter(|m| m.success).count();
     // Runs whose disturbance never moves the min ETA by more than ε_tf
-    // (SPEC §3 rev. 4) make no update: about one in ten.
+    // (protocol.md "The events of a run") make no update: about one in ten.
     assert!(updated > 320, "{updated} of 400 runs changed t_f");
     assert!(met as f64 >= 0.9 * 400.0, "{met} of 400 met");
     // Changes happen only at communication instants (perfect network: zero delay).
@@ -277,7 +277,7 @@ fn logged_etas_match_the_history_fit_of_the_traced_velocities() {
     assert!(compared > 20, "{compared}");
 }
 
-/// Issue 11 item 2 (SPEC §6 cluster rule): undisturbed over a perfect
+/// Issue 11 item 2 (protocol.md "ETA estimators" cluster rule): undisturbed over a perfect
 /// network, held-input ETAs equal t_f to 1e-9 for chains of order 2…4 in
 /// 1…3 axes, fixed and moving targets. (Unbalanced companion eigenvalues
 /// and a plan solved by the explicit W(1)⁻¹ product split the n = 4
@@ -317,7 +317,7 @@ fn held_input_etas_are_exact_for_every_order_and_dimension() {
     }
 }
 
-/// Issue 11 item 4 (SPEC §3 rev. 4, ε_tf): rounding noise is not an update.
+/// Issue 11 item 4 (protocol.md "The events of a run", ε_tf): rounding noise is not an update.
 /// Undisturbed (thesis-3.3.1 at σ = 0) no run changes t_f (before: 20 per
 /// run), and the central unit broadcasts nothing; with t_freeze = 0 the
 /// thesis-2.3 pair is no longer clamped apart by a 1e-14 ETA difference
@@ -352,7 +352,7 @@ fn rounding_noise_is_not_an_update() {
     assert!(met >= 940, "{met} of 1000 met with t_freeze = 0");
 }
 
-/// Issue 11 item 3 (SPEC §6): the held input of a round at t_k is the one
+/// Issue 11 item 3 (protocol.md "ETA estimators"): the held input of a round at t_k is the one
 /// applied just before t_k, even when a message landing exactly at t_k
 /// replanned first. Messages of round 1 land exactly at t_2 with a
 /// constant delay of Δc, or just after it with Δc·(1 + 1e-9): round 2's

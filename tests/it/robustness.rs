@@ -73,7 +73,7 @@ fn tf_updates_arbitrarily_close_to_tf_stay_finite() {
             );
         }
         // The late downlink (round 1 at t = 4, landing at 20 − ε, carrying
-        // min ETA ≈ 16.5) is clamped to 20 − ε + T_min. SPEC §3 rev. 4: that
+        // min ETA ≈ 16.5) is clamped to 20 − ε + T_min. protocol.md "The events of a run": that
         // is a change only when it lands more than ε_tf = 2e-8 from t_f = 20.
         let late = rec
             .changes

@@ -13,7 +13,7 @@ use rendezvous::estimate::root_rule::{
 };
 use rendezvous::protocol::{RunId, Runner};
 
-/// Polynomials to replay (SPEC §6 root rule inputs recorded from runs).
+/// Polynomials to replay (protocol.md "ETA estimators" root rule inputs recorded from runs).
 const RECORDED: usize = 1_000_000;
 
 /// Agreement: the same outcome, and kept roots within `tol` relative.
@@ -28,7 +28,7 @@ fn same(a: AxisRoot, b: AxisRoot, tol: f64) -> bool {
 fn recorded_polynomials_of_every_shipped_experiment_give_the_reference_decisions() {
     // The large scale-* benchmarks take seconds a run; their small siblings
     // produce the same kinds of polynomials. The lti-* experiments' LTI
-    // agents use SPEC §13's distance rule, not the root rule (the chain
+    // agents use protocol.md "Agents"'s distance rule, not the root rule (the chain
     // agent of the heterogeneous fleet is a triple integrator like others).
     let files: Vec<_> = all_shipped()
         .into_iter()

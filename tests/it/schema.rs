@@ -1,4 +1,4 @@
-//! The JSON Schema of experiment and model files (SPEC §10 rev. 4):
+//! The JSON Schema of experiment and model files (the README's "Outputs"):
 //! generated from the loader's types and committed (python/tests/test_schema.py
 //! validates every shipped file against it); `rendezvous list`.
 

@@ -1,4 +1,4 @@
-//! Sweeps and batches from the command line (SPEC §10 rev. 4): axis order,
+//! Sweeps and batches from the command line (the README's "Outputs"): axis order,
 //! paired axes, labels, seed policies, what cannot be swept or patched, the
 //! per-invocation run limit, traced runs and the resolved document.
 
@@ -270,7 +270,7 @@ fn validate_print_is_the_resolved_document_of_the_run() {
     let exp = "experiments/thesis-3.1.2-central.json";
     let a = bin().args(["validate", exp, "--print"]).assert().success();
     let printed: Value = serde_json::from_slice(&a.get_output().stdout).unwrap();
-    // Defaults of SPEC §3: T_min = Δu/2, T_freeze = T_min, t_max = t0 + 3(tf0 − t0).
+    // Defaults of protocol.md "The events of a run": T_min = Δu/2, T_freeze = T_min, t_max = t0 + 3(tf0 − t0).
     assert_eq!(printed["protocol"]["t_min"], json!(0.2));
     assert_eq!(printed["protocol"]["t_freeze"], json!(0.2));
     assert_eq!(printed["protocol"]["t_max"], json!(60.0));
@@ -307,7 +307,7 @@ fn svg_texts(path: &Path) -> (f64, Vec<(f64, f64, String)>) {
     (width, texts)
 }
 
-/// SPEC §11 rev. 4 (issue 11 item 6): one line per level of the other
+/// the README's figures (issue 11 item 6): one line per level of the other
 /// path, a categorical axis for text values (`plot.x`), a heatmap for two
 /// numeric paths, per-point ECDFs, legends beside the data.
 #[test]

@@ -1,4 +1,4 @@
-//! Delay models (SPEC §7). One file per model, each implementing [`Delay`];
+//! Delay models (the README's delay models). One file per model, each implementing [`Delay`];
 //! [`DelayModel`] is the registry (one line per model).
 //!
 //! | model | file | delay h |

@@ -1,4 +1,4 @@
-//! Loss models (SPEC §7). One file per model, each implementing [`Loss`] and
+//! Loss models (the README's delay models). One file per model, each implementing [`Loss`] and
 //! owning its run state; [`LossModel`] is the registry.
 //!
 //! | model | file | loss |
@@ -39,7 +39,7 @@ tagged_models! {
 impl LossModel {
     /// Whether the next message on `link` is lost: the model's draws, then
     /// one loss uniform u, lost iff u < 1 − (1 − q)(1 − p_link) with
-    /// p_link the link's own loss probability (SPEC §16; 0 without a link
+    /// p_link the link's own loss probability (protocol.md "Topologies"; 0 without a link
     /// model, which leaves u < q exactly, 1 out of range).
     #[inline]
     pub fn lost(&mut self, rng: &mut Stream, link: usize, p_link: f64) -> bool {

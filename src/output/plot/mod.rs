@@ -1,4 +1,4 @@
-//! SVG figures (SPEC §11) with plotters: per traced run ([`run`]) and per
+//! SVG figures (the README's figures) with plotters: per traced run ([`run`]) and per
 //! sweep ([`sweep`]). This file holds what both draw with: the palette, a
 //! line chart with optional equal axis scales and categorical x axis, and
 //! a legend drawn beside the data (never over it) that wraps into columns

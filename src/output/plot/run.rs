@@ -1,12 +1,12 @@
-//! Figures of one traced run (SPEC §11): positions (1-D) or plane
+//! Figures of one traced run (the README's figures): positions (1-D) or plane
 //! trajectories with the target's path, equal axis scales and start, end
 //! and meeting markers; velocities, accelerations, inputs, and t_f with the
 //! communication instants at which each vehicle sent its ETA.
 
 use super::{Chart, Entry, Glyph, LEN, Line, single};
 use crate::experiment::Scenario;
-use crate::observe::trace::{Recorder, Sample};
 use crate::output::write_atomic;
+use crate::protocol::observe::trace::{Recorder, Sample};
 use std::io;
 use std::path::Path;
 

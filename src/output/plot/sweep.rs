@@ -1,4 +1,4 @@
-//! Sweep figures (SPEC §11 rev. 4).
+//! Sweep figures (the README's figures).
 //!
 //! * The x parameter is the first sweep path, or `plot.x`. Text-valued
 //!   (or labelled, or object) parameters make a categorical axis, in sweep
@@ -20,8 +20,8 @@
 use super::run::{marker_entries, plane_paths};
 use super::{Area, Bar, Chart, Entry, Glyph, LEN, Line, entries, err, figure, single};
 use crate::experiment::Scenario;
-use crate::observe::trace::Recorder;
 use crate::output::write_atomic;
+use crate::protocol::observe::trace::Recorder;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use serde_json::Value;

@@ -4,8 +4,8 @@
 
 pub mod trace;
 
-use crate::experiment::Scenario;
 use crate::plant::Factors;
+use crate::protocol::Scenario;
 use crate::protocol::agent::Agent;
 
 /// Hooks into one run. Every method defaults to doing nothing.

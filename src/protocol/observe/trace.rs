@@ -3,8 +3,8 @@
 //! and every change of t_f.
 
 use super::Observer;
-use crate::experiment::Scenario;
 use crate::plant::{Factors, Plant};
+use crate::protocol::Scenario;
 use crate::protocol::agent::Agent;
 
 /// One sample of one agent's axis.
