@@ -58,6 +58,25 @@ pub struct Runner<'a> {
     first_arrival: Option<f64>,
     miss: Vec<f64>,
     sep: Separation,
+    /// Where the current run stands.
+    at: Progress,
+}
+
+/// Where a run stands between calls of [`Runner::step_until`]: the event
+/// loop's counters (the next control, round and trace indices).
+#[derive(Clone, Copy, Debug, Default)]
+struct Progress {
+    control_j: u64,
+    round_k: u64,
+    trace_i: u64,
+    events: u64,
+    arrived: usize,
+    /// Simulated time reached (s): every event up to it is processed.
+    now: f64,
+    /// A run was started and has not been finished.
+    started: bool,
+    /// Every event of the run is processed.
+    done: bool,
 }
 
 /// The agents as the topology sees them during one handler.
@@ -356,6 +375,7 @@ impl<'a> Runner<'a> {
             first_arrival: None,
             miss: Vec::new(),
             sep: Separation::default(),
+            at: Progress::default(),
         }
     }
 
@@ -392,9 +412,79 @@ impl<'a> Runner<'a> {
         obs: &mut O,
         abort: Option<&AtomicBool>,
     ) -> Option<RunMetrics> {
+        self.begin(id, obs);
+        self.advance(Time(self.sc.t_max), obs, abort)?;
+        Some(self.end(obs))
+    }
+
+    /// Starts run `id` without running it: the agents at their initial
+    /// states at t0, the first events scheduled. Then [`Self::step_until`]
+    /// moves it on and [`Self::finish`] ends it; a run stepped this way is
+    /// bit-identical to [`Self::run`] whatever the steps (co-simulation,
+    /// notebooks: look at [`Self::agents`] or the topology between steps).
+    pub fn start<O: Observer>(&mut self, id: RunId, obs: &mut O) {
+        self.begin(id, obs);
+    }
+
+    /// Processes every event of the started run up to time `t` (s; at
+    /// most t_max) and returns whether the run is over (every agent
+    /// arrived, or nothing is left to do by t_max). Between calls each
+    /// agent's state is the one of its last event
+    /// ([`Agent::state_at`] gives it at any later time). A `t` before the
+    /// time already reached does nothing.
+    ///
+    /// ```
+    /// use rendezvous::experiment::ScenarioBuilder;
+    /// use rendezvous::protocol::{RunId, Runner};
+    ///
+    /// let (batch, sc) = ScenarioBuilder::new("steps")
+    ///     .chain(2, 1)
+    ///     .timing(5.0, 0.1, None)
+    ///     .agent(&[5.0])
+    ///     .build()
+    ///     .unwrap();
+    /// let id = RunId { seed: batch.seed, run: 0 };
+    /// let whole = Runner::new(&sc).run(id, &mut ());
+    /// let mut r = Runner::new(&sc);
+    /// r.start(id, &mut ());
+    /// while !r.step_until(r.now() + 0.5, &mut ()) {
+    ///     assert_eq!(r.agents()[0].tf(), 5.0); // one agent: t_f never moves
+    /// }
+    /// assert_eq!(r.finish(&mut ()), whole);
+    /// ```
+    ///
+    /// # Panics
+    /// Without a started run ([`Self::start`]).
+    pub fn step_until<O: Observer>(&mut self, t: f64, obs: &mut O) -> bool {
+        assert!(self.at.started, "step_until without a started run");
+        if self.at.done || !(t > self.at.now) {
+            return self.at.done;
+        }
+        let stop = Time(t.min(self.sc.t_max));
+        match self.advance(stop, obs, None) {
+            Some(done) => done,
+            None => unreachable!("a run without an abort flag always goes on"),
+        }
+    }
+
+    /// The simulated time the started run has reached (s).
+    pub fn now(&self) -> f64 {
+        self.at.now
+    }
+
+    /// Runs the started run to its end and returns its metrics.
+    ///
+    /// # Panics
+    /// Without a started run ([`Self::start`]).
+    pub fn finish<O: Observer>(&mut self, obs: &mut O) -> RunMetrics {
+        self.step_until(self.sc.t_max, obs);
+        self.end(obs)
+    }
+
+    /// Prepares run `id`: state, streams and the first events.
+    fn begin<O: Observer>(&mut self, id: RunId, obs: &mut O) {
         let sc = self.sc;
         let n_agents = sc.agents();
-        let d = sc.axes();
         self.queue.clear();
         self.topology.draw(n_agents, id.seed, id.run);
         self.topology.reset(n_agents, sc.tf0);
@@ -422,11 +512,7 @@ impl<'a> Runner<'a> {
         obs.clear();
         self.sep.reset(sc.separation, sc.clock.t0, &self.agents, sc);
 
-        let t_max = Time(sc.t_max);
         let clock = sc.clock;
-        let mut control_j: u64 = 0;
-        let mut round_k: u64 = 1;
-        let mut trace_i: u64 = 0;
         self.queue.schedule(Slot::Control, clock.control(0), 0);
         if let Some(t) = clock.round(1) {
             self.queue.schedule(Slot::Round, t, 0);
@@ -438,10 +524,38 @@ impl<'a> Runner<'a> {
         if O::ACTIVE {
             self.queue.schedule(Slot::Trace, Time(clock.t0), 0);
         }
-        let mut events: u64 = 0;
-        let mut arrived = 0usize;
+        self.at = Progress {
+            round_k: 1,
+            now: clock.t0,
+            started: true,
+            ..Progress::default()
+        };
+    }
 
-        let mut next = self.queue.pop_until(Some(t_max));
+    /// Processes the events up to `stop` (≤ t_max): `Some(true)` when the
+    /// run is over, `Some(false)` when it stopped at `stop`, `None` when
+    /// `abort` was set at a control instant.
+    fn advance<O: Observer>(
+        &mut self,
+        stop: Time,
+        obs: &mut O,
+        abort: Option<&AtomicBool>,
+    ) -> Option<bool> {
+        let sc = self.sc;
+        let n_agents = sc.agents();
+        let d = sc.axes();
+        let t_max = Time(sc.t_max);
+        let clock = sc.clock;
+        // The loop's counters live in locals (registers) while it runs.
+        let Progress {
+            mut control_j,
+            mut round_k,
+            mut trace_i,
+            mut events,
+            mut arrived,
+            ..
+        } = self.at;
+        let mut next = self.queue.pop_until(Some(stop));
         while let Some((slot, key)) = next {
             let t = key.time();
             begin_event(sc, obs, &self.agents, &mut self.sep, &mut events, slot, t);
@@ -462,7 +576,7 @@ impl<'a> Runner<'a> {
                         net,
                         sep: &mut self.sep,
                         events: &mut events,
-                        t_max,
+                        t_max: stop,
                         first: (id, t),
                     });
                     continue;
@@ -482,6 +596,7 @@ impl<'a> Runner<'a> {
                 }
                 Slot::Control => {
                     if abort.is_some_and(|f| f.load(Ordering::Relaxed)) {
+                        self.at.started = false;
                         return None;
                     }
                     let with_goal = fleet.est.goal_at_control();
@@ -564,8 +679,31 @@ impl<'a> Runner<'a> {
             if arrived == n_agents {
                 break;
             }
-            next = self.queue.pop_until(Some(t_max));
+            next = self.queue.pop_until(Some(stop));
         }
+        let done = arrived == n_agents || stop >= t_max;
+        self.at = Progress {
+            control_j,
+            round_k,
+            trace_i,
+            events,
+            arrived,
+            now: stop.0,
+            started: true,
+            done,
+        };
+        Some(done)
+    }
+
+    /// Ends the run processed to its end: spending up to t_max, the
+    /// metrics.
+    fn end<O: Observer>(&mut self, obs: &mut O) -> RunMetrics {
+        let sc = self.sc;
+        let n_agents = sc.agents();
+        let Progress {
+            events, arrived, ..
+        } = self.at;
+        self.at.started = false;
         // Agents that never arrived spend input up to t_max.
         for (i, a) in self.agents.iter_mut().enumerate() {
             if !a.arrived {
@@ -578,7 +716,7 @@ impl<'a> Runner<'a> {
         if O::ACTIVE && arrived < n_agents {
             obs.sample(sc, &self.agents, sc.t_max);
         }
-        Some(RunMetrics::collect(
+        RunMetrics::collect(
             sc,
             &self.agents,
             &self.miss,
@@ -587,6 +725,6 @@ impl<'a> Runner<'a> {
             events,
             self.sep.value(),
             self.topology.components(),
-        ))
+        )
     }
 }

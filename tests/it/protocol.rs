@@ -421,3 +421,45 @@ fn trace_acceleration_of_a_double_integrator_is_the_input() {
         assert_eq!(s.a, s.u, "t {} agent {}", s.t, s.agent);
     }
 }
+
+/// A run stepped from outside (`start`, `step_until` at arbitrary instants,
+/// `finish`) is bit-identical to the same run in one go, for a central
+/// unit with delays, a lossy graph with relaying and an LTI fleet with
+/// actuator limits; between steps the time reached is the step's and the
+/// agents that arrived stay arrived.
+#[test]
+fn a_run_stepped_from_outside_is_the_run_in_one_go() {
+    use rendezvous::protocol::{RunId, Runner};
+    for (file, patches) in [
+        ("experiments/thesis-3.1.2-central.json", vec![]),
+        ("experiments/graph-relay-ring-12.json", vec![]),
+        (
+            "experiments/lti-quadrotor-moving-target.json",
+            vec![("actuation", r#"{"u_max": 100}"#)],
+        ),
+    ] {
+        let points = points(file, &patches);
+        let sc = &points[0].scenario;
+        let mut r = Runner::new(sc);
+        for run in 0..4 {
+            let id = RunId {
+                seed: points[0].seed,
+                run,
+            };
+            let whole = r.run(id, &mut ());
+            r.start(id, &mut ());
+            // Uneven steps, some landing exactly on control instants.
+            let (mut t, mut arrived) = (sc.clock.t0, 0);
+            let mut k = 0;
+            while !r.step_until(t, &mut ()) {
+                assert_eq!(r.now(), t.min(sc.t_max), "{file}");
+                let now = r.agents().iter().filter(|a| a.arrived()).count();
+                assert!(now >= arrived, "{file}: an arrival undone");
+                arrived = now;
+                k += 1;
+                t = sc.clock.t0 + 0.37 * k as f64 + if k % 3 == 0 { 0.03 } else { 0.0 };
+            }
+            assert_eq!(r.finish(&mut ()), whole, "{file} run {run}");
+        }
+    }
+}
