@@ -123,7 +123,7 @@ for c in cycles:
 LAYERS = [
     ["input"],
     ["time", "rng", "stats", "poly"],
-    ["kernel", "plant", "actuation", "network"],
+    ["kernel", "plant", "actuation", "network", "target"],
     ["estimate", "topology"],
     ["protocol"],
     ["experiment", "registry"],

@@ -61,6 +61,7 @@ pub mod protocol;
 pub mod registry;
 pub mod rng;
 pub mod stats;
+pub mod target;
 pub mod time;
 pub mod topology;
 

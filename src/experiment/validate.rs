@@ -14,6 +14,7 @@ use crate::network::delay::LinkShape;
 use crate::network::fusion::Rule;
 use crate::plant::chain::MAX_ORDER;
 use crate::plant::{AnyPlant, AnyState, MAX_AXES, Plant};
+use crate::target::{AnyTarget, ConstantVelocity};
 use crate::time::Clock;
 use crate::topology::NetworkModel;
 use crate::topology::TopologyKind;
@@ -77,7 +78,7 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
     if let Some(eps) = delayed.consensus {
         convex_consensus(&network, &c, eps, count)?;
     }
-    let (target_p0, target_v) = target(e, &c, d)?;
+    let target = target(e, &c, d, tm.t0)?;
     network_models(net, &c, count, dc)?;
     e.disturbance.get().validate(&c, "disturbance")?;
     let limits = match &e.actuation {
@@ -105,8 +106,7 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
         separation,
         min_separation,
         initial,
-        target_p0,
-        target_v,
+        target,
         clock: Clock {
             t0: tm.t0,
             du: tm.du,
@@ -407,13 +407,8 @@ fn convex_consensus(
     Ok(())
 }
 
-/// The target's position at t0 and velocity, per axis.
-#[allow(clippy::type_complexity)]
-fn target(
-    e: &ExperimentDoc,
-    c: &Check,
-    d: usize,
-) -> Result<([f64; MAX_AXES], [f64; MAX_AXES]), InputError> {
+/// The target: its position at t0 and velocity, per axis.
+fn target(e: &ExperimentDoc, c: &Check, d: usize, t0: f64) -> Result<AnyTarget, InputError> {
     let mut target_p0 = [0.0; MAX_AXES];
     let mut target_v = [0.0; MAX_AXES];
     if !e.target.position.is_empty() {
@@ -424,7 +419,11 @@ fn target(
         c.vector("target.velocity", &e.target.velocity, d)?;
         target_v[..d].copy_from_slice(&e.target.velocity);
     }
-    Ok((target_p0, target_v))
+    Ok(AnyTarget::ConstantVelocity(ConstantVelocity {
+        p0: target_p0,
+        v: target_v,
+        t0,
+    }))
 }
 
 /// The network's delay, loss, link and medium models, each checking its

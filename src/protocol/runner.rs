@@ -17,6 +17,7 @@ use crate::plant::{Factors, Goal, MAX_AXES, MAX_INPUTS, Plant};
 use crate::protocol::metrics::RunMetrics;
 use crate::protocol::observe::Observer;
 use crate::rng::{Purpose, Stream, stream};
+use crate::target::Target;
 use crate::time::{Time, tf_tolerance};
 use crate::topology::{AnyTopology, Fleet, Topology, WithTopology};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -201,7 +202,7 @@ pub fn agents_beyond_limits(sc: &Scenario) -> Vec<usize> {
 fn goal(sc: &Scenario, i: usize, tf: f64) -> Goal {
     let mut g = Goal {
         position: [0.0; MAX_AXES],
-        velocity: sc.target_v,
+        velocity: sc.target.velocity_at(tf),
     };
     for (ax, p) in g.position.iter_mut().enumerate() {
         *p = sc.goal_at(i, ax, tf);
@@ -237,7 +238,7 @@ impl<O: Observer> Fleet for FleetView<'_, O> {
             t: t.0,
             tf: a.tf,
             target_p: goal_now(sc, i, t.0),
-            target_v: sc.target_v,
+            target_v: sc.target.velocity_at(t.0),
         };
         let eta = self.est.eta(i, &view);
         self.obs.eta(i, eta);
@@ -617,7 +618,7 @@ impl<'a> Runner<'a> {
                             } else {
                                 [f64::NAN; MAX_AXES]
                             },
-                            target_v: sc.target_v,
+                            target_v: sc.target.velocity_at(t.0),
                         };
                         fleet.est.on_control(i, &view);
                         if a.tf - t.0 >= sc.t_min {
@@ -645,7 +646,7 @@ impl<'a> Runner<'a> {
                     for ax in 0..d {
                         e2 += (plant.position(&a.x, ax) - sc.goal_at(i, ax, t.0)).powi(2);
                         if let Some(v) = plant.velocity(&a.x, ax) {
-                            s2 += (v - sc.target_v[ax]).powi(2);
+                            s2 += (v - sc.target.get().velocity(ax, t.0)).powi(2);
                         }
                     }
                     a.terminal_error = e2.sqrt();

@@ -6,6 +6,7 @@ use crate::actuation::limits::Limits;
 use crate::estimate::{Estimator, Setup};
 use crate::network::fusion::{Fallback, Fusion};
 use crate::plant::{AnyPlant, AnyState, MAX_AXES, Plant};
+use crate::target::{AnyTarget, Target};
 use crate::time::Clock;
 use crate::topology::NetworkModel;
 
@@ -29,10 +30,8 @@ pub struct Scenario {
     pub separation: bool,
     /// Success: smallest distance between two agents.
     pub min_separation: Option<f64>,
-    /// Target position at t0.
-    pub target_p0: [f64; MAX_AXES],
-    /// Target velocity.
-    pub target_v: [f64; MAX_AXES],
+    /// The target.
+    pub target: AnyTarget,
     /// Time grid.
     pub clock: Clock,
     /// tf0 (s).
@@ -100,7 +99,7 @@ impl Scenario {
     /// Target position on `axis` at time `t`.
     #[inline]
     pub fn target_at(&self, axis: usize, t: f64) -> f64 {
-        self.target_p0[axis] + self.target_v[axis] * (t - self.clock.t0)
+        self.target.get().position(axis, t)
     }
 
     /// Agent `i`'s goal position on `axis` at time `t`: the target's plus

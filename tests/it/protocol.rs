@@ -213,7 +213,7 @@ fn input_after_a_round_is_the_plan_to_the_fused_tf() {
                 let x = [s.p, s.v, s.a, 0.0];
                 let mut goal = [0.0; MAX_ORDER];
                 goal[0] = sc.target_at(0, s.tf);
-                goal[1] = sc.target_v[0];
+                goal[1] = sc.target.velocity_at(s.tf)[0];
                 let chain = sc.plant(0).as_chain().unwrap().chain();
                 let (u, _) = chain.plan(&x, &goal, s.tf - tk);
                 let expect = draw.2[0] * u.eval(0.0);
