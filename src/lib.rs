@@ -21,7 +21,8 @@
 //! estimators ([`estimate`]), topologies ([`topology`]), delay and loss
 //! models ([`network::delay`], [`network::loss`]), output formats
 //! ([`output`]). A program built on the library adds its own ETA
-//! estimators and fusion rules through [`registry::Registry`] and runs them
+//! estimators, fusion rules, delay models and disturbances through
+//! [`registry::Registry`] and runs them
 //! with the same command line ([`cli::main_with`]); docs/EXTENDING.md in
 //! the repository shows how, docs/ARCHITECTURE.md the layers.
 //!

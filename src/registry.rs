@@ -44,16 +44,25 @@
 //! parameter schema joins the experiment file's JSON Schema
 //! (`rendezvous schema`).
 //!
+//! Delay models and disturbances (`Registry::delay`, `Registry::disturbance`)
+//! sit inside model files and are resolved when the file is read, through
+//! the table the registry installs at the ground floor
+//! ([`crate::input::registered`]).
+//!
 //! One registry serves a process: [`Registry::install`] sets it before the
 //! first experiment is loaded ([`crate::cli::main_with`] does this);
 //! without one, only the built-in models exist.
 
+use crate::actuation::{Disturb, Disturbance};
 use crate::estimate::{Estimator, EstimatorKind, EstimatorModel, Setup};
+use crate::input::registered::{self, parser};
 use crate::input::tagged::{params, split_path};
 use crate::input::{Builtins, Check, Choice, Custom, InputError};
+use crate::network::delay::{Delay, DelayModel};
 use crate::network::fusion::{FuseRule, Fusion, Rule};
 use serde::de::DeserializeOwned;
 use serde_json::{Map, Value};
+use std::any::Any;
 use std::sync::{Arc, OnceLock};
 
 /// Deserialises a registered model's parameters (the message carries the
@@ -74,6 +83,9 @@ struct Entry<T: ?Sized> {
 pub struct Registry {
     estimators: Vec<Entry<dyn EstimatorModel>>,
     fusions: Vec<Entry<dyn FuseRule>>,
+    /// Members of the `{"model": …}` families (delay models,
+    /// disturbances), installed at the ground floor.
+    tagged: Vec<registered::Entry>,
 }
 
 impl std::fmt::Debug for Registry {
@@ -81,6 +93,14 @@ impl std::fmt::Debug for Registry {
         f.debug_struct("Registry")
             .field("estimators", &names(&self.estimators))
             .field("fusions", &names(&self.fusions))
+            .field(
+                "tagged",
+                &self
+                    .tagged
+                    .iter()
+                    .map(|e| (e.family, e.name.as_str()))
+                    .collect::<Vec<_>>(),
+            )
             .finish()
     }
 }
@@ -149,10 +169,86 @@ impl Registry {
         self
     }
 
+    /// Registers delay model `D` under `name` (`"delay": {"model": name,
+    /// …}` in a network model; its other keys deserialise into `D`).
+    ///
+    /// # Panics
+    /// If `name` is taken (a built-in delay model's or registered before).
+    pub fn delay<D>(mut self, name: &str) -> Self
+    where
+        D: Delay + Send + Sync + DeserializeOwned + schemars::JsonSchema + 'static,
+    {
+        fn erase<D: Delay + Send + Sync + 'static>(d: D) -> Box<dyn Any + Send + Sync> {
+            Box::new(Arc::new(d) as Arc<dyn Delay + Send + Sync>)
+        }
+        self.tagged_member(
+            "DelayModel",
+            DelayModel::NAMES,
+            name,
+            |v| parser::<D>(v, erase::<D>),
+            D::json_schema,
+        );
+        self
+    }
+
+    /// Registers disturbance model `D` under `name` (`"disturbance":
+    /// {"model": name, …}`; its other keys deserialise into `D`).
+    ///
+    /// # Panics
+    /// If `name` is taken (a built-in disturbance's or registered before).
+    pub fn disturbance<D>(mut self, name: &str) -> Self
+    where
+        D: Disturb + Send + Sync + DeserializeOwned + schemars::JsonSchema + 'static,
+    {
+        fn erase<D: Disturb + Send + Sync + 'static>(d: D) -> Box<dyn Any + Send + Sync> {
+            Box::new(Arc::new(d) as Arc<dyn Disturb + Send + Sync>)
+        }
+        self.tagged_member(
+            "Disturbance",
+            Disturbance::NAMES,
+            name,
+            |v| parser::<D>(v, erase::<D>),
+            D::json_schema,
+        );
+        self
+    }
+
+    /// Adds a member of a `{"model": …}` family.
+    fn tagged_member(
+        &mut self,
+        family: &'static str,
+        builtin: &[&str],
+        name: &str,
+        parse: registered::Parse,
+        schema: SchemaOf,
+    ) {
+        assert!(
+            !builtin.contains(&name)
+                && self
+                    .tagged
+                    .iter()
+                    .all(|e| e.family != family || e.name != name),
+            "a {family} named `{name}` exists already"
+        );
+        self.tagged.push(registered::Entry {
+            family,
+            name: name.to_string(),
+            parse,
+            schema,
+        });
+    }
+
     /// Makes this the process's registry. Fails (returning it) when one is
     /// in use already: models resolved under the old one would disagree
     /// with files read under the new one.
-    pub fn install(self) -> Result<(), Registry> {
+    pub fn install(mut self) -> Result<(), Registry> {
+        if INSTALLED.get().is_some() {
+            return Err(self);
+        }
+        if let Err(tagged) = registered::install(std::mem::take(&mut self.tagged)) {
+            self.tagged = tagged;
+            return Err(self);
+        }
         INSTALLED.set(self)
     }
 
@@ -200,28 +296,52 @@ impl Registry {
     pub(crate) fn schema_alternatives(
         &self,
         g: &mut schemars::SchemaGenerator,
-    ) -> [(String, Vec<Value>); 2] {
+    ) -> Vec<(String, Vec<Value>)> {
         use schemars::JsonSchema;
-        [
+        let mut out = vec![
             (
                 Choice::<EstimatorKind>::schema_name().into_owned(),
-                alternatives(&self.estimators, g),
+                alternatives(&self.estimators, true, g),
             ),
             (
                 Choice::<Rule>::schema_name().into_owned(),
-                alternatives(&self.fusions, g),
+                alternatives(&self.fusions, true, g),
             ),
-        ]
+        ];
+        for family in ["DelayModel", "Disturbance"] {
+            let members: Vec<(&str, SchemaOf)> = registered::entries(family)
+                .map(|e| (e.name.as_str(), e.schema))
+                .collect();
+            out.push((family.to_string(), tagged_alternatives(&members, false, g)));
+        }
+        out
     }
 }
 
+/// [`tagged_alternatives`] of a family's registered models.
+fn alternatives<T: ?Sized>(
+    entries: &[Entry<T>],
+    bare: bool,
+    g: &mut schemars::SchemaGenerator,
+) -> Vec<Value> {
+    let members: Vec<(&str, SchemaOf)> = entries
+        .iter()
+        .map(|e| (e.name.as_str(), e.schema))
+        .collect();
+    tagged_alternatives(&members, bare, g)
+}
+
 /// Each registered model's alternatives in a family's schema: its parameter
-/// schema with `model` fixed to its name, and the bare name when it has no
-/// required parameter.
-fn alternatives<T: ?Sized>(entries: &[Entry<T>], g: &mut schemars::SchemaGenerator) -> Vec<Value> {
+/// schema with `model` fixed to its name, and (`bare`: families that take
+/// a bare name) the name alone when it has no required parameter.
+fn tagged_alternatives(
+    members: &[(&str, SchemaOf)],
+    bare: bool,
+    g: &mut schemars::SchemaGenerator,
+) -> Vec<Value> {
     let mut out = Vec::new();
-    for e in entries {
-        let mut s = serde_json::to_value((e.schema)(g)).unwrap_or(Value::Bool(true));
+    for &(name, schema) in members {
+        let mut s = serde_json::to_value(schema(g)).unwrap_or(Value::Bool(true));
         let no_required = s
             .get("required")
             .and_then(Value::as_array)
@@ -232,7 +352,7 @@ fn alternatives<T: ?Sized>(entries: &[Entry<T>], g: &mut schemars::SchemaGenerat
                 .or_insert_with(|| Value::Object(Map::new()))
                 .as_object_mut()
             {
-                p.insert("model".into(), serde_json::json!({"const": e.name}));
+                p.insert("model".into(), serde_json::json!({"const": name}));
             }
             if let Some(r) = o
                 .entry("required")
@@ -243,8 +363,8 @@ fn alternatives<T: ?Sized>(entries: &[Entry<T>], g: &mut schemars::SchemaGenerat
             }
         }
         out.push(s);
-        if no_required {
-            out.push(serde_json::json!({"const": e.name}));
+        if bare && no_required {
+            out.push(serde_json::json!({"const": name}));
         }
     }
     out

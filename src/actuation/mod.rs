@@ -30,7 +30,7 @@ pub trait Disturb {
 
 tagged_models! {
     /// A disturbance model (a `models/disturbance/*.json` file).
-    pub enum Disturbance: Disturb {
+    pub open enum Disturbance: Disturb {
         /// No disturbance.
         None(none::NoDisturbance) = "none",
         /// Thesis ch. 3: sporadic multiplicative input errors.

@@ -37,11 +37,14 @@ pub fn experiment_schema() -> Value {
     let mut s = serde_json::to_value(g.root_schema_for::<ExperimentDoc>()).unwrap_or(Value::Null);
     // The models a program registered, beside the built-in ones.
     for (def, alts) in crate::registry::installed().schema_alternatives(&mut g) {
-        if let Some(any) = s
-            .pointer_mut(&format!("/$defs/{def}/anyOf"))
-            .and_then(Value::as_array_mut)
-        {
-            any.extend(alts);
+        let Some(node) = s.pointer_mut(&format!("/$defs/{def}")) else {
+            continue;
+        };
+        for key in ["anyOf", "oneOf"] {
+            if let Some(any) = node.get_mut(key).and_then(Value::as_array_mut) {
+                any.extend(alts);
+                break;
+            }
         }
     }
     let more = g.take_definitions(true);

@@ -11,12 +11,15 @@
 //! * [`dotted`] — a deserialisation path in the dotted form `--set` uses.
 //! * [`Choice`] — a family member named in a file: built in, or registered
 //!   by a program ([`Custom`] once resolved).
-//! * `tagged` — the registry macro of the `{"model": …}` families.
+//! * `tagged` — the registry macro of the `{"model": …}` families, and
+//!   [`registered`] the members a program added to the open ones.
 
 mod choice;
+pub mod registered;
 pub(crate) mod tagged;
 
 pub use choice::{Builtins, Choice, Custom};
+pub use registered::Registered;
 
 /// Bad input: which file, which JSON path, what was expected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -7,8 +7,72 @@
 //! new model is one file (its struct and trait impl) plus one line in its
 //! family's list.
 
-/// See the module docs.
+/// See the module docs. `open enum` adds the members a program registered
+/// (`crate::input::registered`; no `get_mut`: they are shared).
 macro_rules! tagged_models {
+    (
+        $(#[$meta:meta])*
+        $vis:vis open enum $enum:ident: $tr:ident {
+            $($(#[$vmeta:meta])* $variant:ident($module:ident :: $ty:ident) = $tag:literal),* $(,)?
+        }
+    ) => {
+        $(pub mod $module;)*
+
+        $(#[$meta])*
+        #[derive(Clone, Debug, PartialEq, schemars::JsonSchema)]
+        #[serde(tag = "model")]
+        $vis enum $enum {
+            $($(#[$vmeta])* #[serde(rename = $tag)] $variant($module::$ty),)*
+            /// A model a program registered (`rendezvous::registry`).
+            #[serde(skip)]
+            Registered($crate::input::Registered<dyn $tr + Send + Sync>),
+        }
+
+        impl serde::Serialize for $enum {
+            fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                match self {
+                    $(Self::$variant(m) => $crate::input::tagged::with_tag($tag, m, s),)*
+                    Self::Registered(r) => serde::Serialize::serialize(r, s),
+                }
+            }
+        }
+
+        impl<'de> serde::Deserialize<'de> for $enum {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                let family = stringify!($enum);
+                let names = $crate::input::tagged::with_registered(Self::NAMES, family);
+                $crate::input::tagged::tagged(d, &names, |tag, rest| match tag {
+                    $($tag => Some($crate::input::tagged::params(rest).map(Self::$variant)),)*
+                    _ => $crate::input::registered::parse(family, tag, rest)
+                        .map(|r| r.map(Self::Registered)),
+                })
+            }
+        }
+
+        impl $enum {
+            /// The model behind its trait.
+            #[inline]
+            pub fn get(&self) -> &dyn $tr {
+                match self {
+                    $(Self::$variant(m) => m,)*
+                    Self::Registered(r) => &*r.model,
+                }
+            }
+            /// Calls `f` with the model behind its trait from the model's
+            /// own match arm, where its type is known: the trait call in
+            /// `f` becomes a direct one that can be inlined (a hot path's
+            /// alternative to [`Self::get`]).
+            #[inline(always)]
+            pub fn with<R>(&self, f: impl FnOnce(&dyn $tr) -> R) -> R {
+                match self {
+                    $(Self::$variant(m) => f(m),)*
+                    Self::Registered(r) => f(&*r.model),
+                }
+            }
+            /// The built-in `model` names, in registry order.
+            pub const NAMES: &'static [&'static str] = &[$($tag),*];
+        }
+    };
     (
         $(#[$meta:meta])*
         $vis:vis enum $enum:ident: $tr:ident {
@@ -95,6 +159,31 @@ pub(crate) fn full_path(e: &serde_path_to_error::Error<serde_json::Error>) -> (S
         (false, false) => format!("{path}.{inner}"),
     };
     (path, msg)
+}
+
+/// `value` serialised as an object with `"model": tag` first (the form an
+/// internally tagged serde enum writes).
+pub(crate) fn with_tag<T: serde::Serialize, S: serde::Serializer>(
+    tag: &str,
+    value: &T,
+    s: S,
+) -> Result<S::Ok, S::Error> {
+    use serde::ser::Error as _;
+    let mut all = serde_json::Map::new();
+    all.insert("model".into(), Value::String(tag.into()));
+    match serde_json::to_value(value).map_err(S::Error::custom)? {
+        Value::Object(fields) => all.extend(fields),
+        Value::Null => {}
+        other => return Err(S::Error::custom(format!("a model serialised as {other}"))),
+    }
+    serde::Serialize::serialize(&all, s)
+}
+
+/// The built-in `names` of `family` and the names a program registered.
+pub(crate) fn with_registered<'a>(names: &[&'a str], family: &'static str) -> Vec<&'a str> {
+    let mut all = names.to_vec();
+    all.extend(super::registered::entries(family).map(|e| e.name.as_str()));
+    all
 }
 
 /// A family tagged by `model`: reads the object, picks the member by its

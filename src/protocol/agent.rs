@@ -117,8 +117,9 @@ impl Agent {
         self.seg_start = t;
     }
 
-    /// The exact state at `t` ≥ seg_start, without advancing.
-    pub(crate) fn state_at(&self, plant: &AnyPlant, t: f64) -> AnyState {
+    /// The exact state at `t` (≥ the agent's last event), without advancing
+    /// (between [`crate::protocol::Runner::step_until`] calls: the state now).
+    pub fn state_at(&self, plant: &AnyPlant, t: f64) -> AnyState {
         plant.flow(&self.x, &self.applied(plant), (t - self.seg_start).max(0.0))
     }
 

@@ -125,7 +125,10 @@ fn moving_target_is_intercepted_with_its_velocity() {
                     sc.plant(0).velocity(a.state(), ax).unwrap(),
                 );
                 assert!((p - target).abs() < 1e-9, "{file}");
-                assert!((v - sc.target.velocity_at(a.arrival_time())[ax]).abs() < 1e-9, "{file}");
+                assert!(
+                    (v - sc.target.velocity_at(a.arrival_time())[ax]).abs() < 1e-9,
+                    "{file}"
+                );
             }
         }
         assert!(!rec.samples.is_empty());

@@ -51,7 +51,7 @@ pub trait Delay {
 
 tagged_models! {
     /// A delay model (the `delay` of a network model).
-    pub enum DelayModel: Delay {
+    pub open enum DelayModel: Delay {
         /// No delay.
         None(none::NoDelay) = "none",
         /// A fixed delay.

@@ -1,0 +1,123 @@
+//! The members a program registered in the families whose file form is
+//! `{"model": "<name>", …}` and that are open to programs (delay models,
+//! disturbances): the table the registry installs, read when a file is
+//! deserialised. It holds each member type-erased ([`Any`]) so that this
+//! ground floor names no family; a family downcasts its own members back
+//! to its trait object ([`parse`]).
+
+use super::tagged::params;
+use serde::de::DeserializeOwned;
+use serde::{Serialize, Serializer};
+use serde_json::{Map, Value};
+use std::any::Any;
+use std::sync::{Arc, OnceLock};
+
+/// A registered member as a file named it: its name, its parameters as
+/// written, and the model (its parameters deserialised, behind the
+/// family's trait).
+pub struct Registered<T: ?Sized> {
+    /// The `model` name.
+    pub name: String,
+    /// The parameters (the object without `model`), written back as given.
+    pub params: Map<String, Value>,
+    /// The model.
+    pub model: Arc<T>,
+}
+
+impl<T: ?Sized> Clone for Registered<T> {
+    fn clone(&self) -> Self {
+        Registered {
+            name: self.name.clone(),
+            params: self.params.clone(),
+            model: Arc::clone(&self.model),
+        }
+    }
+}
+
+impl<T: ?Sized> std::fmt::Debug for Registered<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} {:?}", self.name, self.params)
+    }
+}
+
+/// Two members are equal when their names and parameters are.
+impl<T: ?Sized> PartialEq for Registered<T> {
+    fn eq(&self, other: &Self) -> bool {
+        self.name == other.name && self.params == other.params
+    }
+}
+
+impl<T: ?Sized> Serialize for Registered<T> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut all = Map::with_capacity(self.params.len() + 1);
+        all.insert("model".into(), Value::String(self.name.clone()));
+        all.extend(self.params.iter().map(|(k, v)| (k.clone(), v.clone())));
+        all.serialize(s)
+    }
+}
+
+/// Deserialises a member's parameters into its model, type-erased.
+pub type Parse = fn(Value) -> Result<Box<dyn Any + Send + Sync>, String>;
+/// A member's parameter schema.
+pub type SchemaOf = fn(&mut schemars::SchemaGenerator) -> schemars::Schema;
+
+/// One registered member.
+pub struct Entry {
+    /// The family (its enum's name: `DelayModel`, `Disturbance`).
+    pub family: &'static str,
+    /// The `model` name.
+    pub name: String,
+    /// Its parameters into its model.
+    pub parse: Parse,
+    /// Its parameter schema.
+    pub schema: SchemaOf,
+}
+
+/// The parse function of a member type `P`, stored as the family's trait
+/// object `Arc<T>` by `erase`.
+pub fn parser<P: DeserializeOwned>(
+    v: Value,
+    erase: fn(P) -> Box<dyn Any + Send + Sync>,
+) -> Result<Box<dyn Any + Send + Sync>, String> {
+    params::<P>(v).map(erase)
+}
+
+static TABLE: OnceLock<Vec<Entry>> = OnceLock::new();
+
+/// Installs the table (once per process; `Err` when one is in use).
+pub fn install(entries: Vec<Entry>) -> Result<(), Vec<Entry>> {
+    TABLE.set(entries)
+}
+
+fn table() -> &'static [Entry] {
+    TABLE.get_or_init(Vec::new)
+}
+
+/// The registered members of `family`.
+pub fn entries(family: &'static str) -> impl Iterator<Item = &'static Entry> {
+    table().iter().filter(move |e| e.family == family)
+}
+
+/// Member `name` of `family` with parameters `rest`, if one is registered:
+/// its model downcast to the family's `Arc<T>`.
+pub fn parse<T: ?Sized + 'static>(
+    family: &'static str,
+    name: &str,
+    rest: Value,
+) -> Option<Result<Registered<T>, String>> {
+    let entry = entries(family).find(|e| e.name == name)?;
+    let params = match &rest {
+        Value::Object(m) => m.clone(),
+        _ => Map::new(),
+    };
+    Some((entry.parse)(rest).and_then(|model| {
+        let model = model
+            .downcast::<Arc<T>>()
+            .map_err(|_| format!("`{name}` was registered under another family"))?;
+        Ok(Registered {
+            name: name.to_string(),
+            params,
+            model: *model,
+        })
+    }))
+}
