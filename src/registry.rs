@@ -55,8 +55,8 @@
 
 use crate::actuation::{Disturb, Disturbance};
 use crate::estimate::{Estimator, EstimatorKind, EstimatorModel, Setup};
-use crate::input::registered::{self, parser};
-use crate::input::tagged::{params, split_path};
+use crate::input::registered;
+use crate::input::tagged::{params, parser, split_path};
 use crate::input::{Builtins, Check, Choice, Custom, InputError};
 use crate::network::delay::{Delay, DelayModel};
 use crate::network::fusion::{FuseRule, Fusion, Rule};

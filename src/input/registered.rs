@@ -5,8 +5,6 @@
 //! ground floor names no family; a family downcasts its own members back
 //! to its trait object ([`parse`]).
 
-use super::tagged::params;
-use serde::de::DeserializeOwned;
 use serde::{Serialize, Serializer};
 use serde_json::{Map, Value};
 use std::any::Any;
@@ -71,15 +69,6 @@ pub struct Entry {
     pub parse: Parse,
     /// Its parameter schema.
     pub schema: SchemaOf,
-}
-
-/// The parse function of a member type `P`, stored as the family's trait
-/// object `Arc<T>` by `erase`.
-pub fn parser<P: DeserializeOwned>(
-    v: Value,
-    erase: fn(P) -> Box<dyn Any + Send + Sync>,
-) -> Result<Box<dyn Any + Send + Sync>, String> {
-    params::<P>(v).map(erase)
 }
 
 static TABLE: OnceLock<Vec<Entry>> = OnceLock::new();

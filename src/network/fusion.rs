@@ -112,7 +112,10 @@ pub struct Table {
     /// the entries at every query, like the mean's).
     rule: Rule,
     /// A program's rule.
-    custom: Option<Arc<dyn FuseRule>>,
+    /// (Boxed: a thin pointer keeps the table, one per receiver, as small
+    /// as before programs could add rules.)
+    #[allow(clippy::redundant_allocation)]
+    custom: Option<Box<Arc<dyn FuseRule>>>,
     fused: f64,
     /// The entries in ascending order (median rule only).
     sorted: Vec<f64>,
@@ -137,7 +140,7 @@ impl Table {
         self.v.resize(n, init);
         (self.rule, self.custom) = match rule {
             Fusion::Builtin(r) => (*r, None),
-            Fusion::Custom(c) => (Rule::Mean, Some(Arc::clone(&c.model))),
+            Fusion::Custom(c) => (Rule::Mean, Some(Box::new(Arc::clone(&c.model)))),
         };
         let rule = self.rule;
         self.fused = init;
