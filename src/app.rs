@@ -331,12 +331,7 @@ pub fn warnings(points: &[Point]) -> Vec<String> {
     let beyond: Vec<(usize, Vec<usize>)> = points
         .iter()
         .enumerate()
-        .map(|(k, p)| {
-            (
-                k,
-                crate::protocol::runner::agents_beyond_limits(&p.scenario),
-            )
-        })
+        .map(|(k, p)| (k, crate::protocol::fleet::agents_beyond_limits(&p.scenario)))
         .filter(|(_, a)| !a.is_empty())
         .collect();
     if let Some((k, agents)) = beyond.first() {

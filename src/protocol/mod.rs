@@ -6,6 +6,7 @@
 //!   without changing it (traces).
 //! * [`agent`] — one agent's exact state, plan and spending.
 //! * [`runner`] — [`Runner`]: one run over the kernel's queue.
+//! * [`fleet`] — the agents as a handler sees them, the change rule.
 //! * [`delayed`] — the variants for delayed and lost messages (protocol.md
 //!   "Protocol variants"); the receiver side the topologies share, so it
 //!   lives beside them (`topology::delayed`).
@@ -13,6 +14,7 @@
 //!   data, through the same topology calls the runner makes.
 
 pub mod agent;
+pub mod fleet;
 pub mod fuse;
 pub mod metrics;
 pub mod observe;

@@ -7,25 +7,19 @@
 
 use super::Scenario;
 use super::agent::Agent;
+use super::fleet::{FleetView, Messages, begin_event, end_event, goal, goal_now};
 use super::separation::Separation;
-use super::{NetEvent, NetState, network_event, settle};
-use crate::actuation::limits::feasible_horizon;
+use super::{NetEvent, NetState, network_event};
 use crate::estimate::{AgentView, AnyEstimator};
-use crate::kernel::{Key, Queue, Slot};
-use crate::network::Net;
-use crate::plant::{Factors, Goal, MAX_AXES, MAX_INPUTS, Plant};
+use crate::kernel::{Queue, Slot};
+use crate::plant::{Factors, MAX_AXES, MAX_INPUTS, Plant};
 use crate::protocol::metrics::RunMetrics;
 use crate::protocol::observe::Observer;
 use crate::rng::{Purpose, Stream, stream};
 use crate::target::Target;
-use crate::time::{Time, tf_tolerance};
-use crate::topology::{AnyTopology, Fleet, Topology, WithTopology};
+use crate::time::Time;
+use crate::topology::AnyTopology;
 use std::sync::atomic::{AtomicBool, Ordering};
-
-/// How many messages ahead of a delivery its topology gets a prefetch hint
-/// (a stream's next messages are delivered in order unless another event
-/// comes between).
-const PREFETCH_AHEAD: usize = 4;
 
 /// Which run: the experiment seed and the run index (protocol.md "Randomness").
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -34,16 +28,6 @@ pub struct RunId {
     pub seed: u64,
     /// Run index within the point.
     pub run: u64,
-}
-
-/// Agent `i`'s goal position at `t`, per axis (zero beyond the axes).
-#[inline]
-fn goal_now(sc: &Scenario, i: usize, t: f64) -> [f64; MAX_AXES] {
-    let mut g = [0.0; MAX_AXES];
-    for (ax, p) in g.iter_mut().enumerate().take(sc.axes()) {
-        *p = sc.goal_at(i, ax, t);
-    }
-    g
 }
 
 /// Reusable per-worker state for running one scenario many times.
@@ -78,283 +62,6 @@ struct Progress {
     started: bool,
     /// Every event of the run is processed.
     done: bool,
-}
-
-/// The agents as the topology sees them during one handler.
-struct FleetView<'a, O> {
-    sc: &'a Scenario,
-    agents: &'a mut [Agent],
-    queue: &'a mut Queue,
-    est: &'a mut AnyEstimator,
-    obs: &'a mut O,
-}
-
-/// The messages of a run delivered back to back, from the head of stream
-/// `first.0` (due at `first.1`) on, while the next event is a message: an
-/// all-to-all round at N = 1 000 delivers a million of them, and here the
-/// topology is dispatched once and the handler views are built once for
-/// all. Each message is one event, begun and ended as the run loop begins
-/// and ends every event ([`begin_event`], [`end_event`]); the run goes on with `next`, the first event that is not a
-/// message (popped) or `None` when nothing is due by t_max.
-struct Messages<'r, O> {
-    fleet: FleetView<'r, O>,
-    net: Net<'r>,
-    sep: &'r mut Separation,
-    events: &'r mut u64,
-    t_max: Time,
-    first: (u32, Time),
-}
-
-impl<O: Observer> WithTopology for Messages<'_, O> {
-    type Out = Option<(Slot, Key)>;
-
-    #[inline]
-    fn run<T: Topology>(mut self, topology: &mut T) -> Self::Out {
-        let sc = self.fleet.sc;
-        let (mut id, mut t) = self.first;
-        loop {
-            let net = &mut self.net;
-            if let Some(msg) = net.streams.take(id, self.fleet.queue) {
-                if let Some(soon) = net.streams.peek(id, PREFETCH_AHEAD) {
-                    topology.prefetch(&soon);
-                }
-                topology.deliver(&msg, &mut self.fleet, net);
-            }
-            settle(net.streams, net.timers, self.fleet.queue);
-            let f = &mut self.fleet;
-            end_event(sc, f.obs, f.agents, self.sep, Slot::Stream(id), t);
-            let next = f.queue.pop_until(Some(self.t_max));
-            let Some((slot @ Slot::Stream(next_id), key)) = next else {
-                return next;
-            };
-            (id, t) = (next_id, key.time());
-            begin_event(sc, f.obs, f.agents, self.sep, self.events, slot, t);
-        }
-    }
-}
-
-/// What every event but a trace sample begins with, before its handler:
-/// the observer samples the state before a new instant, the event is
-/// counted, and the separation monitor closes its interval (every input is
-/// unchanged since the last event).
-#[inline(always)]
-fn begin_event<O: Observer>(
-    sc: &Scenario,
-    obs: &mut O,
-    agents: &[Agent],
-    sep: &mut Separation,
-    events: &mut u64,
-    slot: Slot,
-    t: Time,
-) {
-    if slot == Slot::Trace {
-        return;
-    }
-    if O::ACTIVE && t.0 > sc.clock.t0 && obs.is_new_time(t.0) {
-        obs.sample(sc, agents, t.0);
-    }
-    *events += 1;
-    sep.close(t.0, sc);
-}
-
-/// What every event ends with, after its handler and the network's settle:
-/// the separation monitor opens the next interval (not after a trace
-/// sample), and the observer samples the state after it.
-#[inline(always)]
-fn end_event<O: Observer>(
-    sc: &Scenario,
-    obs: &mut O,
-    agents: &[Agent],
-    sep: &mut Separation,
-    slot: Slot,
-    t: Time,
-) {
-    if slot != Slot::Trace {
-        sep.open(t.0, agents, sc);
-    }
-    if O::ACTIVE {
-        obs.sample(sc, agents, t.0);
-    }
-}
-
-/// Agent `i`'s goal at t_f: the target's position then plus the agent's
-/// formation offset (protocol.md "Agents"), and the target's velocity.
-#[inline]
-/// The agents for which no horizon up to t_max is feasible under the
-/// scenario's actuator limits from their initial state (the unconstrained
-/// plan over the whole horizon t_max − t0 already peaks above
-/// (1 − margin)·u_max): the T_feas of protocol.md "Actuator limits" is t_max − t0 for them, and only
-/// clipped replanning can still bring them in. Empty without limits.
-pub fn agents_beyond_limits(sc: &Scenario) -> Vec<usize> {
-    let Some(limits) = sc.limits else {
-        return Vec::new();
-    };
-    let span = sc.t_max - sc.clock.t0;
-    (0..sc.agents())
-        .filter(|&i| {
-            let x = sc.initial[i];
-            let peak = sc.plant(i).plan_peak(&x, &goal(sc, i, sc.t_max), span);
-            !(peak <= limits.bound())
-        })
-        .collect()
-}
-
-fn goal(sc: &Scenario, i: usize, tf: f64) -> Goal {
-    let mut g = Goal {
-        position: [0.0; MAX_AXES],
-        velocity: sc.target.velocity_at(tf),
-    };
-    for (ax, p) in g.position.iter_mut().enumerate() {
-        *p = sc.goal_at(i, ax, tf);
-    }
-    g
-}
-
-impl<O: Observer> Fleet for FleetView<'_, O> {
-    fn len(&self) -> usize {
-        self.agents.len()
-    }
-    fn en_route(&self, i: usize) -> bool {
-        !self.agents[i].arrived
-    }
-    fn listening(&self, i: usize, t: Time) -> bool {
-        self.agents[i].listening(t.0, self.sc.t_freeze)
-    }
-    fn tf(&self, i: usize) -> f64 {
-        self.agents[i].tf
-    }
-    fn eta(&mut self, i: usize, _round: u32, t: Time) -> f64 {
-        let sc = self.sc;
-        let a = &mut self.agents[i];
-        let plant = sc.plant(i);
-        a.advance(plant, t.0);
-        // The input applied just before t_k (protocol.md "ETA estimators"), even when a message
-        // at t_k replanned first.
-        let applied = a.held_input(plant, t.0);
-        let view = AgentView {
-            plant,
-            x: &a.x,
-            applied: Some(&applied),
-            t: t.0,
-            tf: a.tf,
-            target_p: goal_now(sc, i, t.0),
-            target_v: sc.target.velocity_at(t.0),
-        };
-        let eta = self.est.eta(i, &view);
-        self.obs.eta(i, eta);
-        eta
-    }
-    fn earliest(&mut self, i: usize, t: Time) -> f64 {
-        let sc = self.sc;
-        let Some(limits) = sc.limits else {
-            return f64::NEG_INFINITY;
-        };
-        let a = &mut self.agents[i];
-        let plant = sc.plant(i);
-        a.advance(plant, t.0);
-        let x = a.x;
-        let bound = plant.peak_bound(&x, &goal(sc, i, t.0));
-        let horizon = feasible_horizon(
-            |h| plant.plan_peak(&x, &goal(sc, i, t.0 + h), h),
-            |ta, tb| bound.map_or(f64::INFINITY, |b| b.over(ta, tb)),
-            limits.bound(),
-            sc.t_min,
-            sc.t_max - t.0,
-            sc.clock.du / 8.0,
-            0.5 * tf_tolerance(a.tf),
-        );
-        // An earliest arrival of t + T_min adds nothing to every agent's
-        // own clamp to t + T_min (protocol.md "The events of a run"): it is not sent, so a limit
-        // that never binds changes nothing, counters included.
-        a.earliest = if horizon > sc.t_min {
-            t.0 + horizon
-        } else {
-            f64::NEG_INFINITY
-        };
-        a.earliest
-    }
-    fn position(&self, i: usize, t: Time) -> [f64; MAX_AXES] {
-        let plant = self.sc.plant(i);
-        let x = self.agents[i].state_at(plant, t.0);
-        let mut p = [0.0; MAX_AXES];
-        for (ax, p) in p.iter_mut().enumerate().take(self.sc.axes()) {
-            *p = plant.position(&x, ax);
-        }
-        p
-    }
-    #[inline(always)]
-    fn propose(&mut self, i: usize, value: f64, t: Time) {
-        propose(
-            self.sc,
-            &mut self.agents[i],
-            i,
-            value,
-            t.0,
-            self.queue,
-            self.obs,
-        );
-    }
-}
-
-/// The change rule of protocol.md "The events of a run" for agent `i` at `t`: a proposal within ε_tf
-/// of t_f changes nothing, before and after the raise to the agent's own
-/// earliest arrival (protocol.md "Actuator limits") and the clamp to t + T_min; a change
-/// replans at once, keeping the control interval's factor.
-#[inline(always)]
-fn propose<O: Observer>(
-    sc: &Scenario,
-    a: &mut Agent,
-    i: usize,
-    value: f64,
-    t: f64,
-    queue: &mut Queue,
-    obs: &mut O,
-) {
-    // Most proposals of a large fleet change nothing: decided in line.
-    if !a.listening(t, sc.t_freeze)
-        || !value.is_finite()
-        || (value - a.tf).abs() <= tf_tolerance(a.tf)
-    {
-        return;
-    }
-    change(sc, a, i, value, t, queue, obs);
-}
-
-/// [`propose`] once the proposal is a change.
-fn change<O: Observer>(
-    sc: &Scenario,
-    a: &mut Agent,
-    i: usize,
-    value: f64,
-    t: f64,
-    queue: &mut Queue,
-    obs: &mut O,
-) {
-    let eps = tf_tolerance(a.tf);
-    let mut v = value;
-    let raised = v < a.earliest;
-    if raised {
-        v = a.earliest;
-    }
-    let mut clamped = false;
-    if v < t + sc.t_min {
-        v = t + sc.t_min;
-        clamped = true;
-    }
-    if (v - a.tf).abs() <= eps {
-        return;
-    }
-    a.clamped += u64::from(clamped);
-    a.infeasible += u64::from(raised);
-    let old = a.tf;
-    a.tf = v;
-    a.tf_updates += 1;
-    let plant = sc.plant(i);
-    a.advance(plant, t);
-    a.keep_left_limit(plant, t);
-    a.replan(plant, &goal(sc, i, v));
-    queue.schedule(Slot::Arrival(i as u32), Time(v), i as u32);
-    obs.tf_change(t, i, old, v, clamped);
 }
 
 impl<'a> Runner<'a> {
