@@ -57,7 +57,7 @@ use crate::actuation::{Disturb, Disturbance};
 use crate::estimate::{Estimator, EstimatorKind, EstimatorModel, Setup};
 use crate::input::registered;
 use crate::input::tagged::{params, parser, split_path};
-use crate::input::{Builtins, Check, Choice, Custom, InputError};
+use crate::input::{Builtins, Check, Choice, InputError, Registered};
 use crate::network::delay::{Delay, DelayModel};
 use crate::network::fusion::{FuseRule, Fusion, Rule};
 use serde::de::DeserializeOwned;
@@ -378,7 +378,7 @@ fn resolve<K: Builtins, T: ?Sized>(
     params: &Map<String, Value>,
     c: &Check,
     path: &str,
-) -> Result<Custom<T>, InputError> {
+) -> Result<Registered<T>, InputError> {
     let Some(entry) = entries.iter().find(|e| e.name == name) else {
         let mut known: Vec<String> = K::NAMES.iter().map(|n| format!("`{n}`")).collect();
         known.extend(entries.iter().map(|e| format!("`{}`", e.name)));
@@ -405,8 +405,9 @@ fn resolve<K: Builtins, T: ?Sized>(
         };
         c.err(&at, msg)
     })?;
-    Ok(Custom {
+    Ok(Registered {
         name: name.to_string(),
+        params: params.clone(),
         model,
     })
 }

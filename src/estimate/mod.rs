@@ -20,7 +20,7 @@
 
 pub mod root_rule;
 
-use crate::input::{Builtins, Check, Custom, InputError};
+use crate::input::{Builtins, Check, InputError, Registered};
 use crate::plant::{AnyPlant, AnySignal, AnyState, MAX_AXES};
 use serde::{Deserialize, Serialize};
 
@@ -109,7 +109,7 @@ pub enum Estimator {
     /// A built-in estimator.
     Builtin(EstimatorKind),
     /// A program's estimator.
-    Custom(Custom<dyn EstimatorModel>),
+    Custom(Registered<dyn EstimatorModel>),
 }
 
 impl From<EstimatorKind> for Estimator {

@@ -9,13 +9,12 @@
 //! parameters as JSON until validation resolves it through the registry,
 //! which deserialises the parameters into the model's own type and reports
 //! a bad or unknown one at its JSON path (an unknown name is refused there
-//! too, never ignored).
+//! too, never ignored); resolved, it is a [`super::Registered`].
 
 use super::tagged::MARK;
 use serde::de::{DeserializeOwned, Error as _};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use serde_json::{Map, Value};
-use std::sync::Arc;
 
 /// A family whose built-in members are the variants of a unit enum.
 pub trait Builtins: Sized + Serialize + DeserializeOwned + schemars::JsonSchema {
@@ -129,30 +128,6 @@ impl<K: Builtins> schemars::JsonSchema for Choice<K> {
                 }
             ]
         })
-    }
-}
-
-/// A model a program registered, resolved: its name and the model (its
-/// deserialised parameters behind the family's trait).
-pub struct Custom<T: ?Sized> {
-    /// The name it was registered under.
-    pub name: String,
-    /// The model.
-    pub model: Arc<T>,
-}
-
-impl<T: ?Sized> Clone for Custom<T> {
-    fn clone(&self) -> Self {
-        Custom {
-            name: self.name.clone(),
-            model: Arc::clone(&self.model),
-        }
-    }
-}
-
-impl<T: ?Sized + std::fmt::Debug> std::fmt::Debug for Custom<T> {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{} {:?}", self.name, self.model)
     }
 }
 

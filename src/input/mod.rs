@@ -10,7 +10,7 @@
 //! * [`Check`] — range and shape checks that name the path and its file.
 //! * [`dotted`] — a deserialisation path in the dotted form `--set` uses.
 //! * [`Choice`] — a family member named in a file: built in, or registered
-//!   by a program ([`Custom`] once resolved).
+//!   by a program ([`Registered`] once resolved).
 //! * `tagged` — the registry macro of the `{"model": …}` families, and
 //!   [`registered`] the members a program added to the open ones.
 
@@ -18,7 +18,7 @@ mod choice;
 pub mod registered;
 pub(crate) mod tagged;
 
-pub use choice::{Builtins, Choice, Custom};
+pub use choice::{Builtins, Choice};
 pub use registered::Registered;
 
 /// Bad input: which file, which JSON path, what was expected.

@@ -1,7 +1,7 @@
-//! The members a program registered in the families whose file form is
-//! `{"model": "<name>", …}` and that are open to programs (delay models,
-//! disturbances): the table the registry installs, read when a file is
-//! deserialised. It holds each member type-erased ([`Any`]) so that this
+//! The members a program registered: [`Registered`], a resolved one (any
+//! open family); and, for the families whose file form is
+//! `{"model": "<name>", …}` (delay models, disturbances), the table the
+//! registry installs, read when a file is deserialised. It holds each member type-erased ([`Any`]) so that this
 //! ground floor names no family; a family downcasts its own members back
 //! to its trait object ([`parse`]).
 

@@ -21,7 +21,7 @@
 //! arrival like `min`, and raised to the senders' earliest arrivals under
 //! actuator limits like every rule.
 
-use crate::input::{Builtins, Check, Custom, InputError};
+use crate::input::{Builtins, Check, InputError, Registered};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
@@ -70,7 +70,7 @@ pub enum Fusion {
     /// A built-in rule.
     Builtin(Rule),
     /// A program's rule.
-    Custom(Custom<dyn FuseRule>),
+    Custom(Registered<dyn FuseRule>),
 }
 
 impl Fusion {

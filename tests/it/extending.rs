@@ -193,7 +193,7 @@ fn a_registered_models_parameters_are_in_the_schema() {
 fn a_programs_estimator_sees_the_goal_at_control_instants() {
     use rendezvous::estimate::{AgentView, EstimateRun, Estimator, EstimatorModel, Setup};
     use rendezvous::experiment::ScenarioBuilder;
-    use rendezvous::input::Custom;
+    use rendezvous::input::Registered;
     use rendezvous::protocol::{RunId, Runner};
     use std::sync::{Arc, Mutex};
 
@@ -233,8 +233,9 @@ fn a_programs_estimator_sees_the_goal_at_control_instants() {
         .network(rendezvous::topology::NetworkModel::default())
         .build()
         .unwrap();
-    sc.estimator = Estimator::Custom(Custom {
+    sc.estimator = Estimator::Custom(Registered {
         name: "spy".into(),
+        params: Default::default(),
         model: Arc::new(Spy(Arc::clone(&seen))),
     });
     let m = Runner::new(&sc).run(
