@@ -60,8 +60,6 @@ struct Progress {
     now: f64,
     /// A run was started and has not been finished.
     started: bool,
-    /// Every event of the run is processed.
-    done: bool,
 }
 
 impl<'a> Runner<'a> {
@@ -165,14 +163,20 @@ impl<'a> Runner<'a> {
     /// Without a started run ([`Self::start`]).
     pub fn step_until<O: Observer>(&mut self, t: f64, obs: &mut O) -> bool {
         assert!(self.at.started, "step_until without a started run");
-        if self.at.done || !(t > self.at.now) {
-            return self.at.done;
+        if self.done() || !(t > self.at.now) {
+            return self.done();
         }
         let stop = Time(t.min(self.sc.t_max));
         match self.advance(stop, obs, None) {
             Some(done) => done,
             None => unreachable!("a run without an abort flag always goes on"),
         }
+    }
+
+    /// Every event of the started run is processed: every agent arrived,
+    /// or t_max is reached.
+    fn done(&self) -> bool {
+        self.at.arrived == self.sc.agents() || self.at.now >= self.sc.t_max
     }
 
     /// The simulated time the started run has reached (s).
@@ -389,7 +393,6 @@ impl<'a> Runner<'a> {
             }
             next = self.queue.pop_until(Some(stop));
         }
-        let done = arrived == n_agents || stop >= t_max;
         self.at = Progress {
             control_j,
             round_k,
@@ -398,9 +401,8 @@ impl<'a> Runner<'a> {
             arrived,
             now: stop.0,
             started: true,
-            done,
         };
-        Some(done)
+        Some(self.done())
     }
 
     /// Ends the run processed to its end: spending up to t_max, the
