@@ -56,7 +56,7 @@
 use crate::actuation::{Disturb, Disturbance};
 use crate::estimate::{Estimator, EstimatorKind, EstimatorModel, Setup};
 use crate::input::registered;
-use crate::input::tagged::{params, parser, split_path};
+use crate::input::tagged::{list, params, parser, split_path};
 use crate::input::{Builtins, Check, Choice, InputError, Registered};
 use crate::network::delay::{Delay, DelayModel};
 use crate::network::fusion::{FuseRule, Fusion, Rule};
@@ -380,8 +380,12 @@ fn resolve<K: Builtins, T: ?Sized>(
     path: &str,
 ) -> Result<Registered<T>, InputError> {
     let Some(entry) = entries.iter().find(|e| e.name == name) else {
-        let mut known: Vec<String> = K::NAMES.iter().map(|n| format!("`{n}`")).collect();
-        known.extend(entries.iter().map(|e| format!("`{}`", e.name)));
+        let known = list(
+            K::NAMES
+                .iter()
+                .copied()
+                .chain(entries.iter().map(|e| e.name.as_str())),
+        );
         let hint = if entries.is_empty() {
             " (a model of your own is registered by a program built on the library: docs/EXTENDING.md)"
         } else {
@@ -392,7 +396,7 @@ fn resolve<K: Builtins, T: ?Sized>(
             format!(
                 "unknown {} `{name}`: expected one of {}{hint}",
                 K::FAMILY,
-                known.join(", ")
+                known
             ),
         ));
     };

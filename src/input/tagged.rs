@@ -40,8 +40,7 @@ macro_rules! tagged_models {
         impl<'de> serde::Deserialize<'de> for $enum {
             fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
                 let family = stringify!($enum);
-                let names = $crate::input::tagged::with_registered(Self::NAMES, family);
-                $crate::input::tagged::tagged(d, &names, |tag, rest| match tag {
+                $crate::input::tagged::tagged(d, Self::NAMES, Some(family), |tag, rest| match tag {
                     $($tag => Some($crate::input::tagged::params(rest).map(Self::$variant)),)*
                     _ => $crate::input::registered::parse(family, tag, rest)
                         .map(|r| r.map(Self::Registered)),
@@ -90,7 +89,7 @@ macro_rules! tagged_models {
 
         impl<'de> serde::Deserialize<'de> for $enum {
             fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-                $crate::input::tagged::tagged(d, Self::NAMES, |tag, rest| match tag {
+                $crate::input::tagged::tagged(d, Self::NAMES, None, |tag, rest| match tag {
                     $($tag => Some($crate::input::tagged::params(rest).map(Self::$variant)),)*
                     _ => None,
                 })
@@ -189,37 +188,39 @@ pub(crate) fn with_tag<T: serde::Serialize, S: serde::Serializer>(
     serde::Serialize::serialize(&all, s)
 }
 
-/// The built-in `names` of `family` and the names a program registered.
-pub(crate) fn with_registered<'a>(names: &[&'a str], family: &'static str) -> Vec<&'a str> {
-    let mut all = names.to_vec();
-    all.extend(super::registered::entries(family).map(|e| e.name.as_str()));
-    all
-}
-
 /// A family tagged by `model`: reads the object, picks the member by its
 /// tag through `pick` (`None`: no such member) and deserialises its
-/// parameters with [`params`].
+/// parameters with [`params`]. Errors list the built-in `names` and, for an
+/// open `family`, the names a program registered.
 pub(crate) fn tagged<'de, D, T>(
     d: D,
     names: &[&str],
+    family: Option<&'static str>,
     pick: impl FnOnce(&str, Value) -> Option<Result<T, String>>,
 ) -> Result<T, D::Error>
 where
     D: serde::Deserializer<'de>,
 {
+    let known = || {
+        let registered = family
+            .into_iter()
+            .flat_map(super::registered::entries)
+            .map(|e| e.name.as_str());
+        list(names.iter().copied().chain(registered))
+    };
     let mut map = <serde_json::Map<String, Value> as serde::Deserialize>::deserialize(d)?;
     let tag = match map.remove("model") {
         Some(Value::String(t)) => t,
         Some(other) => {
             return Err(D::Error::custom(format!(
                 "{MARK}model{MARK}expected a model name (one of {}), found {other}",
-                list(names)
+                known()
             )));
         }
         None => {
             return Err(D::Error::custom(format!(
                 "missing field `model` (one of {})",
-                list(names)
+                known()
             )));
         }
     };
@@ -227,14 +228,15 @@ where
         Some(r) => r.map_err(D::Error::custom),
         None => Err(D::Error::custom(format!(
             "{MARK}model{MARK}unknown variant `{tag}`, expected one of {}",
-            list(names)
+            known()
         ))),
     }
 }
 
-fn list(names: &[&str]) -> String {
+/// `names` as a message lists them: `` `a`, `b` ``.
+pub(crate) fn list<'a>(names: impl IntoIterator<Item = &'a str>) -> String {
     names
-        .iter()
+        .into_iter()
         .map(|n| format!("`{n}`"))
         .collect::<Vec<_>>()
         .join(", ")
