@@ -1,5 +1,5 @@
-//! The JSON Schema (draft 2020-12) of experiment and model files (the README's "Outputs"
-//! rev. 4), generated with schemars from the same types the loader parses,
+//! The JSON Schema (draft 2020-12) of experiment and model files (the
+//! README's "Commands", `rendezvous schema`), generated with schemars from the same types the loader parses,
 //! so it cannot drift from what is accepted. Two things the types do not
 //! say are added here: a model field of an experiment may be the path of a
 //! model file, and experiment and model files may carry a `"$schema"` key
