@@ -118,52 +118,15 @@ pub fn parse(text: &str, file: &str) -> Result<FuseInput, InputError> {
     let input: FuseInput = serde_path_to_error::deserialize(de).map_err(|e| {
         InputError::new(file, crate::input::dotted(e.path()), e.inner().to_string())
     })?;
-    let err = |p: String, m: String| InputError::new(file, p, m);
-    if input.topology == TopologyKind::None {
-        return Err(err(
-            "topology".into(),
-            "expected central-unit, all-to-all or graph".into(),
-        ));
-    }
-    match (&input.graph, input.topology) {
-        (None, TopologyKind::Graph) => {
-            return Err(err(
-                "graph".into(),
-                "missing: topology \"graph\" needs a graph, e.g. {\"kind\": \"ring\"}".into(),
-            ));
-        }
-        (Some(GraphSpec::Ring | GraphSpec::Edges { .. }), TopologyKind::Graph) | (None, _) => {}
-        (Some(_), TopologyKind::Graph) => {
-            return Err(err(
-                "graph".into(),
-                "fuse replays a ring or an explicit edge list (it has no positions and no random draws)".into(),
-            ));
-        }
-        (Some(_), _) => {
-            return Err(err(
-                "graph".into(),
-                "only the graph topology has a graph".into(),
-            ));
-        }
-    }
-    if input.rule == Rule::Consensus {
-        return Err(err(
-            "rule".into(),
-            "fuse replays the rules applied on arrival (min, max, median, mean); consensus is applied at commit instants".into(),
-        ));
-    }
-    if !(input.h_max.is_finite() && input.h_max > 0.0) {
-        return Err(err("h_max".into(), "expected a finite number > 0".into()));
-    }
-    if !input.initial_tf.is_finite() {
-        return Err(err("initial_tf".into(), "expected a finite number".into()));
-    }
+    let err = |(p, m): (String, String)| InputError::new(file, p, m);
+    check_topology(&input).map_err(err)?;
+    check_settings(&input).map_err(err)?;
     let n = input.rounds.first().map_or(0, |r| r.eta.len());
     if n == 0 {
-        return Err(err(
+        return Err(err((
             "rounds".into(),
             "expected at least one round with at least one ETA".into(),
-        ));
+        )));
     }
     if let Some(GraphSpec::Edges { edges, .. }) = &input.graph
         && let Some((e, _)) = edges
@@ -171,74 +134,120 @@ pub fn parse(text: &str, file: &str) -> Result<FuseInput, InputError> {
             .enumerate()
             .find(|(_, [i, j])| *i >= n || *j >= n || i == j)
     {
-        return Err(err(
+        return Err(err((
             format!("graph.edges.{e}"),
             format!("expected two different agent indices below {n}"),
-        ));
+        )));
     }
     // Per-link delays (a matrix) for the topologies whose agents fuse.
     let all = input.topology.per_link_delays();
     for (k, r) in input.rounds.iter().enumerate() {
-        if r.eta.len() != n {
-            return Err(err(
-                format!("rounds.{k}.eta"),
-                format!("expected {n} values like round 0, got {}", r.eta.len()),
-            ));
-        }
-        if let Some(i) = r.eta.iter().position(|v| !v.is_finite()) {
-            return Err(err(
-                format!("rounds.{k}.eta.{i}"),
-                "expected a finite number".into(),
-            ));
-        }
-        let bad = |h: &Option<f64>| h.is_some_and(|h| !(h.is_finite() && h >= 0.0));
-        match (&r.delay, all) {
-            (TraceRound::Vector(v), false) if v.len() == n => {
-                if let Some(i) = v.iter().position(bad) {
-                    return Err(err(
-                        format!("rounds.{k}.delay.{i}"),
-                        "expected a delay ≥ 0 or null".into(),
-                    ));
-                }
-            }
-            (TraceRound::Matrix(m), true) if m.len() == n && m.iter().all(|row| row.len() == n) => {
-                for (i, row) in m.iter().enumerate() {
-                    if let Some(j) = row.iter().position(bad) {
-                        return Err(err(
-                            format!("rounds.{k}.delay.{i}.{j}"),
-                            "expected a delay ≥ 0 or null".into(),
-                        ));
-                    }
-                }
-            }
-            (delay, _) => {
-                // Delays shaped for another number of agents: the ETAs and
-                // the delays disagree, and either may be the wrong one.
-                let agents = match delay {
-                    TraceRound::Vector(v) if !all => Some(v.len()),
-                    TraceRound::Matrix(m) if all && m.iter().all(|row| row.len() == m.len()) => {
-                        Some(m.len())
-                    }
-                    _ => None,
-                };
-                if let Some(m) = agents {
-                    return Err(err(
-                        format!("rounds.{k}"),
-                        format!(
-                            "`eta` has {n} values but `delay` is shaped for {m} agents; give one ETA per agent and delays for the same agents"
-                        ),
-                    ));
-                }
-                let want = if all {
-                    format!("a {n}×{n} matrix (one row per sender, {n} ETAs in `eta`)")
-                } else {
-                    format!("{n} values (one per sender, as in `eta`)")
-                };
-                return Err(err(format!("rounds.{k}.delay"), format!("expected {want}")));
-            }
-        }
+        check_round(k, r, n, all).map_err(err)?;
     }
     Ok(input)
+}
+
+/// A problem found in a `fuse` document: (JSON path, message).
+type Problem = (String, String);
+
+/// The topology and its graph: one that fuses, and a graph that needs no
+/// positions or draws.
+fn check_topology(input: &FuseInput) -> Result<(), Problem> {
+    let problem = |p: &str, m: &str| Err((p.to_string(), m.to_string()));
+    if input.topology == TopologyKind::None {
+        return problem("topology", "expected central-unit, all-to-all or graph");
+    }
+    match (&input.graph, input.topology) {
+        (None, TopologyKind::Graph) => problem(
+            "graph",
+            "missing: topology \"graph\" needs a graph, e.g. {\"kind\": \"ring\"}",
+        ),
+        (Some(GraphSpec::Ring | GraphSpec::Edges { .. }), TopologyKind::Graph) | (None, _) => {
+            Ok(())
+        }
+        (Some(_), TopologyKind::Graph) => problem(
+            "graph",
+            "fuse replays a ring or an explicit edge list (it has no positions and no random draws)",
+        ),
+        (Some(_), _) => problem("graph", "only the graph topology has a graph"),
+    }
+}
+
+/// The rule (one applied on arrival), h_max and the initial t_f.
+fn check_settings(input: &FuseInput) -> Result<(), Problem> {
+    let problem = |p: &str, m: &str| Err((p.to_string(), m.to_string()));
+    if input.rule == Rule::Consensus {
+        return problem(
+            "rule",
+            "fuse replays the rules applied on arrival (min, max, median, mean); consensus is applied at commit instants",
+        );
+    }
+    if !(input.h_max.is_finite() && input.h_max > 0.0) {
+        return problem("h_max", "expected a finite number > 0");
+    }
+    if !input.initial_tf.is_finite() {
+        return problem("initial_tf", "expected a finite number");
+    }
+    Ok(())
+}
+
+/// Round `k`: `n` finite ETAs and delays shaped for the topology (a
+/// vector of `n` per sender, or an `n`×`n` matrix when `all` links have
+/// their own delay), each ≥ 0 or null.
+fn check_round(k: usize, r: &RoundIn, n: usize, all: bool) -> Result<(), Problem> {
+    if r.eta.len() != n {
+        return Err((
+            format!("rounds.{k}.eta"),
+            format!("expected {n} values like round 0, got {}", r.eta.len()),
+        ));
+    }
+    if let Some(i) = r.eta.iter().position(|v| !v.is_finite()) {
+        return Err((
+            format!("rounds.{k}.eta.{i}"),
+            "expected a finite number".into(),
+        ));
+    }
+    let bad = |h: &Option<f64>| h.is_some_and(|h| !(h.is_finite() && h >= 0.0));
+    let bad_delay = |at: String| Err((at, "expected a delay ≥ 0 or null".to_string()));
+    match (&r.delay, all) {
+        (TraceRound::Vector(v), false) if v.len() == n => match v.iter().position(bad) {
+            Some(i) => bad_delay(format!("rounds.{k}.delay.{i}")),
+            None => Ok(()),
+        },
+        (TraceRound::Matrix(m), true) if m.len() == n && m.iter().all(|row| row.len() == n) => {
+            for (i, row) in m.iter().enumerate() {
+                if let Some(j) = row.iter().position(bad) {
+                    return bad_delay(format!("rounds.{k}.delay.{i}.{j}"));
+                }
+            }
+            Ok(())
+        }
+        (delay, _) => {
+            // Delays shaped for another number of agents: the ETAs and
+            // the delays disagree, and either may be the wrong one.
+            let agents = match delay {
+                TraceRound::Vector(v) if !all => Some(v.len()),
+                TraceRound::Matrix(m) if all && m.iter().all(|row| row.len() == m.len()) => {
+                    Some(m.len())
+                }
+                _ => None,
+            };
+            if let Some(m) = agents {
+                return Err((
+                    format!("rounds.{k}"),
+                    format!(
+                        "`eta` has {n} values but `delay` is shaped for {m} agents; give one ETA per agent and delays for the same agents"
+                    ),
+                ));
+            }
+            let want = if all {
+                format!("a {n}×{n} matrix (one row per sender, {n} ETAs in `eta`)")
+            } else {
+                format!("{n} values (one per sender, as in `eta`)")
+            };
+            Err((format!("rounds.{k}.delay"), format!("expected {want}")))
+        }
+    }
 }
 
 /// Replays the rounds.
