@@ -53,9 +53,10 @@ fn batch(c: &mut Criterion) {
                     shard: Shard::default(),
                     interrupt: None,
                     progress: None,
+                    tracing: Default::default(),
                 };
                 b.iter(|| {
-                    let r = execute(&batch, &p, &opts, |_, _, _| Ok::<(), ()>(())).unwrap();
+                    let r = execute(&batch, &p, &opts, |_, _, _, _| Ok::<(), ()>(())).unwrap();
                     black_box(r.events)
                 })
             },

@@ -4,11 +4,10 @@
 //! ([`write()`]). Front ends only parse their arguments, name them in errors
 //! ([`Arg`]), and show progress and results their own way.
 
-use crate::batch::{self, BatchResult, Options, Shard};
+use crate::batch::{self, BatchResult, Options, Shard, Sink, Tracing};
 use crate::experiment::{Batch, Document, InputError, MAX_TOTAL_RUNS, Point};
-use crate::output::traces::MAX_TRACED_AGENTS;
 use crate::output::{self, Context, Finished, PointReport};
-use crate::protocol::metrics::RunMetrics;
+use crate::protocol::observe::trace::MAX_TRACED_AGENTS;
 use serde_json::{Value, json};
 use std::io;
 use std::path::Path;
@@ -235,6 +234,10 @@ pub fn write(
         shard: inv.request.shard,
         interrupt,
         progress,
+        tracing: Tracing {
+            first: inv.request.trace,
+            exact: &inv.request.trace_runs,
+        },
     };
     export(&ctx, |sink| {
         batch::execute(&inv.batch, &inv.points, &opts, sink)
@@ -242,18 +245,25 @@ pub fn write(
 }
 
 /// Feeds runs through every exporter: `feed` calls its sink once per run
-/// in (point, run) order and returns the batch's totals.
+/// in (point, run) order, with the trace of a traced run, and returns the
+/// batch's totals.
 pub fn export(
     ctx: &Context,
-    feed: impl FnOnce(
-        &mut (dyn FnMut(usize, u64, &RunMetrics) -> io::Result<()> + Send),
-    ) -> io::Result<BatchResult>,
+    feed: impl FnOnce(&mut Sink<io::Error>) -> io::Result<BatchResult>,
 ) -> io::Result<Written> {
     let mut exporters = output::exporters();
     for e in &mut exporters {
         e.begin(ctx)?;
     }
-    let result = feed(&mut |p, r, m| exporters.iter_mut().try_for_each(|e| e.run(p, r, m)))?;
+    let result = feed(&mut |p, r, m, trace| {
+        exporters.iter_mut().try_for_each(|e| {
+            e.run(p, r, m)?;
+            match trace {
+                Some(t) => e.trace(ctx, p, r, t),
+                None => Ok(()),
+            }
+        })
+    })?;
     let reports: Vec<PointReport> = ctx
         .points
         .iter()

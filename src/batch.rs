@@ -9,9 +9,14 @@
 //! outputs no longer wait for the simulation, nor the simulation for the
 //! outputs; with one thread the two take turns). `--shard I/M` takes the
 //! I-th of M contiguous slices of the run indices.
+//!
+//! The batch also decides which runs are traced ([`Tracing`]): those run
+//! with a recorder, and their [`Trace`] reaches the sink beside their
+//! metrics, so no exporter re-runs a simulation.
 
 use crate::experiment::{Batch, Point};
 use crate::protocol::metrics::RunMetrics;
+use crate::protocol::observe::trace::{MAX_TRACED_AGENTS, Trace};
 use crate::protocol::{RunId, Runner};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -47,6 +52,57 @@ impl Shard {
     pub fn range(&self, runs: u64) -> (u64, u64) {
         let at = |i: u64| ((i as u128 * runs as u128) / self.count as u128) as u64;
         (at(self.index - 1), at(self.index))
+    }
+}
+
+/// Whether the points are a sweep (several points, or one with sweep
+/// parameters): sweeps get the figures across points.
+pub fn is_sweep(points: &[Point]) -> bool {
+    points.len() > 1 || points.first().is_some_and(|p| !p.params.is_empty())
+}
+
+/// Which runs are traced (`--trace K`, `--trace-run P:R`): in this shard,
+/// the first `first` runs of every point and each `exact` (point, run);
+/// with a sweep also run 0 of every point of at most
+/// [`MAX_TRACED_AGENTS`](crate::protocol::observe::trace::MAX_TRACED_AGENTS) agents, for
+/// the overlay figure.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Tracing<'a> {
+    /// Traced runs per point.
+    pub first: u64,
+    /// Exactly traced runs (point, run).
+    pub exact: &'a [(usize, u64)],
+}
+
+impl Tracing<'_> {
+    /// The traced runs of point `point` in `[lo, hi)`, ascending.
+    pub fn runs(&self, points: &[Point], point: usize, (lo, hi): (u64, u64)) -> Vec<u64> {
+        let mut runs: Vec<u64> = (lo..hi.min(self.first)).collect();
+        runs.extend(
+            self.exact
+                .iter()
+                .filter(|(p, r)| *p == point && (lo..hi).contains(r))
+                .map(|(_, r)| *r),
+        );
+        let overlay = is_sweep(points) && points[point].scenario.agents() <= MAX_TRACED_AGENTS;
+        if overlay && lo == 0 && hi > 0 {
+            runs.push(0);
+        }
+        runs.sort_unstable();
+        runs.dedup();
+        runs
+    }
+}
+
+/// Run `run` of `point`, traced (what a batch records for a traced run).
+pub fn trace(point: &Point, run: u64) -> Trace {
+    let id = RunId {
+        seed: point.seed,
+        run,
+    };
+    match Runner::new(&point.scenario).try_run_traced(id, None) {
+        Some((_, t)) => t,
+        None => unreachable!("a run without an abort flag always finishes"),
     }
 }
 
@@ -108,15 +164,22 @@ pub struct Options<'a> {
     pub interrupt: Option<&'a AtomicBool>,
     /// Called after each chunk with the number of runs done.
     pub progress: Option<&'a (dyn Fn(u64) + Sync)>,
+    /// The traced runs.
+    pub tracing: Tracing<'a>,
 }
 
-/// Runs every point's runs of this shard, calling `sink(point, run, metrics)`
-/// in order.
+/// What the sink of a batch is given, run by run in (point, run) order:
+/// the point, the run, its metrics and, for a traced run, its trace.
+pub type Sink<'s, E> =
+    dyn FnMut(usize, u64, &RunMetrics, Option<&Trace>) -> Result<(), E> + Send + 's;
+
+/// Runs every point's runs of this shard, calling
+/// `sink(point, run, metrics, trace)` in order.
 pub fn execute<E: Send>(
     batch: &Batch,
     points: &[Point],
     opts: &Options,
-    mut sink: impl FnMut(usize, u64, &RunMetrics) -> Result<(), E> + Send,
+    mut sink: impl FnMut(usize, u64, &RunMetrics, Option<&Trace>) -> Result<(), E> + Send,
 ) -> Result<BatchResult, E> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads.max(1))
@@ -134,10 +197,11 @@ pub fn execute<E: Send>(
         let sc = &point.scenario;
         let (lo, hi) = opts.shard.range(batch.runs);
         let seed = point.seed;
+        let traced = opts.tracing.runs(points, pi, (lo, hi));
         let mut agg = PointAgg::new();
         // The chunk computed last and not yet given to the sink; `None`
         // for a run abandoned or skipped on an interrupt.
-        let mut pending: Option<(u64, Vec<Option<RunMetrics>>)> = None;
+        let mut pending: Option<(u64, Vec<Option<Done>>)> = None;
         // Runs of this point given to the sink.
         let mut sunk_to = lo;
         let mut at = lo;
@@ -151,10 +215,10 @@ pub fn execute<E: Send>(
             let mut sink_part = || {
                 pending.take().map_or(Ok(0), |(from, results)| {
                     let mut n = 0u64;
-                    for m in results.iter().map_while(Option::as_ref) {
+                    for (m, trace) in results.iter().map_while(Option::as_ref) {
                         events += m.events;
                         agg.add(m);
-                        sink(pi, from + n, m)?;
+                        sink(pi, from + n, m, trace.as_deref())?;
                         n += 1;
                     }
                     Ok(n)
@@ -171,7 +235,13 @@ pub fn execute<E: Send>(
                                 if stopped() {
                                     return None;
                                 }
-                                r.try_run(RunId { seed, run }, &mut (), opts.interrupt)
+                                let id = RunId { seed, run };
+                                if traced.binary_search(&run).is_ok() {
+                                    let (m, t) = r.try_run_traced(id, opts.interrupt)?;
+                                    Some((m, Some(Box::new(t))))
+                                } else {
+                                    Some((r.try_run(id, &mut (), opts.interrupt)?, None))
+                                }
                             },
                         )
                         .collect::<Vec<_>>();
@@ -217,6 +287,9 @@ pub fn execute<E: Send>(
         complete,
     })
 }
+
+/// A finished run: its metrics and, when traced, its trace.
+type Done = (RunMetrics, Option<Box<Trace>>);
 
 /// The size of the next chunk after one of `len` runs took `took` s:
 /// scaled towards [`CHUNK_SECONDS`], at most doubling, between one run per

@@ -176,9 +176,19 @@ pub(crate) fn write_merged(
         record: &record,
         command: &command,
     };
+    // The merged runs are not re-run, but a sweep's overlay figure needs
+    // the trace of run 0 of every point: those runs are traced afresh.
+    let tracing = batch::Tracing::default();
+    let traced: Vec<Vec<u64>> = (0..points.len())
+        .map(|p| tracing.runs(points, p, (0, batch.runs)))
+        .collect();
     let written = app::export(&ctx, |sink| {
         for (p, r, m) in rows {
-            sink(*p, *r, m)?;
+            let trace = traced[*p]
+                .binary_search(r)
+                .is_ok()
+                .then(|| batch::trace(&points[*p], *r));
+            sink(*p, *r, m, trace.as_ref())?;
         }
         Ok(result)
     })?;

@@ -8,9 +8,10 @@
 //! | summary table | [`summary_csv`] | `summary.csv` |
 //! | traces | [`traces`] | `traces/` and `plots/` of traced runs and sweeps ([`plot`]) |
 //!
-//! An exporter implements [`Exporter`] and is one line in [`exporters`]; the
-//! files an output folder may be cleared of (`--force`) are derived from
-//! that list ([`owned`]). [`table`] is the readable summary on stdout.
+//! An exporter implements [`Exporter`] and is one line in [`exporters`]; the files an output folder may
+//! be cleared of (`--force`) are derived from that list ([`owned`]). A
+//! traced run reaches every exporter's [`Exporter::trace`] with its
+//! records: no exporter runs a simulation. [`table`] is the readable summary on stdout.
 
 pub mod plot;
 pub mod record;
@@ -23,6 +24,7 @@ pub mod traces;
 use crate::batch::{BatchResult, PointAgg, Shard};
 use crate::experiment::{Batch, Point};
 use crate::protocol::metrics::RunMetrics;
+use crate::protocol::observe::trace::Trace;
 use crate::stats::{Summary, quantile_sorted, summarize};
 
 /// Steps of the ECDF quantile grid.
@@ -73,6 +75,11 @@ pub trait Exporter: Send {
     fn run(&mut self, _point: usize, _run: u64, _m: &RunMetrics) -> io::Result<()> {
         Ok(())
     }
+    /// After [`Self::run`] for a traced run (the batch decides which runs
+    /// are traced and records them; an exporter never re-runs one).
+    fn trace(&mut self, _ctx: &Context, _point: usize, _run: u64, _t: &Trace) -> io::Result<()> {
+        Ok(())
+    }
     /// After the batch.
     fn finish(&mut self, ctx: &Context, done: &Finished) -> io::Result<()>;
 }
@@ -84,7 +91,7 @@ pub fn exporters() -> Vec<Box<dyn Exporter>> {
         Box::new(runs_csv::RunsCsv::default()),
         Box::new(summary_json::SummaryJson),
         Box::new(summary_csv::SummaryCsv),
-        Box::new(traces::Traces),
+        Box::new(traces::Traces::default()),
     ]
 }
 

@@ -2,82 +2,69 @@
 //! changes, per-agent results) and `plots/` (per-run figures, and for a
 //! sweep the success, spread and overlay figures).
 //!
-//! Traced are the first K runs of each point that fall in this shard
-//! (`--trace K`) and every `--trace-run P:R` in this shard; with a sweep,
-//! run 0 of every point is also run traced for the overlay figure.
+//! The batch decides which runs are traced ([`crate::batch::Tracing`]) and
+//! hands each one's [`Trace`] over after its metrics: files are written for
+//! the first K runs of each point in this shard (`--trace K`) and every
+//! `--trace-run P:R` in this shard; run 0 of every point of a sweep is kept
+//! for the overlay figure.
 
 use super::plot::{self, SweepPoint};
 use super::{Context, Exporter, Finished, PointReport, num, write_csv};
+use crate::batch::is_sweep;
 use crate::experiment::Point;
-use crate::protocol::observe::trace::Recorder;
-use crate::protocol::{RunId, Runner};
+use crate::protocol::observe::trace::{Recorder, Trace};
 use std::io;
 use std::path::Path;
 
-/// Largest fleet that `--trace` (and the sweep overlay figure) records.
-pub const MAX_TRACED_AGENTS: usize = 100;
-
-/// The traces and plots exporter.
-pub struct Traces;
+/// The traces and plots exporter: run 0 of each point, kept for a sweep's
+/// overlay figure.
+#[derive(Default)]
+pub struct Traces {
+    overlay: Vec<Option<Recorder>>,
+}
 
 impl Exporter for Traces {
     fn owns(&self) -> &'static [&'static str] {
         &["traces", "plots"]
     }
 
-    fn finish(&mut self, ctx: &Context, done: &Finished) -> io::Result<()> {
-        let dir = ctx.dir;
-        let points = ctx.points;
-        let (lo, hi) = ctx.shard.range(ctx.batch.runs);
-        let sweep = points.len() > 1 || !points[0].params.is_empty();
-        let mut overlay: Vec<Option<Recorder>> = Vec::new();
-        for (pi, p) in points.iter().enumerate() {
-            let sc = &p.scenario;
-            let seed = p.seed;
-            let mut runner = Runner::new(sc);
-            let mut keep = None;
-            let mut runs: Vec<u64> = (lo..hi.min(ctx.trace)).collect();
-            runs.extend(
-                ctx.trace_runs
-                    .iter()
-                    .filter(|(tp, tr)| *tp == pi && (lo..hi).contains(tr))
-                    .map(|(_, r)| *r),
-            );
-            runs.sort_unstable();
-            runs.dedup();
-            for run in runs {
-                let mut rec = Recorder::default();
-                runner.run(RunId { seed, run }, &mut rec);
-                let traces = dir.join("traces");
-                let plots = dir.join("plots");
-                std::fs::create_dir_all(&traces)?;
-                std::fs::create_dir_all(&plots)?;
-                let prefix = format!("point{pi}-run{run}");
-                write_traces(&traces, &prefix, &rec)?;
-                write_agents(&traces, &prefix, &runner)?;
-                let title = format!("{} (point {pi}, run {run})", ctx.batch.name);
-                plot::run_figures(&plots, &prefix, sc, &rec, &title)?;
-                if run == 0 {
-                    keep = Some(rec);
-                }
-            }
-            if sweep && keep.is_none() && lo == 0 && hi > 0 && sc.agents() <= MAX_TRACED_AGENTS {
-                let mut rec = Recorder::default();
-                runner.run(RunId { seed, run: 0 }, &mut rec);
-                keep = Some(rec);
-            }
-            overlay.push(keep);
+    fn begin(&mut self, ctx: &Context) -> io::Result<()> {
+        self.overlay = vec![None; ctx.points.len()];
+        Ok(())
+    }
+
+    fn trace(&mut self, ctx: &Context, pi: usize, run: u64, t: &Trace) -> io::Result<()> {
+        if run < ctx.trace || ctx.trace_runs.contains(&(pi, run)) {
+            let traces = ctx.dir.join("traces");
+            let plots = ctx.dir.join("plots");
+            std::fs::create_dir_all(&traces)?;
+            std::fs::create_dir_all(&plots)?;
+            let prefix = format!("point{pi}-run{run}");
+            write_traces(&traces, &prefix, &t.records)?;
+            write_agents(&traces, &prefix, t)?;
+            let title = format!("{} (point {pi}, run {run})", ctx.batch.name);
+            let sc = &ctx.points[pi].scenario;
+            plot::run_figures(&plots, &prefix, sc, &t.records, &title)?;
         }
-        if sweep && ctx.shard.index == 1 {
-            let plots = dir.join("plots");
+        if run == 0 && is_sweep(ctx.points) {
+            if let Some(slot) = self.overlay.get_mut(pi) {
+                *slot = Some(t.records.clone());
+            }
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self, ctx: &Context, done: &Finished) -> io::Result<()> {
+        if is_sweep(ctx.points) && ctx.shard.index == 1 {
+            let plots = ctx.dir.join("plots");
             std::fs::create_dir_all(&plots)?;
             sweep_plots(
                 &plots,
                 &ctx.batch.name,
                 ctx.batch.plot_x.as_deref(),
-                points,
+                ctx.points,
                 done.reports,
-                &overlay,
+                &self.overlay,
             )?;
         }
         Ok(())
@@ -162,9 +149,9 @@ fn write_traces(dir: &Path, prefix: &str, rec: &Recorder) -> io::Result<()> {
 }
 
 /// Per-agent results of a traced run (metrics.md's per-agent metrics).
-fn write_agents(dir: &Path, prefix: &str, runner: &Runner) -> io::Result<()> {
+fn write_agents(dir: &Path, prefix: &str, t: &Trace) -> io::Result<()> {
     let f = |v: f64| num(Some(v));
-    let miss = runner.miss();
+    let miss = &t.miss;
     write_csv(
         &dir.join(format!("{prefix}-agents.csv")),
         &[
@@ -179,7 +166,7 @@ fn write_agents(dir: &Path, prefix: &str, runner: &Runner) -> io::Result<()> {
             "tf_updates",
             "clamped_updates",
         ],
-        runner.agents().iter().enumerate().map(|(i, a)| {
+        t.agents.iter().enumerate().map(|(i, a)| {
             let at_arrival = |v: f64| if a.arrived { f(v) } else { String::new() };
             vec![
                 i.to_string(),

@@ -11,8 +11,10 @@ use crate::actuation::limits::feasible_horizon;
 use crate::estimate::{AgentView, AnyEstimator};
 use crate::kernel::{Key, Queue, Slot};
 use crate::network::Net;
-use crate::plant::{Goal, MAX_AXES, Plant};
+use crate::plant::{Factors, Goal, MAX_AXES, Plant};
 use crate::protocol::observe::Observer;
+use crate::rng::Stream;
+use crate::target::Target;
 use crate::time::{Time, tf_tolerance};
 use crate::topology::{Fleet, Topology, WithTopology};
 
@@ -38,6 +40,82 @@ pub(super) struct FleetView<'a, O> {
     pub(super) queue: &'a mut Queue,
     pub(super) est: &'a mut AnyEstimator,
     pub(super) obs: &'a mut O,
+}
+
+impl<O: Observer> FleetView<'_, O> {
+    /// Control instant `j` at `t` (protocol.md "The events of a run"):
+    /// every agent in transit before its t_f advances to `t`, its
+    /// estimator sees it, it replans towards its goal unless within T_min
+    /// of t_f, and it draws its disturbance factors for the interval.
+    #[inline]
+    pub(super) fn control(&mut self, dist: &mut [Stream], factors: &mut Factors, j: u64, t: Time) {
+        let sc = self.sc;
+        let with_goal = self.est.goal_at_control();
+        for (i, a) in self.agents.iter_mut().enumerate() {
+            if a.arrived || !(t.0 < a.tf) {
+                continue;
+            }
+            let plant = sc.plant(i);
+            a.advance(plant, t.0);
+            let view = AgentView {
+                plant,
+                x: &a.x,
+                applied: None,
+                t: t.0,
+                tf: a.tf,
+                target_p: if with_goal {
+                    goal_now(sc, i, t.0)
+                } else {
+                    [f64::NAN; MAX_AXES]
+                },
+                target_v: sc.target.velocity_at(t.0),
+            };
+            self.est.on_control(i, &view);
+            if a.tf - t.0 >= sc.t_min {
+                a.replan(plant, &goal(sc, i, a.tf));
+            }
+            if let Some(rng) = dist.get_mut(i) {
+                let k = plant.inputs();
+                sc.disturbance.get().draw(rng, &mut factors[..k]);
+                a.factor[..k].copy_from_slice(&factors[..k]);
+                self.obs.draw(i, j, a.factor);
+            }
+        }
+    }
+
+    /// Agent `i` arrives at `t`: its terminal errors, and at the first
+    /// arrival every agent's miss distance.
+    #[inline]
+    pub(super) fn arrive(&mut self, i: usize, t: Time, first: &mut Option<f64>, miss: &mut [f64]) {
+        let sc = self.sc;
+        let d = sc.axes();
+        let a = &mut self.agents[i];
+        let plant = sc.plant(i);
+        a.advance(plant, t.0);
+        let (mut e2, mut s2) = (0.0, 0.0);
+        for ax in 0..d {
+            e2 += (plant.position(&a.x, ax) - sc.goal_at(i, ax, t.0)).powi(2);
+            if let Some(v) = plant.velocity(&a.x, ax) {
+                s2 += (v - sc.target.get().velocity(ax, t.0)).powi(2);
+            }
+        }
+        a.terminal_error = e2.sqrt();
+        a.terminal_speed_error = s2.sqrt();
+        a.arrived = true;
+        a.arrival_time = t.0;
+        if first.is_none() {
+            *first = Some(t.0);
+            for (j, b) in self.agents.iter().enumerate() {
+                let plant = sc.plant(j);
+                let x = b.state_at(plant, t.0);
+                let mut m2 = 0.0;
+                for ax in 0..d {
+                    m2 += (plant.position(&x, ax) - sc.goal_at(j, ax, t.0)).powi(2);
+                }
+                miss[j] = m2.sqrt();
+            }
+        }
+    }
 }
 
 /// The messages of a run delivered back to back, from the head of stream

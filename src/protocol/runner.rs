@@ -7,16 +7,16 @@
 
 use super::Scenario;
 use super::agent::Agent;
-use super::fleet::{FleetView, Messages, begin_event, end_event, goal, goal_now};
+use super::fleet::{FleetView, Messages, begin_event, end_event};
 use super::separation::Separation;
 use super::{NetEvent, NetState, network_event};
-use crate::estimate::{AgentView, AnyEstimator};
+use crate::estimate::AnyEstimator;
 use crate::kernel::{Queue, Slot};
-use crate::plant::{Factors, MAX_AXES, MAX_INPUTS, Plant};
+use crate::plant::{Factors, MAX_INPUTS};
 use crate::protocol::metrics::RunMetrics;
 use crate::protocol::observe::Observer;
+use crate::protocol::observe::trace::{Recorder, Trace};
 use crate::rng::{Purpose, Stream, stream};
-use crate::target::Target;
 use crate::time::Time;
 use crate::topology::AnyTopology;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -121,6 +121,24 @@ impl<'a> Runner<'a> {
         self.begin(id, obs);
         self.advance(Time(self.sc.t_max), obs, abort)?;
         Some(self.end(obs))
+    }
+
+    /// [`Self::try_run`] with a [`Recorder`]: the run's metrics and its
+    /// [`Trace`] (the records and the agents as the run left them). The
+    /// recorder only watches: the metrics are those of the run untraced.
+    pub fn try_run_traced(
+        &mut self,
+        id: RunId,
+        abort: Option<&AtomicBool>,
+    ) -> Option<(RunMetrics, Trace)> {
+        let mut records = Recorder::default();
+        let m = self.try_run(id, &mut records, abort)?;
+        let trace = Trace {
+            records,
+            agents: self.agents.clone(),
+            miss: self.miss.clone(),
+        };
+        Some((m, trace))
     }
 
     /// Starts run `id` without running it: the agents at their initial
@@ -255,7 +273,6 @@ impl<'a> Runner<'a> {
     ) -> Option<bool> {
         let sc = self.sc;
         let n_agents = sc.agents();
-        let d = sc.axes();
         let t_max = Time(sc.t_max);
         let clock = sc.clock;
         // The loop's counters live in locals (registers) while it runs.
@@ -311,37 +328,7 @@ impl<'a> Runner<'a> {
                         self.at.started = false;
                         return None;
                     }
-                    let with_goal = fleet.est.goal_at_control();
-                    for (i, a) in fleet.agents.iter_mut().enumerate() {
-                        if a.arrived || !(t.0 < a.tf) {
-                            continue;
-                        }
-                        let plant = sc.plant(i);
-                        a.advance(plant, t.0);
-                        let view = AgentView {
-                            plant,
-                            x: &a.x,
-                            applied: None,
-                            t: t.0,
-                            tf: a.tf,
-                            target_p: if with_goal {
-                                goal_now(sc, i, t.0)
-                            } else {
-                                [f64::NAN; MAX_AXES]
-                            },
-                            target_v: sc.target.velocity_at(t.0),
-                        };
-                        fleet.est.on_control(i, &view);
-                        if a.tf - t.0 >= sc.t_min {
-                            a.replan(plant, &goal(sc, i, a.tf));
-                        }
-                        if let Some(rng) = self.dist_rngs.get_mut(i) {
-                            let k = plant.inputs();
-                            sc.disturbance.get().draw(rng, &mut self.factors[..k]);
-                            a.factor[..k].copy_from_slice(&self.factors[..k]);
-                            fleet.obs.draw(i, control_j, a.factor);
-                        }
-                    }
+                    fleet.control(&mut self.dist_rngs, &mut self.factors, control_j, t);
                     control_j += 1;
                     let next = clock.control(control_j);
                     if next <= t_max {
@@ -349,34 +336,8 @@ impl<'a> Runner<'a> {
                     }
                 }
                 Slot::Arrival(i) => {
-                    let i = i as usize;
-                    let a = &mut fleet.agents[i];
-                    let plant = sc.plant(i);
-                    a.advance(plant, t.0);
-                    let (mut e2, mut s2) = (0.0, 0.0);
-                    for ax in 0..d {
-                        e2 += (plant.position(&a.x, ax) - sc.goal_at(i, ax, t.0)).powi(2);
-                        if let Some(v) = plant.velocity(&a.x, ax) {
-                            s2 += (v - sc.target.get().velocity(ax, t.0)).powi(2);
-                        }
-                    }
-                    a.terminal_error = e2.sqrt();
-                    a.terminal_speed_error = s2.sqrt();
-                    a.arrived = true;
-                    a.arrival_time = t.0;
+                    fleet.arrive(i as usize, t, &mut self.first_arrival, &mut self.miss);
                     arrived += 1;
-                    if self.first_arrival.is_none() {
-                        self.first_arrival = Some(t.0);
-                        for (j, b) in fleet.agents.iter().enumerate() {
-                            let plant = sc.plant(j);
-                            let x = b.state_at(plant, t.0);
-                            let mut m2 = 0.0;
-                            for ax in 0..d {
-                                m2 += (plant.position(&x, ax) - sc.goal_at(j, ax, t.0)).powi(2);
-                            }
-                            self.miss[j] = m2.sqrt();
-                        }
-                    }
                 }
                 Slot::Trace => {
                     trace_i += 1;

@@ -58,6 +58,23 @@ pub struct TfChange {
     pub clamped: bool,
 }
 
+/// Largest fleet a trace records (`--trace`, and the sweep overlay
+/// figure): every agent is sampled at every event.
+pub const MAX_TRACED_AGENTS: usize = 100;
+
+/// A finished traced run as the batch hands it to the exporters: what the
+/// [`Recorder`] saw, and each agent as the run left it (its arrival,
+/// spending and t_f counts) with its miss distance.
+#[derive(Clone, Debug)]
+pub struct Trace {
+    /// The recorded series.
+    pub records: Recorder,
+    /// The agents after the run.
+    pub agents: Vec<Agent>,
+    /// Each agent's miss distance (metrics.md's per-agent metrics).
+    pub miss: Vec<f64>,
+}
+
 /// A traced run's records.
 #[derive(Clone, Debug, Default)]
 pub struct Recorder {
