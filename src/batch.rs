@@ -64,7 +64,7 @@ pub fn is_sweep(points: &[Point]) -> bool {
 /// Which runs are traced (`--trace K`, `--trace-run P:R`): in this shard,
 /// the first `first` runs of every point and each `exact` (point, run);
 /// with a sweep also run 0 of every point of at most
-/// [`MAX_TRACED_AGENTS`](crate::protocol::observe::trace::MAX_TRACED_AGENTS) agents, for
+/// [`MAX_TRACED_AGENTS`] agents, for
 /// the overlay figure.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Tracing<'a> {

@@ -44,7 +44,8 @@
 //! parameter schema joins the experiment file's JSON Schema
 //! (`rendezvous schema`).
 //!
-//! Delay models and disturbances (`Registry::delay`, `Registry::disturbance`)
+//! Delay models, loss models and disturbances (`Registry::delay`,
+//! `Registry::loss`, `Registry::disturbance`)
 //! sit inside model files and are resolved when the file is read, through
 //! the table the registry installs at the ground floor
 //! ([`crate::input::registered`]).
@@ -60,6 +61,7 @@ use crate::input::tagged::{list, params, parser, split_path};
 use crate::input::{Builtins, Check, Choice, InputError, Registered};
 use crate::network::delay::{Delay, DelayModel};
 use crate::network::fusion::{FuseRule, Fusion, Rule};
+use crate::network::loss::{Loss, LossModel};
 use serde::de::DeserializeOwned;
 use serde_json::{Map, Value};
 use std::any::Any;
@@ -86,6 +88,10 @@ pub struct Registry {
     /// Members of the `{"model": …}` families (delay models,
     /// disturbances), installed at the ground floor.
     tagged: Vec<registered::Entry>,
+    /// Members of the families that live in the layers above this one
+    /// (output formats: [`Registry::exporter`] is in [`crate::output`]),
+    /// type-erased: their own module registers and reads them back.
+    pub(crate) upper: Vec<Box<dyn Any + Send + Sync>>,
 }
 
 impl std::fmt::Debug for Registry {
@@ -101,6 +107,7 @@ impl std::fmt::Debug for Registry {
                     .map(|e| (e.family, e.name.as_str()))
                     .collect::<Vec<_>>(),
             )
+            .field("upper", &self.upper.len())
             .finish()
     }
 }
@@ -187,6 +194,32 @@ impl Registry {
             name,
             |v| parser::<D>(v, erase::<D>),
             D::json_schema,
+        );
+        self
+    }
+
+    /// Registers loss model `L` under `name` (`"loss": {"model": name, …}`
+    /// in a network model; its other keys deserialise into `L`). A loss
+    /// model may keep state across the messages of a run (a per-link
+    /// chain): each worker clones the model as the file gave it and calls
+    /// [`Loss::reset`] before every run, so no state crosses workers or
+    /// runs.
+    ///
+    /// # Panics
+    /// If `name` is taken (a built-in loss model's or registered before).
+    pub fn loss<L>(mut self, name: &str) -> Self
+    where
+        L: Loss + Clone + Send + Sync + DeserializeOwned + schemars::JsonSchema + 'static,
+    {
+        fn erase<L: Loss + Clone + Send + Sync + 'static>(l: L) -> Box<dyn Any + Send + Sync> {
+            Box::new(Arc::new(l) as Arc<dyn Loss + Send + Sync>)
+        }
+        self.tagged_member(
+            "LossModel",
+            LossModel::NAMES,
+            name,
+            |v| parser::<L>(v, erase::<L>),
+            L::json_schema,
         );
         self
     }
@@ -308,7 +341,7 @@ impl Registry {
                 alternatives(&self.fusions, true, g),
             ),
         ];
-        for family in ["DelayModel", "Disturbance"] {
+        for family in ["DelayModel", "LossModel", "Disturbance"] {
             let members: Vec<(&str, SchemaOf)> = registered::entries(family)
                 .map(|e| (e.name.as_str(), e.schema))
                 .collect();

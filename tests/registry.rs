@@ -1,4 +1,4 @@
-//! A program's own delay model and disturbance, registered in this process
+//! A program's own delay model, disturbance and output format, registered in this process
 //! (a test binary of its own: a registry is installed once per process and
 //! the other tests expect the built-in models alone).
 
@@ -6,9 +6,14 @@ use rendezvous::actuation::Disturb;
 use rendezvous::experiment::{Document, parse_value};
 use rendezvous::input::{Check, InputError};
 use rendezvous::network::delay::{Delay, Link, LinkShape};
+use rendezvous::network::loss::Loss;
+use rendezvous::output::{Context, Exporter, Finished};
+use rendezvous::protocol::metrics::RunMetrics;
+use rendezvous::protocol::observe::trace::Trace;
 use rendezvous::protocol::{RunId, Runner};
 use rendezvous::registry::Registry;
 use rendezvous::rng::Stream;
+use std::io::Write;
 use std::path::Path;
 use std::sync::Once;
 
@@ -53,12 +58,98 @@ impl Disturb for Biased {
     }
 }
 
+/// Every `every`-th message on each link is lost: a loss model with state
+/// of its own (a counter per link), reset before every run.
+#[derive(Clone, Debug, serde::Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+struct EveryKth {
+    every: u32,
+    #[serde(skip)]
+    #[schemars(skip)]
+    count: Vec<u32>,
+}
+
+impl Loss for EveryKth {
+    fn reset(&mut self, links: usize) {
+        self.count.clear();
+        self.count.resize(links, 0);
+    }
+    fn step(&mut self, _rng: &mut Stream, link: usize) -> f64 {
+        let c = &mut self.count[link];
+        *c += 1;
+        if *c == self.every {
+            *c = 0;
+            1.0
+        } else {
+            0.0
+        }
+    }
+    fn mean_loss(&self) -> f64 {
+        1.0 / f64::from(self.every)
+    }
+    fn validate(&self, c: &Check, path: &str) -> Result<(), InputError> {
+        if self.every == 0 {
+            return Err(c.err(&format!("{path}.every"), "expected at least 1"));
+        }
+        Ok(())
+    }
+}
+
+/// An output format of a program's own: `arrivals.txt`, one line per run
+/// (point, run, rendezvous time) and one per traced run (its first agent's
+/// arrival, read from the trace the batch hands over).
+#[derive(Default)]
+struct Arrivals {
+    lines: Vec<String>,
+}
+
+impl Exporter for Arrivals {
+    fn owns(&self) -> &'static [&'static str] {
+        &["arrivals.txt"]
+    }
+    fn run(&mut self, point: usize, run: u64, m: &RunMetrics) -> std::io::Result<()> {
+        let t = m.rendezvous_time.map_or(String::new(), |t| t.to_string());
+        self.lines.push(format!("{point} {run} {t}"));
+        Ok(())
+    }
+    fn trace(&mut self, _ctx: &Context, point: usize, run: u64, t: &Trace) -> std::io::Result<()> {
+        let first = t.agents[0].arrival_time();
+        self.lines.push(format!(
+            "traced {point} {run} {first} {}",
+            t.records.samples.len()
+        ));
+        Ok(())
+    }
+    fn finish(&mut self, ctx: &Context, _done: &Finished) -> std::io::Result<()> {
+        let mut f = std::fs::File::create(ctx.dir.join("arrivals.txt"))?;
+        for l in &self.lines {
+            writeln!(f, "{l}")?;
+        }
+        Ok(())
+    }
+}
+
+/// Owns what runs_csv owns.
+#[derive(Default)]
+struct Clash;
+
+impl Exporter for Clash {
+    fn owns(&self) -> &'static [&'static str] {
+        &["runs.csv"]
+    }
+    fn finish(&mut self, _ctx: &Context, _done: &Finished) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
 fn install() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         Registry::default()
             .delay::<Fixed>("fixed")
             .disturbance::<Biased>("biased")
+            .loss::<EveryKth>("every-kth")
+            .exporter::<Arrivals>()
             .install()
             .unwrap();
     });
@@ -154,4 +245,96 @@ fn a_registered_model_is_written_back_and_in_the_schema() {
                 && d["properties"]["value"].is_object()),
         "{delays:?}"
     );
+    let losses = schema["$defs"]["LossModel"]["oneOf"].as_array().unwrap();
+    assert!(
+        losses
+            .iter()
+            .any(|d| d["properties"]["model"]["const"] == "every-kth"
+                && d["properties"]["every"].is_object()
+                && d["properties"]["count"].is_null()),
+        "{losses:?}"
+    );
+}
+
+#[test]
+fn a_registered_exporter_writes_every_run_and_the_traces_it_is_handed() {
+    install();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let doc = Document::load(&root.join("experiments/thesis-3.1.2-all-to-all.json")).unwrap();
+    let doc = rendezvous::app::load(doc, &[], Some(20), None, "test").unwrap();
+    let request = rendezvous::app::Request {
+        threads: Some(2),
+        trace: 2,
+        ..Default::default()
+    };
+    let inv = rendezvous::app::prepare(doc, request).unwrap();
+    let dir = std::env::temp_dir().join(format!("rendezvous-exporter-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let written = rendezvous::app::write(&inv, &dir, &[], None, None).unwrap();
+    assert!(written.result.complete);
+    let text = std::fs::read_to_string(dir.join("arrivals.txt")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    // 20 runs, the first two traced (each after its own run's line).
+    assert_eq!(lines.len(), 22, "{text}");
+    assert!(lines[0].starts_with("0 0 "), "{text}");
+    assert!(lines[1].starts_with("traced 0 0 "), "{text}");
+    assert!(lines[3].starts_with("traced 0 1 "), "{text}");
+    assert!(lines[4].starts_with("0 2 "), "{text}");
+    // The trace is the run's: agent 0 arrives at the rendezvous time or
+    // later, and the built-in traces exporter wrote the same run.
+    let t_run: f64 = lines[0].split(' ').nth(2).unwrap().parse().unwrap();
+    let t_agent: f64 = lines[1].split(' ').nth(3).unwrap().parse().unwrap();
+    assert!(t_agent >= t_run, "{t_agent} < {t_run}");
+    assert!(dir.join("traces/point0-run1-agents.csv").exists());
+    assert!(rendezvous::output::owned().contains(&"arrivals.txt"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+#[should_panic(expected = "an exporter owning `runs.csv` exists already")]
+fn an_exporter_owning_a_built_in_file_is_refused() {
+    let _ = Registry::default().exporter::<Clash>();
+}
+
+#[test]
+fn a_registered_stateful_loss_model_keeps_its_state_per_worker_and_run() {
+    install();
+    let patch = [("network.loss", r#"{"model": "every-kth", "every": 3}"#)];
+    // One runner doing 30 runs in a row (state reset per run) ...
+    let one = runs(&patch, 30).unwrap();
+    // ... equals the same runs in reverse order split between two
+    // runners (two workers' copies): no state is carried from one run to
+    // the next.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut doc = Document::load(&root.join("experiments/thesis-3.1.2-all-to-all.json")).unwrap();
+    doc.patch(patch[0].0, parse_value(patch[0].1), "test")
+        .unwrap();
+    let points = doc.points().unwrap();
+    let sc = &points[0].scenario;
+    let mut a = Runner::new(sc);
+    let mut b = Runner::new(sc);
+    let mut lost = 0;
+    for run in (0..30).rev() {
+        let id = RunId {
+            seed: points[0].seed,
+            run,
+        };
+        // Two workers' runners interleaved: each has its own copy.
+        let r = if run % 2 == 0 { &mut a } else { &mut b };
+        let m = r.run(id, &mut ());
+        assert_eq!(format!("{m:?}"), one[run as usize], "run {run}");
+        // Exactly ⌊n/3⌋ of the n messages sent on each of the six links
+        // of three agents all-to-all (ordered pairs) are lost.
+        lost += m.messages_lost;
+        assert!(m.messages_lost * 3 <= m.messages_sent, "{m:?}");
+        assert!(m.messages_lost * 3 + 2 * 6 >= m.messages_sent, "{m:?}");
+    }
+    assert!(lost > 30, "{lost}");
+    let e = runs(
+        &[("network.loss", r#"{"model": "every-kth", "every": 0}"#)],
+        1,
+    )
+    .unwrap_err();
+    assert_eq!(e.path, "network.loss.every", "{e}");
 }

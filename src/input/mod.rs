@@ -19,7 +19,7 @@ pub mod registered;
 pub(crate) mod tagged;
 
 pub use choice::{Builtins, Choice};
-pub use registered::Registered;
+pub use registered::{Fresh, Owned, Registered};
 
 /// Bad input: which file, which JSON path, what was expected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

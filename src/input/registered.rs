@@ -1,5 +1,5 @@
 //! The members a program registered: [`Registered`], a resolved one (any
-//! open family); and, for the families whose file form is
+//! open family; [`Owned`] for a stateful one); and, for the families whose file form is
 //! `{"model": "<name>", …}` (delay models, disturbances), the table the
 //! registry installs, read when a file is deserialised. It holds each member type-erased ([`Any`]) so that this
 //! ground floor names no family; a family downcasts its own members back
@@ -20,6 +20,14 @@ pub struct Registered<T: ?Sized> {
     pub params: Map<String, Value>,
     /// The model.
     pub model: Arc<T>,
+}
+
+impl<T: ?Sized> Registered<T> {
+    /// The model.
+    #[inline]
+    pub fn member(&self) -> &T {
+        &self.model
+    }
 }
 
 impl<T: ?Sized> Clone for Registered<T> {
@@ -51,6 +59,69 @@ impl<T: ?Sized> Serialize for Registered<T> {
         all.insert("model".into(), Value::String(self.name.clone()));
         all.extend(self.params.iter().map(|(k, v)| (k.clone(), v.clone())));
         all.serialize(s)
+    }
+}
+
+/// A model that can be copied behind its trait object: the per-worker
+/// copy of a stateful member ([`Owned`]).
+pub trait Fresh {
+    /// A copy of the model as it stands.
+    fn fresh(&self) -> Box<Self>;
+}
+
+/// A registered member with state of its own (a loss model's per-link
+/// chain): the model as the file gave it, and the instance a run mutates.
+/// Every clone (each worker clones its scenario's) gets a fresh copy of
+/// the former, so no state is shared between workers.
+pub struct Owned<T: ?Sized + Fresh> {
+    /// The member as the file named it.
+    pub spec: Registered<T>,
+    /// The instance a run uses.
+    pub run: Box<T>,
+}
+
+impl<T: ?Sized + Fresh> Owned<T> {
+    /// The member with a fresh instance.
+    pub fn new(spec: Registered<T>) -> Self {
+        let run = spec.model.fresh();
+        Owned { spec, run }
+    }
+
+    /// The instance a run uses.
+    #[inline]
+    pub fn member(&self) -> &T {
+        &self.run
+    }
+}
+
+impl<T: ?Sized + Fresh> From<Registered<T>> for Owned<T> {
+    fn from(spec: Registered<T>) -> Self {
+        Owned::new(spec)
+    }
+}
+
+impl<T: ?Sized + Fresh> Clone for Owned<T> {
+    fn clone(&self) -> Self {
+        Owned::new(self.spec.clone())
+    }
+}
+
+impl<T: ?Sized + Fresh> std::fmt::Debug for Owned<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.spec.fmt(f)
+    }
+}
+
+/// Two members are equal when their names and parameters are.
+impl<T: ?Sized + Fresh> PartialEq for Owned<T> {
+    fn eq(&self, other: &Self) -> bool {
+        self.spec == other.spec
+    }
+}
+
+impl<T: ?Sized + Fresh> Serialize for Owned<T> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        self.spec.serialize(s)
     }
 }
 

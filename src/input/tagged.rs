@@ -8,11 +8,14 @@
 //! family's list.
 
 /// See the module docs. `open enum` adds the members a program registered
-/// (`crate::input::registered`; no `get_mut`: they are shared).
+/// (`crate::input::registered`; no `get_mut`: they are shared); `open
+/// owned enum` adds stateful ones, each worker mutating its own copy
+/// (`crate::input::Owned`).
 macro_rules! tagged_models {
     (
+        @open $holder:ident,
         $(#[$meta:meta])*
-        $vis:vis open enum $enum:ident: $tr:ident {
+        $vis:vis enum $enum:ident: $tr:ident {
             $($(#[$vmeta:meta])* $variant:ident($module:ident :: $ty:ident) = $tag:literal),* $(,)?
         }
     ) => {
@@ -25,7 +28,7 @@ macro_rules! tagged_models {
             $($(#[$vmeta])* #[serde(rename = $tag)] $variant($module::$ty),)*
             /// A model a program registered (`rendezvous::registry`).
             #[serde(skip)]
-            Registered($crate::input::Registered<dyn $tr + Send + Sync>),
+            Registered($crate::input::$holder<dyn $tr + Send + Sync>),
         }
 
         impl serde::Serialize for $enum {
@@ -43,7 +46,7 @@ macro_rules! tagged_models {
                 $crate::input::tagged::tagged(d, Self::NAMES, Some(family), |tag, rest| match tag {
                     $($tag => Some($crate::input::tagged::params(rest).map(Self::$variant)),)*
                     _ => $crate::input::registered::parse(family, tag, rest)
-                        .map(|r| r.map(Self::Registered)),
+                        .map(|r| r.map(|r| Self::Registered(r.into()))),
                 })
             }
         }
@@ -54,7 +57,7 @@ macro_rules! tagged_models {
             pub fn get(&self) -> &dyn $tr {
                 match self {
                     $(Self::$variant(m) => m,)*
-                    Self::Registered(r) => &*r.model,
+                    Self::Registered(r) => r.member(),
                 }
             }
             /// Calls `f` with the model behind its trait from the model's
@@ -65,11 +68,58 @@ macro_rules! tagged_models {
             pub fn with<R>(&self, f: impl FnOnce(&dyn $tr) -> R) -> R {
                 match self {
                     $(Self::$variant(m) => f(m),)*
-                    Self::Registered(r) => f(&*r.model),
+                    Self::Registered(r) => f(r.member()),
                 }
             }
             /// The built-in `model` names, in registry order.
             pub const NAMES: &'static [&'static str] = &[$($tag),*];
+        }
+    };
+    (
+        $(#[$meta:meta])*
+        $vis:vis open enum $enum:ident: $tr:ident {
+            $($(#[$vmeta:meta])* $variant:ident($module:ident :: $ty:ident) = $tag:literal),* $(,)?
+        }
+    ) => {
+        $crate::input::tagged::tagged_models! {
+            @open Registered,
+            $(#[$meta])*
+            $vis enum $enum: $tr {
+                $($(#[$vmeta])* $variant($module::$ty) = $tag),*
+            }
+        }
+    };
+    (
+        $(#[$meta:meta])*
+        $vis:vis open owned enum $enum:ident: $tr:ident {
+            $($(#[$vmeta:meta])* $variant:ident($module:ident :: $ty:ident) = $tag:literal),* $(,)?
+        }
+    ) => {
+        $crate::input::tagged::tagged_models! {
+            @open Owned,
+            $(#[$meta])*
+            $vis enum $enum: $tr {
+                $($(#[$vmeta])* $variant($module::$ty) = $tag),*
+            }
+        }
+
+        impl $enum {
+            /// The model behind its trait, mutable (its run state).
+            #[inline]
+            pub fn get_mut(&mut self) -> &mut dyn $tr {
+                match self {
+                    $(Self::$variant(m) => m,)*
+                    Self::Registered(r) => &mut *r.run,
+                }
+            }
+            /// [`Self::with`], mutable.
+            #[inline(always)]
+            pub fn with_mut<R>(&mut self, f: impl FnOnce(&mut dyn $tr) -> R) -> R {
+                match self {
+                    $(Self::$variant(m) => f(m),)*
+                    Self::Registered(r) => f(&mut *r.run),
+                }
+            }
         }
     };
     (

@@ -8,7 +8,8 @@
 //! | summary table | [`summary_csv`] | `summary.csv` |
 //! | traces | [`traces`] | `traces/` and `plots/` of traced runs and sweeps ([`plot`]) |
 //!
-//! An exporter implements [`Exporter`] and is one line in [`exporters`]; the files an output folder may
+//! An exporter implements [`Exporter`] and is one line in [`exporters`] (a
+//! program's own: [`Registry::exporter`]); the files an output folder may
 //! be cleared of (`--force`) are derived from that list ([`owned`]). A
 //! traced run reaches every exporter's [`Exporter::trace`] with its
 //! records: no exporter runs a simulation. [`table`] is the readable summary on stdout.
@@ -25,6 +26,7 @@ use crate::batch::{BatchResult, PointAgg, Shard};
 use crate::experiment::{Batch, Point};
 use crate::protocol::metrics::RunMetrics;
 use crate::protocol::observe::trace::Trace;
+use crate::registry::{self, Registry};
 use crate::stats::{Summary, quantile_sorted, summarize};
 
 /// Steps of the ECDF quantile grid.
@@ -84,8 +86,8 @@ pub trait Exporter: Send {
     fn finish(&mut self, ctx: &Context, done: &Finished) -> io::Result<()>;
 }
 
-/// The registered exporters, in writing order.
-pub fn exporters() -> Vec<Box<dyn Exporter>> {
+/// The built-in exporters, in writing order.
+fn builtin() -> Vec<Box<dyn Exporter>> {
     vec![
         Box::new(record::Record),
         Box::new(runs_csv::RunsCsv::default()),
@@ -93,6 +95,47 @@ pub fn exporters() -> Vec<Box<dyn Exporter>> {
         Box::new(summary_csv::SummaryCsv),
         Box::new(traces::Traces::default()),
     ]
+}
+
+/// The exporters of a batch, in writing order: the built-in ones, then a
+/// program's ([`Registry::exporter`]) in their order of registration.
+pub fn exporters() -> Vec<Box<dyn Exporter>> {
+    let mut all = builtin();
+    all.extend(registered(registry::installed()).map(|e| (e.0)()));
+    all
+}
+
+/// A program's output format: it builds a fresh exporter for each batch.
+struct Registered(fn() -> Box<dyn Exporter>);
+
+fn registered(r: &Registry) -> impl Iterator<Item = &Registered> {
+    r.upper
+        .iter()
+        .filter_map(|m| m.downcast_ref::<Registered>())
+}
+
+impl Registry {
+    /// Registers output format `E`: every batch (`run`, `merge`, the
+    /// Python package) writes through a fresh `E::default()` after the
+    /// built-in exporters, and `--force` clears the files it
+    /// [owns](Exporter::owns).
+    ///
+    /// # Panics
+    /// If `E` owns a file or folder that a built-in or registered
+    /// exporter owns already: two formats would write over each other.
+    pub fn exporter<E: Exporter + Default + 'static>(mut self) -> Self {
+        fn build<E: Exporter + Default + 'static>() -> Box<dyn Exporter> {
+            Box::new(E::default())
+        }
+        let mut existing = builtin();
+        existing.extend(registered(&self).map(|e| (e.0)()));
+        let taken: Vec<&str> = existing.iter().flat_map(|e| e.owns().to_vec()).collect();
+        if let Some(clash) = E::default().owns().iter().find(|f| taken.contains(f)) {
+            panic!("an exporter owning `{clash}` exists already");
+        }
+        self.upper.push(Box::new(Registered(build::<E>)));
+        self
+    }
 }
 
 /// Every file and folder this tool writes into an output folder.

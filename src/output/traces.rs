@@ -46,10 +46,11 @@ impl Exporter for Traces {
             let sc = &ctx.points[pi].scenario;
             plot::run_figures(&plots, &prefix, sc, &t.records, &title)?;
         }
-        if run == 0 && is_sweep(ctx.points) {
-            if let Some(slot) = self.overlay.get_mut(pi) {
-                *slot = Some(t.records.clone());
-            }
+        if run == 0
+            && is_sweep(ctx.points)
+            && let Some(slot) = self.overlay.get_mut(pi)
+        {
+            *slot = Some(t.records.clone());
         }
         Ok(())
     }

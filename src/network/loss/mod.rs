@@ -6,14 +6,16 @@
 //! | `bernoulli` | [`bernoulli`] | each message lost independently with probability `p` |
 //! | `gilbert-elliott` | [`gilbert_elliott`] | per-link two-state Markov chain (good/bad), each state with its own loss probability |
 
-use crate::input::Check;
 use crate::input::InputError;
 use crate::input::tagged::tagged_models;
+use crate::input::{Check, Fresh};
 use crate::rng::Stream;
 use rand::RngExt;
 
-/// A loss model with its per-run state.
-pub trait Loss {
+/// A loss model with its per-run state. A model is `Clone` (and `Send +
+/// Sync`): each worker clones the scenario's and mutates its copy, which
+/// [`reset`](Loss::reset) prepares for every run.
+pub trait Loss: CopyLoss {
     /// Prepares a run over `links` links (a stateful model resets its state).
     fn reset(&mut self, links: usize);
     /// The next message on `link`'s loss probability q, after the model's
@@ -26,9 +28,28 @@ pub trait Loss {
     fn validate(&self, c: &Check, path: &str) -> Result<(), InputError>;
 }
 
+/// A loss model's copy behind the trait object (implemented for every
+/// `Loss + Clone + Send + Sync` type).
+pub trait CopyLoss {
+    /// A copy of the model with its state.
+    fn fresh_box(&self) -> Box<dyn Loss + Send + Sync>;
+}
+
+impl<T: Loss + Clone + Send + Sync + 'static> CopyLoss for T {
+    fn fresh_box(&self) -> Box<dyn Loss + Send + Sync> {
+        Box::new(self.clone())
+    }
+}
+
+impl Fresh for dyn Loss + Send + Sync {
+    fn fresh(&self) -> Box<Self> {
+        self.fresh_box()
+    }
+}
+
 tagged_models! {
     /// A loss model (the `loss` of a network model).
-    pub enum LossModel: Loss {
+    pub open owned enum LossModel: Loss {
         /// Independent losses.
         Bernoulli(bernoulli::Bernoulli) = "bernoulli",
         /// Bursty per-link losses.
