@@ -34,7 +34,7 @@ fn scaling(c: &mut Criterion) {
         };
         let mut r = Runner::new(sc);
         // Throughput in events: measured once (deterministic for run 0).
-        let events = r.run(id, &mut ()).events;
+        let events = r.run(id, &mut ()).agents.events;
         g.throughput(Throughput::Elements(events));
         g.bench_function(name, |b| b.iter(|| black_box(r.run(id, &mut ()))));
     }

@@ -122,7 +122,7 @@ for c in cycles:
 # layer to a higher one runs back up.
 LAYERS = [
     ["input"],
-    ["time", "rng", "stats", "poly"],
+    ["time", "rng", "stats", "poly", "metric"],
     ["kernel", "plant", "actuation", "network", "target"],
     ["estimate", "topology"],
     ["protocol"],

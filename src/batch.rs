@@ -216,7 +216,7 @@ pub fn execute<E: Send>(
                 pending.take().map_or(Ok(0), |(from, results)| {
                     let mut n = 0u64;
                     for (m, trace) in results.iter().map_while(Option::as_ref) {
-                        events += m.events;
+                        events += m.agents.events;
                         agg.add(m);
                         sink(pi, from + n, m, trace.as_deref())?;
                         n += 1;

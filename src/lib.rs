@@ -21,7 +21,8 @@
 //! estimators ([`estimate`]), topologies ([`topology`]), delay and loss
 //! models ([`network::delay`], [`network::loss`]), output formats
 //! ([`output`]). A program built on the library adds its own ETA
-//! estimators, fusion rules, delay models and disturbances through
+//! estimators, fusion rules, delay and loss models, disturbances and
+//! output formats through
 //! [`registry::Registry`] and runs them
 //! with the same command line ([`cli::main_with`]); docs/EXTENDING.md in
 //! the repository shows how, docs/ARCHITECTURE.md the layers.
@@ -39,7 +40,7 @@
 //!     .unwrap();
 //! let metrics = Runner::new(&sc).run(RunId { seed: batch.seed, run: 0 }, &mut ());
 //! // Minimum energy J* = 1.2 (thesis eq. 2.31).
-//! assert!((metrics.energy_total.unwrap() - 1.2).abs() < 1e-9);
+//! assert!((metrics.arrival.energy_total.unwrap() - 1.2).abs() < 1e-9);
 //! assert!(metrics.success);
 //! ```
 
@@ -54,6 +55,7 @@ pub mod estimate;
 pub mod experiment;
 pub mod input;
 pub mod kernel;
+pub mod metric;
 pub mod network;
 pub mod output;
 pub mod plant;

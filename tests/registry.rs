@@ -108,7 +108,10 @@ impl Exporter for Arrivals {
         &["arrivals.txt"]
     }
     fn run(&mut self, point: usize, run: u64, m: &RunMetrics) -> std::io::Result<()> {
-        let t = m.rendezvous_time.map_or(String::new(), |t| t.to_string());
+        let t = m
+            .arrival
+            .rendezvous_time
+            .map_or(String::new(), |t| t.to_string());
         self.lines.push(format!("{point} {run} {t}"));
         Ok(())
     }
@@ -326,9 +329,15 @@ fn a_registered_stateful_loss_model_keeps_its_state_per_worker_and_run() {
         assert_eq!(format!("{m:?}"), one[run as usize], "run {run}");
         // Exactly ⌊n/3⌋ of the n messages sent on each of the six links
         // of three agents all-to-all (ordered pairs) are lost.
-        lost += m.messages_lost;
-        assert!(m.messages_lost * 3 <= m.messages_sent, "{m:?}");
-        assert!(m.messages_lost * 3 + 2 * 6 >= m.messages_sent, "{m:?}");
+        lost += m.messages.messages_lost;
+        assert!(
+            m.messages.messages_lost * 3 <= m.messages.messages_sent,
+            "{m:?}"
+        );
+        assert!(
+            m.messages.messages_lost * 3 + 2 * 6 >= m.messages.messages_sent,
+            "{m:?}"
+        );
     }
     assert!(lost > 30, "{lost}");
     let e = runs(

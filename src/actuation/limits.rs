@@ -9,6 +9,7 @@
 
 use crate::input::Check;
 use crate::input::InputError;
+use crate::metric::metric_group;
 use serde::{Deserialize, Serialize};
 
 /// `actuation` as written.
@@ -141,6 +142,29 @@ pub fn feasible_horizon(
         }
     }
     hi
+}
+
+metric_group! {
+    /// Actuator limits.
+    pub struct LimitsMetrics {
+        /// Proposals raised to the agent's own earliest feasible arrival
+        /// (protocol.md "Actuator limits"; defined with actuator limits).
+        infeasible_updates: Option<u64> = "—",
+        /// Σ over agents of the time during which some input component was
+        /// clipped (s; protocol.md "Actuator limits", defined with actuator limits).
+        saturated_time: Option<f64> = "s",
+    }
+}
+
+impl LimitsMetrics {
+    /// Defined with actuator limits, from each agent's (raised proposals,
+    /// saturated time).
+    pub fn of(limits: Option<&Limits>, agents: impl Iterator<Item = (u64, f64)> + Clone) -> Self {
+        LimitsMetrics {
+            infeasible_updates: limits.map(|_| agents.clone().map(|a| a.0).sum()),
+            saturated_time: limits.map(|_| agents.map(|a| a.1).sum()),
+        }
+    }
 }
 
 #[cfg(test)]

@@ -19,6 +19,7 @@ pub mod loss;
 pub mod medium;
 
 use crate::kernel::streams::{Keyed, SameBits, Streams};
+use crate::metric::metric_group;
 use crate::rng::Stream;
 use crate::time::Time;
 use delay::{DelayModel, Link};
@@ -447,6 +448,32 @@ impl Net<'_> {
     /// Cancels timer `id`.
     pub fn cancel_timer(&mut self, id: u32) {
         self.timers.push((id, 0, None));
+    }
+}
+
+metric_group! {
+    /// The messages of a run, by what became of them.
+    pub struct MessageMetrics {
+        /// Messages sent (= delivered + late + lost).
+        messages_sent: u64 = "—",
+        /// Messages delivered in time.
+        messages_delivered: u64 = "—",
+        /// Messages later than h_max.
+        messages_late: u64 = "—",
+        /// Messages lost.
+        messages_lost: u64 = "—",
+    }
+}
+
+impl Counters {
+    /// The run's message metrics.
+    pub fn messages(&self) -> MessageMetrics {
+        MessageMetrics {
+            messages_sent: self.sent,
+            messages_delivered: self.delivered,
+            messages_late: self.late,
+            messages_lost: self.lost,
+        }
     }
 }
 

@@ -1,90 +1,102 @@
 //! Metrics of one run (metrics.md), typed.
 //!
-//! The `run_metrics!` list below is the one place the metric columns are
-//! defined: the struct fields, their output names and order (runs.csv takes
-//! the first [`RUNS_CSV_METRICS`], metrics.csv and summary.json all of them),
-//! and reading them back for `merge`. `None` is an undefined metric (written
-//! empty, skipped by aggregates). A NaN or infinity is a bug: it fails a
-//! debug assertion (tests, fuzzing) and never silently becomes "undefined".
+//! Each model declares the metrics it contributes, with their units and
+//! definitions, as a group in its own file (`metric_group!` in `crate::metric`)
+//! and computes them from its own state; [`RunMetrics`] lists the groups in
+//! column order (runs.csv takes the first [`RUNS_CSV_METRICS`], metrics.csv
+//! and summary.json all of them) and knows no model's metric. This file
+//! owns the protocol's own groups (arrival, agents) and `success`. `None`
+//! is an undefined metric (written empty, skipped by aggregates).
 
+use crate::actuation::limits::LimitsMetrics;
+use crate::metric::{MetricGroup, concat, metric_group};
 use crate::network::Counters;
+use crate::network::MessageMetrics;
+use crate::plant::PlantMetrics;
 use crate::protocol::Scenario;
 use crate::protocol::agent::Agent;
-use crate::topology::TopologyKind;
-use serde::{Deserialize, Serialize};
+use crate::protocol::separation::SeparationMetrics;
+use crate::topology::central_unit::CentralUnitMetrics;
+use crate::topology::delayed::DelayedMetrics;
+use crate::topology::graph::GraphMetrics;
+use crate::topology::peers::RelayMetrics;
 
 /// The runs.csv columns after point, run, seed, success.
 pub const RUNS_CSV_METRICS: usize = 11;
 
-/// A metric's value type: a count or an optional real.
-pub trait MetricValue: Copy {
-    /// Whether it is a real number (else a count).
-    const REAL: bool;
-    /// As written to outputs.
-    fn value(self) -> Option<f64>;
-    /// Read back from a CSV cell (empty: undefined).
-    fn parse(cell: &str) -> Option<Self>;
-}
-
-impl MetricValue for u64 {
-    const REAL: bool = false;
-    fn value(self) -> Option<f64> {
-        Some(self as f64)
-    }
-    fn parse(cell: &str) -> Option<u64> {
-        cell.parse().ok()
+metric_group! {
+    /// When and how accurately the fleet met, and what it spent.
+    pub struct ArrivalMetrics {
+        /// min_i arrival_time (s).
+        rendezvous_time: Option<f64> = "s",
+        /// max − min arrival time (s); undefined unless all arrived.
+        arrival_spread: Option<f64> = "s",
+        /// max_i ‖p_i(t*) − p_T(t*)‖ at t* = rendezvous_time (length units).
+        max_miss: Option<f64> = "L",
+        /// Σ_i ½∫‖u_applied‖² dt.
+        energy_total: Option<f64> = "input²·s",
+        /// max over agents, axes and time of |u_applied|.
+        peak_input: Option<f64> = "input",
     }
 }
 
-impl MetricValue for Option<u64> {
-    const REAL: bool = false;
-    fn value(self) -> Option<f64> {
-        self.map(|v| v as f64)
-    }
-    fn parse(cell: &str) -> Option<Option<u64>> {
-        if cell.is_empty() {
-            Some(None)
-        } else {
-            cell.parse().ok().map(Some)
-        }
-    }
-}
-
-impl MetricValue for Option<f64> {
-    const REAL: bool = true;
-    fn value(self) -> Option<f64> {
-        self
-    }
-    fn parse(cell: &str) -> Option<Option<f64>> {
-        if cell.is_empty() {
-            Some(None)
-        } else {
-            cell.parse().ok().filter(|x: &f64| x.is_finite()).map(Some)
-        }
+metric_group! {
+    /// The agents' t_f changes, the run's events, and the agents' errors at
+    /// their own arrivals.
+    pub struct AgentMetrics {
+        /// Changes of t_f, over agents.
+        tf_updates: u64 = "—",
+        /// Queue pops (trace samples excluded).
+        events: u64 = "—",
+        /// Proposals clamped to t + T_min.
+        clamped_updates: u64 = "—",
+        /// max_i ‖p_i − p_T‖ at agent i's arrival (length units).
+        max_terminal_error: Option<f64> = "L",
+        /// max_i ‖v_i − v_T‖ at arrival (plants with a velocity).
+        max_terminal_speed_error: Option<f64> = "L/s",
     }
 }
 
 macro_rules! run_metrics {
-    ($($(#[$m:meta])* $name:ident: $ty:ty),* $(,)?) => {
-        /// The results of one run.
-        #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+    ($($(#[$m:meta])* $field:ident: $group:ty),* $(,)?) => {
+        /// How many metrics a run has (every group's).
+        pub const COUNT: usize = 0 $(+ <$group as MetricGroup>::NAMES.len())*;
+
+        /// The results of one run: `success` and each model's group, in
+        /// column order.
+        #[derive(Clone, Copy, Debug, PartialEq)]
         pub struct RunMetrics {
             /// All arrived, spread and miss within tolerance.
             pub success: bool,
-            $($(#[$m])* pub $name: $ty,)*
+            $($(#[$m])* pub $field: $group,)*
         }
 
         impl RunMetrics {
             /// Metric names, in output order.
-            pub const NAMES: &'static [&'static str] = &[$(stringify!($name)),*];
-
+            pub const NAMES: &'static [&'static str] =
+                &concat::<&str, COUNT>(&[$(<$group as MetricGroup>::NAMES),*], "");
             /// Whether each metric is a real number (else a count), in
             /// [`RunMetrics::NAMES`] order.
-            pub const REAL: &'static [bool] = &[$(<$ty as MetricValue>::REAL),*];
+            pub const REAL: &'static [bool] =
+                &concat::<bool, COUNT>(&[$(<$group as MetricGroup>::REAL),*], false);
+            /// Each metric's unit, in [`RunMetrics::NAMES`] order.
+            pub const UNITS: &'static [&'static str] =
+                &concat::<&str, COUNT>(&[$(<$group as MetricGroup>::UNITS),*], "");
+            /// Each metric's definition, in [`RunMetrics::NAMES`] order.
+            pub const DEFINITIONS: &'static [&'static str] =
+                &concat::<&str, COUNT>(&[$(<$group as MetricGroup>::DEFINITIONS),*], "");
 
             /// Values in [`RunMetrics::NAMES`] order.
-            pub fn values(&self) -> [Option<f64>; Self::NAMES.len()] {
-                [$(MetricValue::value(self.$name)),*]
+            pub fn values(&self) -> [Option<f64>; COUNT] {
+                let mut out = [None; COUNT];
+                let mut at = 0;
+                $(
+                    let n = <$group as MetricGroup>::NAMES.len();
+                    self.$field.write(&mut out[at..at + n]);
+                    at += n;
+                )*
+                let _ = at;
+                out
             }
 
             /// From CSV cells in [`RunMetrics::NAMES`] order; `Err(name)`
@@ -95,91 +107,39 @@ macro_rules! run_metrics {
             ) -> Result<RunMetrics, &'static str> {
                 Ok(RunMetrics {
                     success,
-                    $($name: cells
-                        .next()
-                        .and_then(<$ty as MetricValue>::parse)
-                        .ok_or(stringify!($name))?,)*
+                    $($field: <$group as MetricGroup>::read(&mut cells)?,)*
                 })
+            }
+
+            /// Makes every non-finite real undefined, clearing `ok`.
+            fn finite(&mut self, ok: &mut bool) {
+                $(self.$field.finite(ok);)*
             }
         }
     };
 }
 
 run_metrics! {
-    /// min_i arrival_time (s).
-    rendezvous_time: Option<f64>,
-    /// max − min arrival time (s); undefined unless all arrived.
-    arrival_spread: Option<f64>,
-    /// max_i ‖p_i(t*) − p_T(t*)‖ at t* = rendezvous_time (length units).
-    max_miss: Option<f64>,
-    /// Σ_i ½∫‖u_applied‖² dt.
-    energy_total: Option<f64>,
-    /// max over agents, axes and time of |u_applied|.
-    peak_input: Option<f64>,
-    /// Messages sent (= delivered + late + lost).
-    messages_sent: u64,
-    /// Messages delivered in time.
-    messages_delivered: u64,
-    /// Messages later than h_max.
-    messages_late: u64,
-    /// Messages lost.
-    messages_lost: u64,
-    /// Changes of t_f, over agents.
-    tf_updates: u64,
-    /// Queue pops (trace samples excluded).
-    events: u64,
-    /// Proposals clamped to t + T_min.
-    clamped_updates: u64,
-    /// max_i ‖p_i − p_T‖ at agent i's arrival (length units).
-    max_terminal_error: Option<f64>,
-    /// max_i ‖v_i − v_T‖ at arrival (plants with a velocity).
-    max_terminal_speed_error: Option<f64>,
-    /// Downlinks ignored as older than an applied decision (central unit).
-    downlinks_stale: Option<u64>,
-    /// Downlinks lost (central unit with `downlink_loss`).
-    downlinks_lost: Option<u64>,
-    /// Late messages that entered a table (`protocol.delayed.late: accept`,
-    /// protocol.md "Protocol variants"; also counted in messages_late).
-    messages_late_applied: Option<u64>,
-    /// Plans whose Gramian did not factorise (LTI plants, protocol.md "Agents"); a run
-    /// with one fails.
-    numerical_failures: Option<u64>,
-    /// Smallest distance between any two agents from t0 to the last
-    /// arrival or t_max (protocol.md "Agents"; defined with offsets or
-    /// `success.min_separation`).
-    min_separation: Option<f64>,
-    /// Proposals raised to the agent's own earliest feasible arrival
-    /// (protocol.md "Actuator limits"; defined with actuator limits).
-    infeasible_updates: Option<u64>,
-    /// Σ over agents of the time during which some input component was
-    /// clipped (s; protocol.md "Actuator limits", defined with actuator limits).
-    saturated_time: Option<f64>,
-    /// Connected components of the communication graph at t0, edges taken
-    /// both ways (graph topology, protocol.md "Topologies").
-    graph_components: Option<u64>,
-    /// Forwards of relayed entries (protocol.md "Topologies"; counted in messages_sent too;
-    /// defined with relaying).
-    messages_relayed: Option<u64>,
-    /// The largest hop count of an accepted entry (defined when `relay` is
-    /// configured; 0 when no entry was accepted, 1 with hops 0).
-    max_hops: Option<u64>,
-}
-
-/// A value that must be finite: a NaN or infinity fails loudly in debug
-/// builds and is never written.
-#[inline]
-fn checked(name: &str, v: Option<f64>, ok: &mut bool) -> Option<f64> {
-    if let Some(x) = v {
-        debug_assert!(
-            x.is_finite(),
-            "metric {name} is {x}: a NaN or infinity in a run is a bug"
-        );
-        if !x.is_finite() {
-            *ok = false;
-            return None;
-        }
-    }
-    v
+    /// The protocol's: arrival, miss and effort.
+    arrival: ArrivalMetrics,
+    /// The network's message counts.
+    messages: MessageMetrics,
+    /// The protocol's: t_f changes, events, terminal errors.
+    agents: AgentMetrics,
+    /// The central unit's downlinks.
+    central_unit: CentralUnitMetrics,
+    /// The protocol variants for delayed messages.
+    delayed: DelayedMetrics,
+    /// The plants' numerical failures.
+    plant: PlantMetrics,
+    /// Separation between agents.
+    separation: SeparationMetrics,
+    /// Actuator limits.
+    limits: LimitsMetrics,
+    /// The communication graph.
+    graph: GraphMetrics,
+    /// Relaying.
+    relay: RelayMetrics,
 }
 
 impl RunMetrics {
@@ -191,7 +151,8 @@ impl RunMetrics {
             .and_then(|i| self.values()[i])
     }
 
-    /// Collects the metrics from the agents at the end of a run.
+    /// Collects the metrics at the end of a run: the protocol's own groups
+    /// from the agents, each model's from its own state.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn collect(
         sc: &Scenario,
@@ -200,18 +161,14 @@ impl RunMetrics {
         first_arrival: Option<f64>,
         c: &Counters,
         events: u64,
-        min_separation: Option<f64>,
-        graph_components: Option<u64>,
+        separation: SeparationMetrics,
+        graph: GraphMetrics,
     ) -> RunMetrics {
         let all_arrived = agents.iter().all(|a| a.arrived);
         let arrivals = agents.iter().filter(|a| a.arrived).map(|a| a.arrival_time);
         let (lo, hi) = arrivals.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), t| {
             (l.min(t), h.max(t))
         });
-        let spread = all_arrived.then_some(hi - lo);
-        let max_miss = first_arrival.map(|_| miss.iter().copied().fold(0.0, f64::max));
-        let energy: f64 = agents.iter().map(|a| a.spend.energy).sum();
-        let peak = agents.iter().map(|a| a.spend.peak).fold(0.0, f64::max);
         let arrived_max = |f: fn(&Agent) -> f64| {
             agents
                 .iter()
@@ -219,63 +176,48 @@ impl RunMetrics {
                 .map(f)
                 .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))))
         };
-        let terminal = arrived_max(|a| a.terminal_error);
-        let speed = if sc.has_velocity() {
-            arrived_max(|a| a.terminal_speed_error)
-        } else {
-            None
-        };
-        // Defined whenever `relay` is configured, hops 0 included (then
-        // nothing is relayed and every accepted entry travelled one hop).
-        let relaying = sc.network.relay.is_some();
-        let mut finite = true;
         let mut m = RunMetrics {
             success: false,
-            rendezvous_time: checked("rendezvous_time", first_arrival, &mut finite),
-            arrival_spread: checked("arrival_spread", spread, &mut finite),
-            max_miss: checked("max_miss", max_miss, &mut finite),
-            energy_total: checked("energy_total", Some(energy), &mut finite),
-            peak_input: checked("peak_input", Some(peak), &mut finite),
-            messages_sent: c.sent,
-            messages_delivered: c.delivered,
-            messages_late: c.late,
-            messages_lost: c.lost,
-            tf_updates: agents.iter().map(|a| a.tf_updates).sum(),
-            events,
-            clamped_updates: agents.iter().map(|a| a.clamped).sum(),
-            max_terminal_error: checked("max_terminal_error", terminal, &mut finite),
-            max_terminal_speed_error: checked("max_terminal_speed_error", speed, &mut finite),
-            downlinks_stale: (sc.network.topology == TopologyKind::CentralUnit)
-                .then_some(c.downlinks_stale),
-            downlinks_lost: sc
-                .network
-                .downlink_loss
-                .is_some()
-                .then_some(c.downlinks_lost),
-            messages_late_applied: sc.delayed.late_accept.then_some(c.late_applied),
-            numerical_failures: sc
-                .has_lti()
-                .then(|| agents.iter().map(|a| a.failures).sum()),
-            min_separation: checked("min_separation", min_separation, &mut finite),
-            infeasible_updates: sc.limits.map(|_| agents.iter().map(|a| a.infeasible).sum()),
-            saturated_time: checked(
-                "saturated_time",
-                sc.limits
-                    .map(|_| agents.iter().map(|a| a.spend.saturated).sum()),
-                &mut finite,
+            arrival: ArrivalMetrics {
+                rendezvous_time: first_arrival,
+                arrival_spread: all_arrived.then_some(hi - lo),
+                max_miss: first_arrival.map(|_| miss.iter().copied().fold(0.0, f64::max)),
+                energy_total: Some(agents.iter().map(|a| a.spend.energy).sum()),
+                peak_input: Some(agents.iter().map(|a| a.spend.peak).fold(0.0, f64::max)),
+            },
+            messages: c.messages(),
+            agents: AgentMetrics {
+                tf_updates: agents.iter().map(|a| a.tf_updates).sum(),
+                events,
+                clamped_updates: agents.iter().map(|a| a.clamped).sum(),
+                max_terminal_error: arrived_max(|a| a.terminal_error),
+                max_terminal_speed_error: if sc.has_velocity() {
+                    arrived_max(|a| a.terminal_speed_error)
+                } else {
+                    None
+                },
+            },
+            central_unit: CentralUnitMetrics::of(&sc.network, c),
+            delayed: DelayedMetrics::of(&sc.delayed, c),
+            plant: PlantMetrics::of(&sc.plants, agents.iter().map(|a| a.failures)),
+            separation,
+            limits: LimitsMetrics::of(
+                sc.limits.as_ref(),
+                agents.iter().map(|a| (a.infeasible, a.spend.saturated)),
             ),
-            graph_components,
-            messages_relayed: relaying.then_some(c.relayed),
-            max_hops: relaying.then_some(c.max_hops),
+            graph,
+            relay: RelayMetrics::of(&sc.network, c),
         };
+        let mut finite = true;
+        m.finite(&mut finite);
         m.success = finite
-            && m.numerical_failures.is_none_or(|f| f == 0)
+            && m.plant.numerical_failures.is_none_or(|f| f == 0)
             && sc
                 .min_separation
-                .is_none_or(|s| m.min_separation.is_some_and(|v| v >= s))
+                .is_none_or(|s| m.separation.min_separation.is_some_and(|v| v >= s))
             && all_arrived
-            && m.arrival_spread.is_some_and(|s| s <= sc.max_spread)
-            && m.max_miss.is_some_and(|x| x <= sc.max_miss);
+            && m.arrival.arrival_spread.is_some_and(|s| s <= sc.max_spread)
+            && m.arrival.max_miss.is_some_and(|x| x <= sc.max_miss);
         m
     }
 }
@@ -284,35 +226,59 @@ impl RunMetrics {
 mod tests {
     use super::*;
 
+    fn sample() -> RunMetrics {
+        RunMetrics {
+            success: true,
+            arrival: ArrivalMetrics {
+                rendezvous_time: Some(16.0275),
+                arrival_spread: Some(0.0),
+                max_miss: None,
+                energy_total: Some(1.2),
+                peak_input: Some(3.0),
+            },
+            messages: MessageMetrics {
+                messages_sent: 9,
+                messages_delivered: 7,
+                messages_late: 1,
+                messages_lost: 1,
+            },
+            agents: AgentMetrics {
+                tf_updates: 4,
+                events: 58,
+                clamped_updates: 0,
+                max_terminal_error: Some(1e-16),
+                max_terminal_speed_error: None,
+            },
+            central_unit: CentralUnitMetrics {
+                downlinks_stale: Some(2),
+                downlinks_lost: None,
+            },
+            delayed: DelayedMetrics {
+                messages_late_applied: Some(3),
+            },
+            plant: PlantMetrics {
+                numerical_failures: None,
+            },
+            separation: SeparationMetrics {
+                min_separation: Some(0.5),
+            },
+            limits: LimitsMetrics {
+                infeasible_updates: Some(2),
+                saturated_time: None,
+            },
+            graph: GraphMetrics {
+                graph_components: Some(4),
+            },
+            relay: RelayMetrics {
+                messages_relayed: None,
+                max_hops: Some(3),
+            },
+        }
+    }
+
     #[test]
     fn columns_round_trip_through_csv_cells() {
-        let m = RunMetrics {
-            success: true,
-            rendezvous_time: Some(16.0275),
-            arrival_spread: Some(0.0),
-            max_miss: None,
-            energy_total: Some(1.2),
-            peak_input: Some(3.0),
-            messages_sent: 9,
-            messages_delivered: 7,
-            messages_late: 1,
-            messages_lost: 1,
-            tf_updates: 4,
-            events: 58,
-            clamped_updates: 0,
-            max_terminal_error: Some(1e-16),
-            max_terminal_speed_error: None,
-            downlinks_stale: Some(2),
-            downlinks_lost: None,
-            messages_late_applied: Some(3),
-            numerical_failures: None,
-            min_separation: Some(0.5),
-            infeasible_updates: Some(2),
-            saturated_time: None,
-            graph_components: Some(4),
-            messages_relayed: None,
-            max_hops: Some(3),
-        };
+        let m = sample();
         let cells: Vec<String> = m
             .values()
             .iter()
@@ -322,15 +288,54 @@ mod tests {
         assert_eq!(back, m);
         assert_eq!(RunMetrics::NAMES.len(), m.values().len());
         assert_eq!(RunMetrics::NAMES[RUNS_CSV_METRICS - 1], "events");
+        assert_eq!(m.get("max_hops"), Some(3.0));
+        assert_eq!(m.get("graph_components"), Some(4.0));
         let bad = RunMetrics::from_cells(true, cells.iter().map(|_| "x"));
         assert_eq!(bad, Err("rendezvous_time"));
+    }
+
+    #[test]
+    fn the_columns_are_the_groups_in_order_with_a_unit_and_a_definition_each() {
+        // The column order users' files have had since rev. 4 of the
+        // outputs (docs/reference/metrics.md lists the same names).
+        let expect = "rendezvous_time arrival_spread max_miss energy_total peak_input \
+            messages_sent messages_delivered messages_late messages_lost tf_updates events \
+            clamped_updates max_terminal_error max_terminal_speed_error downlinks_stale \
+            downlinks_lost messages_late_applied numerical_failures min_separation \
+            infeasible_updates saturated_time graph_components messages_relayed max_hops";
+        assert_eq!(
+            RunMetrics::NAMES.join(" "),
+            expect.split_whitespace().collect::<Vec<_>>().join(" ")
+        );
+        assert_eq!(RunMetrics::UNITS.len(), COUNT);
+        assert_eq!(RunMetrics::REAL.len(), COUNT);
+        assert!(
+            RunMetrics::DEFINITIONS
+                .iter()
+                .all(|d| !d.is_empty() && !d.starts_with(' '))
+        );
+        assert_eq!(RunMetrics::UNITS[1], "s");
+        assert!(RunMetrics::REAL[1] && !RunMetrics::REAL[5]);
     }
 
     #[test]
     #[cfg(debug_assertions)]
     #[should_panic(expected = "a NaN or infinity in a run is a bug")]
     fn a_nan_metric_fails_loudly() {
+        let mut m = sample();
+        m.arrival.energy_total = Some(f64::NAN);
         let mut ok = true;
-        checked("energy_total", Some(f64::NAN), &mut ok);
+        m.finite(&mut ok);
+    }
+
+    #[test]
+    #[cfg(not(debug_assertions))]
+    fn a_nan_metric_becomes_undefined_and_fails_the_run() {
+        let mut m = sample();
+        m.arrival.energy_total = Some(f64::NAN);
+        let mut ok = true;
+        m.finite(&mut ok);
+        assert!(!ok);
+        assert_eq!(m.arrival.energy_total, None);
     }
 }

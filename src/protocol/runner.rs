@@ -19,6 +19,7 @@ use crate::protocol::observe::trace::{Recorder, Trace};
 use crate::rng::{Purpose, Stream, stream};
 use crate::time::Time;
 use crate::topology::AnyTopology;
+use crate::topology::graph::GraphMetrics;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Which run: the experiment seed and the run index (protocol.md "Randomness").
@@ -394,8 +395,10 @@ impl<'a> Runner<'a> {
             self.first_arrival,
             &self.net.counters,
             events,
-            self.sep.value(),
-            self.topology.components(),
+            self.sep.metrics(),
+            GraphMetrics {
+                graph_components: self.topology.components(),
+            },
         )
     }
 }

@@ -12,6 +12,7 @@
 
 use super::Scenario;
 use super::agent::Agent;
+use crate::metric::metric_group;
 use crate::plant::{AnySignal, AnyState, MAX_AXES, Plant};
 use crate::poly::Poly;
 use crate::poly::roots::complex_roots_reference;
@@ -224,5 +225,22 @@ impl Separation {
     /// The run's min_separation (None when off; a single agent has none).
     pub(crate) fn value(&self) -> Option<f64> {
         (self.on && self.min_d2.is_finite()).then(|| self.min_d2.sqrt())
+    }
+
+    /// The run's separation metrics.
+    pub(crate) fn metrics(&self) -> SeparationMetrics {
+        SeparationMetrics {
+            min_separation: self.value(),
+        }
+    }
+}
+
+metric_group! {
+    /// Separation between agents.
+    pub struct SeparationMetrics {
+        /// Smallest distance between any two agents from t0 to the last
+        /// arrival or t_max (protocol.md "Agents"; defined with offsets or
+        /// `success.min_separation`).
+        min_separation: Option<f64> = "L",
     }
 }

@@ -22,6 +22,9 @@ use crate::topology::delayed::{EtaRates, Inbox, Receipt, fallback_reset};
 use crate::time::tf_tolerance;
 use crate::time::Time;
 use serde::{Deserialize, Serialize};
+use crate::metric::metric_group;
+use crate::network::Counters;
+use super::TopologyKind;
 
 /// The unit's node id.
 pub const UNIT: NodeId = NodeId::of_infra(0);
@@ -296,5 +299,27 @@ impl Topology for CentralUnit {
         // is unused.)
         self.inbox.commit(&policy, f64::NAN, |s| !fleet.en_route(s));
         self.decide(t, fleet, net);
+    }
+}
+
+metric_group! {
+    /// The central unit's downlinks.
+    pub struct CentralUnitMetrics {
+        /// Downlinks ignored as older than an applied decision (central unit).
+        downlinks_stale: Option<u64> = "—",
+        /// Downlinks lost (central unit with `downlink_loss`).
+        downlinks_lost: Option<u64> = "—",
+    }
+}
+
+impl CentralUnitMetrics {
+    /// Defined for the central-unit topology (lost downlinks: with a
+    /// downlink loss model).
+    pub fn of(net: &NetworkModel, c: &Counters) -> Self {
+        CentralUnitMetrics {
+            downlinks_stale: (net.topology == TopologyKind::CentralUnit)
+                .then_some(c.downlinks_stale),
+            downlinks_lost: net.downlink_loss.is_some().then_some(c.downlinks_lost),
+        }
     }
 }

@@ -13,6 +13,7 @@
 
 use crate::input::Check;
 use crate::input::InputError;
+use crate::metric::metric_group;
 use crate::network::fusion::{Fallback, Fusion, Table};
 use crate::network::{Counters, Msg};
 use serde::{Deserialize, Serialize};
@@ -575,6 +576,24 @@ pub fn fallback_reset(
     tf: f64,
 ) -> Option<(Option<usize>, f64)> {
     (fallback == Fallback::PreviousFinalTime).then_some((own, tf))
+}
+
+metric_group! {
+    /// What the protocol variants for delayed messages add.
+    pub struct DelayedMetrics {
+        /// Late messages that entered a table (`protocol.delayed.late: accept`,
+        /// protocol.md "Protocol variants"; also counted in messages_late).
+        messages_late_applied: Option<u64> = "—",
+    }
+}
+
+impl DelayedMetrics {
+    /// Defined when late messages are accepted.
+    pub fn of(d: &Delayed, c: &Counters) -> Self {
+        DelayedMetrics {
+            messages_late_applied: d.late_accept.then_some(c.late_applied),
+        }
+    }
 }
 
 #[cfg(test)]

@@ -33,6 +33,7 @@ use crate::rng::{Purpose, Stream, stream};
 use crate::time::Time;
 use rand::RngExt;
 use serde::{Deserialize, Serialize};
+use crate::metric::metric_group;
 
 /// Which graph (the `graph` field of a network model).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
@@ -632,6 +633,15 @@ impl Topology for Graph {
         }
         let held = held_of(&self.relay, &self.held, &self.held_off, r);
         self.peers.timer(r, t, fleet, |s| held[s]);
+    }
+}
+
+metric_group! {
+    /// The communication graph.
+    pub struct GraphMetrics {
+        /// Connected components of the communication graph at t0, edges taken
+        /// both ways (graph topology, protocol.md "Topologies").
+        graph_components: Option<u64> = "—",
     }
 }
 

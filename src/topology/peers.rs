@@ -4,8 +4,11 @@
 //! A topology supplies only who holds which entry and whom each agent
 //! sends to.
 
+use super::NetworkModel;
 use super::neighbours::dist2;
 use super::{Fleet, Setup};
+use crate::metric::metric_group;
+use crate::network::Counters;
 use crate::network::link::LinkModel;
 use crate::network::{Msg, Net, Out};
 use crate::plant::MAX_AXES;
@@ -390,5 +393,29 @@ pub(crate) mod tests {
         // Once a round: a second timer changes nothing.
         peers.timer(2, Time(4.6), &mut fleet, |s| s);
         assert_eq!(fleet.proposed.len(), 1);
+    }
+}
+
+metric_group! {
+    /// Relaying (`network.relay`).
+    pub struct RelayMetrics {
+        /// Forwards of relayed entries (protocol.md "Topologies"; counted in messages_sent too;
+        /// defined with relaying).
+        messages_relayed: Option<u64> = "—",
+        /// The largest hop count of an accepted entry (defined when `relay` is
+        /// configured; 0 when no entry was accepted, 1 with hops 0).
+        max_hops: Option<u64> = "—",
+    }
+}
+
+impl RelayMetrics {
+    /// Defined whenever `relay` is configured, hops 0 included (then
+    /// nothing is relayed and every accepted entry travelled one hop).
+    pub fn of(net: &NetworkModel, c: &Counters) -> Self {
+        let relaying = net.relay.is_some();
+        RelayMetrics {
+            messages_relayed: relaying.then_some(c.relayed),
+            max_hops: relaying.then_some(c.max_hops),
+        }
     }
 }

@@ -29,12 +29,12 @@ fn a_tight_limit_is_met_by_the_whole_fleet() {
     );
     for m in run(&pts[0], 3) {
         assert!(m.success, "{m:?}");
-        assert!(m.peak_input.unwrap() <= 0.1);
-        assert!(m.saturated_time.unwrap() > 0.5, "{m:?}");
-        assert_eq!(m.infeasible_updates, Some(0));
-        assert!(m.arrival_spread.unwrap() < 1e-9, "{m:?}");
-        assert!(m.max_miss.unwrap() < 1e-6, "{m:?}");
-        assert!(m.rendezvous_time.unwrap() > 20.0, "{m:?}");
+        assert!(m.arrival.peak_input.unwrap() <= 0.1);
+        assert!(m.limits.saturated_time.unwrap() > 0.5, "{m:?}");
+        assert_eq!(m.limits.infeasible_updates, Some(0));
+        assert!(m.arrival.arrival_spread.unwrap() < 1e-9, "{m:?}");
+        assert!(m.arrival.max_miss.unwrap() < 1e-6, "{m:?}");
+        assert!(m.arrival.rendezvous_time.unwrap() > 20.0, "{m:?}");
     }
 }
 
@@ -55,8 +55,11 @@ fn an_infeasible_tf0_is_raised_for_the_whole_fleet() {
     let f = run(&fleet[0], 1)[0];
     let s = run(&solo[0], 1)[0];
     assert!(f.success && s.success);
-    assert_eq!(f.rendezvous_time, s.rendezvous_time, "{f:?} vs {s:?}");
-    assert!(f.arrival_spread.unwrap() < 1e-9);
+    assert_eq!(
+        f.arrival.rendezvous_time, s.arrival.rendezvous_time,
+        "{f:?} vs {s:?}"
+    );
+    assert!(f.arrival.arrival_spread.unwrap() < 1e-9);
 }
 
 /// Every point of the shipped sweep, disturbed: the applied input never
@@ -73,18 +76,21 @@ fn peak_input_stays_within_u_max_across_the_sweep() {
         let u_max = p.scenario.limits.unwrap().u_max;
         let ms = run(p, 30);
         for m in &ms {
-            assert!(m.peak_input.unwrap() <= u_max, "u_max {u_max}: {m:?}");
+            assert!(
+                m.arrival.peak_input.unwrap() <= u_max,
+                "u_max {u_max}: {m:?}"
+            );
             assert_eq!(m.success, u_max >= 0.003, "u_max {u_max}: {m:?}");
             if u_max <= 0.1 {
-                assert!(m.saturated_time.unwrap() > 0.0, "u_max {u_max}");
-                assert!(m.rendezvous_time.unwrap() > 20.0, "u_max {u_max}");
+                assert!(m.limits.saturated_time.unwrap() > 0.0, "u_max {u_max}");
+                assert!(m.arrival.rendezvous_time.unwrap() > 20.0, "u_max {u_max}");
             }
             if u_max <= 0.005 {
-                assert_eq!(m.rendezvous_time, Some(p.scenario.t_max));
-                assert_eq!(m.arrival_spread, Some(0.0));
+                assert_eq!(m.arrival.rendezvous_time, Some(p.scenario.t_max));
+                assert_eq!(m.arrival.arrival_spread, Some(0.0));
             }
             if u_max >= 100.0 {
-                assert_eq!(m.saturated_time, Some(0.0));
+                assert_eq!(m.limits.saturated_time, Some(0.0));
             }
         }
     }
@@ -115,9 +121,9 @@ fn a_loose_limit_reproduces_the_unlimited_runs() {
                     .collect()
             };
             assert_eq!(common(x), common(y), "{file}: {x:?} vs {y:?}");
-            assert_eq!(x.saturated_time, Some(0.0));
-            assert_eq!(x.infeasible_updates, Some(0));
-            assert_eq!(y.saturated_time, None);
+            assert_eq!(x.limits.saturated_time, Some(0.0));
+            assert_eq!(x.limits.infeasible_updates, Some(0));
+            assert_eq!(y.limits.saturated_time, None);
         }
     }
 }
@@ -133,8 +139,8 @@ fn a_formation_under_limits_keeps_its_separation_metric() {
     );
     for run_i in 0..4 {
         let (m, rec, _) = crate::common::traced(&pts[0], run_i);
-        assert!(m.peak_input.unwrap() <= 2.0);
-        let sep = m.min_separation.unwrap();
+        assert!(m.arrival.peak_input.unwrap() <= 2.0);
+        let sep = m.separation.min_separation.unwrap();
         assert!(sep > 0.0 && sep.is_finite());
         // The trace's samples (every agent, every trace step) are points of
         // the same paths, so none is closer than min_separation.
@@ -162,7 +168,7 @@ fn a_formation_under_limits_keeps_its_separation_metric() {
     }
     let any_saturated = run(&pts[0], 20)
         .iter()
-        .any(|m| m.saturated_time.unwrap() > 0.0);
+        .any(|m| m.limits.saturated_time.unwrap() > 0.0);
     assert!(any_saturated);
 }
 
@@ -302,9 +308,12 @@ fn lost_earliest_arrivals_are_raised_by_their_agent() {
         ],
     );
     let ms = run(&pts[0], 60);
-    let raised: u64 = ms.iter().map(|m| m.infeasible_updates.unwrap()).sum();
+    let raised: u64 = ms
+        .iter()
+        .map(|m| m.limits.infeasible_updates.unwrap())
+        .sum();
     assert!(raised > 0);
-    assert!(ms.iter().all(|m| m.peak_input.unwrap() <= 0.1));
+    assert!(ms.iter().all(|m| m.arrival.peak_input.unwrap() <= 0.1));
     assert!(ms.iter().filter(|m| m.success).count() >= 50);
 }
 
@@ -455,15 +464,15 @@ fn an_lti_fleet_meets_within_its_limit() {
     let f = run(&free[0], 1)[0];
     let m = run(&limited[0], 1)[0];
     assert!(f.success && m.success, "{f:?} {m:?}");
-    assert!(f.peak_input.unwrap() > 0.3);
-    assert!(m.peak_input.unwrap() <= 0.3);
-    assert!(m.saturated_time.unwrap() > 0.0);
+    assert!(f.arrival.peak_input.unwrap() > 0.3);
+    assert!(m.arrival.peak_input.unwrap() <= 0.3);
+    assert!(m.limits.saturated_time.unwrap() > 0.0);
     assert!(
-        m.rendezvous_time.unwrap() > f.rendezvous_time.unwrap() + 1.0,
+        m.arrival.rendezvous_time.unwrap() > f.arrival.rendezvous_time.unwrap() + 1.0,
         "{m:?}"
     );
     assert!(
-        m.arrival_spread.unwrap() < 1e-9 && m.max_miss.unwrap() < 1e-6,
+        m.arrival.arrival_spread.unwrap() < 1e-9 && m.arrival.max_miss.unwrap() < 1e-6,
         "{m:?}"
     );
 }

@@ -155,7 +155,7 @@ pub fn lcg(state: &mut u64) -> f64 {
 /// was connected.
 pub fn connected(mut m: Vec<RunMetrics>) -> Vec<RunMetrics> {
     for m in &mut m {
-        assert_eq!(m.graph_components.take(), Some(1), "{m:?}");
+        assert_eq!(m.graph.graph_components.take(), Some(1), "{m:?}");
     }
     m
 }

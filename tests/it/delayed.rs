@@ -31,7 +31,7 @@ fn every_default_is_the_thesis_protocol() {
         let b: Vec<RunMetrics> = run(&point0(SWEEP332, &with), 200);
         assert_eq!(a, b, "{network:?}");
         assert!(
-            a.iter().any(|m| m.messages_late > 0),
+            a.iter().any(|m| m.messages.messages_late > 0),
             "the setting has late messages"
         );
     }
@@ -53,10 +53,17 @@ fn late_accept_with_a_common_commit_survives_delays_past_the_timeout() {
     let rate = |v: &[RunMetrics]| v.iter().filter(|m| m.success).count() as f64 / v.len() as f64;
     assert!(rate(&thesis) < 0.15, "thesis {}", rate(&thesis));
     assert!(rate(&best) > 0.97, "variant {}", rate(&best));
-    let late: u64 = best.iter().map(|m| m.messages_late).sum();
-    let applied: u64 = best.iter().filter_map(|m| m.messages_late_applied).sum();
+    let late: u64 = best.iter().map(|m| m.messages.messages_late).sum();
+    let applied: u64 = best
+        .iter()
+        .filter_map(|m| m.delayed.messages_late_applied)
+        .sum();
     assert!(applied > 0 && applied <= late, "{applied} of {late}");
-    assert!(thesis.iter().all(|m| m.messages_late_applied.is_none()));
+    assert!(
+        thesis
+            .iter()
+            .all(|m| m.delayed.messages_late_applied.is_none())
+    );
 }
 
 /// With zero network delay a commit delay d gives the same first fused
@@ -114,8 +121,8 @@ fn a_commit_inside_the_freeze_horizon_skips_the_round() {
     };
     let skipped = with("3.9");
     let applied = with("1");
-    assert!(skipped.iter().all(|m| m.tf_updates == 0));
-    assert!(applied.iter().any(|m| m.tf_updates > 0));
+    assert!(skipped.iter().all(|m| m.agents.tf_updates == 0));
+    assert!(applied.iter().any(|m| m.agents.tf_updates > 0));
 }
 
 /// An adaptive timeout learns a constant delay: with delay 0.7 > h_max =
@@ -132,11 +139,11 @@ fn an_adaptive_timeout_converges_to_a_constant_delay() {
     let point = point0(SWEEP332, &p);
     for m in run(&point, 20) {
         // Round 1: 3 agents × 2 receivers, all later than h_max.
-        assert_eq!(m.messages_late, 6, "{m:?}");
-        assert!(m.messages_delivered >= 6);
+        assert_eq!(m.messages.messages_late, 6, "{m:?}");
+        assert!(m.messages.messages_delivered >= 6);
     }
     let fixed = run(&point0(SWEEP332, &p[..1]), 5);
-    assert!(fixed.iter().all(|m| m.messages_delivered == 0));
+    assert!(fixed.iter().all(|m| m.messages.messages_delivered == 0));
 }
 
 /// The delay an adaptive timeout learns is the drawn one, not arrival −
@@ -158,8 +165,8 @@ fn an_adaptive_timeout_learns_the_drawn_delay_exactly() {
         ),
     ];
     for m in run(&point0(SWEEP332, &p), 20) {
-        assert_eq!(m.messages_late, 6, "{m:?}");
-        assert!(m.messages_delivered >= 6, "{m:?}");
+        assert_eq!(m.messages.messages_late, 6, "{m:?}");
+        assert!(m.messages.messages_delivered >= 6, "{m:?}");
     }
 }
 
@@ -174,8 +181,8 @@ fn an_adaptive_timeout_never_exceeds_its_cap() {
         ),
     ];
     for m in run(&point0(SWEEP332, &p), 5) {
-        assert_eq!(m.messages_delivered, 0, "{m:?}");
-        assert_eq!(m.messages_late, m.messages_sent);
+        assert_eq!(m.messages.messages_delivered, 0, "{m:?}");
+        assert_eq!(m.messages.messages_late, m.messages.messages_sent);
     }
 }
 

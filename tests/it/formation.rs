@@ -77,10 +77,14 @@ fn a_formation_meets_its_offset_goals_exactly_without_disturbance() {
     );
     for m in run(&pts[0], 3) {
         assert!(m.success);
-        assert!(m.max_miss.unwrap() < 1e-9, "miss {:?}", m.max_miss);
-        assert!(m.max_terminal_error.unwrap() < 1e-9);
-        assert_eq!(m.tf_updates, 0);
-        let s = m.min_separation.unwrap();
+        assert!(
+            m.arrival.max_miss.unwrap() < 1e-9,
+            "miss {:?}",
+            m.arrival.max_miss
+        );
+        assert!(m.agents.max_terminal_error.unwrap() < 1e-9);
+        assert_eq!(m.agents.tf_updates, 0);
+        let s = m.separation.min_separation.unwrap();
         // The hexagon's side is its radius 2: the agents end 2 apart.
         assert!(s > 0.5 && s <= 2.0 + 1e-9, "min_separation {s}");
     }
@@ -97,13 +101,17 @@ fn a_formation_meets_its_offset_goals_exactly_without_disturbance() {
 #[test]
 fn min_separation_is_defined_only_when_asked_and_fails_runs_below_it() {
     let pts = points("experiments/thesis-3.2.2.json", &[]);
-    assert!(run(&pts[0], 2).iter().all(|m| m.min_separation.is_none()));
+    assert!(
+        run(&pts[0], 2)
+            .iter()
+            .all(|m| m.separation.min_separation.is_none())
+    );
     let pts = points(
         "experiments/thesis-3.2.2.json",
         &[("success", r#"{"min_separation": 0.5}"#)],
     );
     for m in run(&pts[0], 5) {
-        let s = m.min_separation.unwrap();
+        let s = m.separation.min_separation.unwrap();
         assert!(s < 1e-3, "a rendezvous at one point: {s}");
         assert!(!m.success);
     }
@@ -113,6 +121,6 @@ fn min_separation_is_defined_only_when_asked_and_fails_runs_below_it() {
     doc["agents"][1]["offset"] = json!([-1.0]);
     let pts = inline_points(doc);
     let m = &run(&pts[0], 1)[0];
-    let s = m.min_separation.unwrap();
+    let s = m.separation.min_separation.unwrap();
     assert!(s >= 0.0 && s.is_finite());
 }

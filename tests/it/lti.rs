@@ -362,12 +362,12 @@ fn chain_as_lti_reproduces_the_chain_fast_path() {
                 }
             }
             // The sampled peak is below the exact one and close to it.
-            let (pu, pv) = (x.peak_input.unwrap(), y.peak_input.unwrap());
+            let (pu, pv) = (x.arrival.peak_input.unwrap(), y.arrival.peak_input.unwrap());
             assert!(
                 pv <= pu * (1.0 + 1e-9) && pv >= 0.9 * pu,
                 "{name}: peak {pu} vs {pv}"
             );
-            assert_eq!(y.numerical_failures, Some(0));
+            assert_eq!(y.plant.numerical_failures, Some(0));
         }
         compared += 1;
     }
@@ -393,10 +393,14 @@ fn undisturbed_lti_fleets_report_no_tf_updates() {
             ],
         );
         for m in run(&pts[0], 3) {
-            assert_eq!(m.tf_updates, 0, "{file}");
+            assert_eq!(m.agents.tf_updates, 0, "{file}");
             assert!(m.success, "{file}");
-            assert!(m.max_miss.unwrap() < 1e-9, "{file}: miss {:?}", m.max_miss);
-            assert_eq!(m.arrival_spread, Some(0.0), "{file}");
+            assert!(
+                m.arrival.max_miss.unwrap() < 1e-9,
+                "{file}: miss {:?}",
+                m.arrival.max_miss
+            );
+            assert_eq!(m.arrival.arrival_spread, Some(0.0), "{file}");
         }
     }
 }
@@ -415,7 +419,10 @@ fn shipped_lti_experiments_meet() {
         let ms = run(&pts[0], 100);
         let ok = ms.iter().filter(|m| m.success).count() as f64 / ms.len() as f64;
         assert!(ok >= min_success, "{file}: success {ok}");
-        assert!(ms.iter().all(|m| m.numerical_failures == Some(0)), "{file}");
+        assert!(
+            ms.iter().all(|m| m.plant.numerical_failures == Some(0)),
+            "{file}"
+        );
     }
 }
 
@@ -441,8 +448,8 @@ fn heterogeneous_fleets_give_each_agent_its_plant() {
     assert_eq!(sc.plant_of, vec![0, 1, 2, 2]);
     assert!(sc.order.is_none());
     for m in run(&pts[0], 20) {
-        assert_eq!(m.numerical_failures, Some(0));
-        assert!(m.rendezvous_time.is_some());
+        assert_eq!(m.plant.numerical_failures, Some(0));
+        assert!(m.arrival.rendezvous_time.is_some());
     }
 }
 
@@ -537,9 +544,9 @@ fn an_unstable_plant_with_held_input_never_panics_or_writes_nan() {
     let ms = run(&pts[0], 30);
     assert!(
         ms.iter()
-            .all(|m| m.rendezvous_time.is_some() && m.numerical_failures == Some(0))
+            .all(|m| m.arrival.rendezvous_time.is_some() && m.plant.numerical_failures == Some(0))
     );
-    assert!(ms.iter().any(|m| m.tf_updates > 0));
+    assert!(ms.iter().any(|m| m.agents.tf_updates > 0));
     doc["protocol"]["t_max"] = json!(200.0);
     let err = crate::common::inline_error(doc);
     assert_eq!(err.path, "dynamics", "{err:?}");

@@ -6,6 +6,7 @@ mod cluster;
 mod common;
 mod core;
 mod delayed;
+mod docs;
 mod extending;
 mod formation;
 mod golden;

@@ -297,7 +297,10 @@ fn a_complete_graph_reproduces_all_to_all_exactly() {
         let g = points("experiments/thesis-3.1.2-all-to-all.json", &with_graph);
         let (ra, rg) = (run(&a2a[0], 60), crate::common::connected(run(&g[0], 60)));
         assert_eq!(ra, rg, "{rule} {fallback} {loss}");
-        assert!(ra.iter().any(|m| m.messages_late > 0 && m.tf_updates > 0));
+        assert!(
+            ra.iter()
+                .any(|m| m.messages.messages_late > 0 && m.agents.tf_updates > 0)
+        );
     }
 }
 
@@ -497,7 +500,11 @@ fn k_nearest_and_geometric_graphs_are_built_from_initial_positions() {
             ("network.graph", r#"{"kind": "geometric", "range": 0.5}"#),
         ],
     );
-    assert!(run(&alone[0], 5).iter().all(|m| m.messages_sent == 0));
+    assert!(
+        run(&alone[0], 5)
+            .iter()
+            .all(|m| m.messages.messages_sent == 0)
+    );
     // Six agents on a line at 0, 1, 3, 6, 10, 15: with k = 1 each links to
     // its nearest (ties to the lower index): 0–1, 1–0, 2–1, 3–2, 4–3, 5–4.
     let mut doc = relocatable("experiments/thesis-3.1.2-all-to-all.json");
@@ -617,11 +624,14 @@ fn links_by_distance_end_to_end() {
     let total = |m: &[rendezvous::metrics::RunMetrics],
                  f: fn(&rendezvous::metrics::RunMetrics) -> u64|
      -> u64 { m.iter().map(f).sum() };
-    assert!(total(&cut, |m| m.messages_lost) > total(&plain, |m| m.messages_lost) + 40);
+    assert!(
+        total(&cut, |m| m.messages.messages_lost)
+            > total(&plain, |m| m.messages.messages_lost) + 40
+    );
     for m in &cut {
         assert_eq!(
-            m.messages_sent,
-            m.messages_delivered + m.messages_late + m.messages_lost
+            m.messages.messages_sent,
+            m.messages.messages_delivered + m.messages.messages_late + m.messages.messages_lost
         );
     }
     let err = inline_error({
@@ -681,7 +691,7 @@ fn consensus_fusion_end_to_end() {
     quiet["protocol"]["fusion"] = json!({"rule": "consensus", "epsilon": 0.1});
     quiet["protocol"]["estimator"] = json!("plan");
     for m in run(&inline_points(quiet)[0], 5) {
-        assert_eq!(m.tf_updates, 0, "{m:?}");
+        assert_eq!(m.agents.tf_updates, 0, "{m:?}");
         assert!(m.success, "{m:?}");
     }
     let p = points(base, &[]);
@@ -689,7 +699,7 @@ fn consensus_fusion_end_to_end() {
     let spread = |i: usize| {
         let mut s: Vec<f64> = run(&p[i], 100)
             .iter()
-            .map(|m| m.arrival_spread.unwrap_or(f64::INFINITY))
+            .map(|m| m.arrival.arrival_spread.unwrap_or(f64::INFINITY))
             .collect();
         s.sort_by(f64::total_cmp);
         s[50]
@@ -759,11 +769,16 @@ fn erdos_renyi_graphs_are_drawn_per_run() {
     };
     assert_eq!(a2a, crate::common::connected(graph("1")));
     for m in graph("0") {
-        assert_eq!((m.graph_components, m.messages_sent), (Some(3), 0));
+        assert_eq!(
+            (m.graph.graph_components, m.messages.messages_sent),
+            (Some(3), 0)
+        );
     }
     let half = graph("0.5");
-    let comps: std::collections::BTreeSet<_> =
-        half.iter().map(|m| m.graph_components.unwrap()).collect();
+    let comps: std::collections::BTreeSet<_> = half
+        .iter()
+        .map(|m| m.graph.graph_components.unwrap())
+        .collect();
     assert!(comps.len() >= 2, "the graph is drawn per run: {comps:?}");
     assert_eq!(half, graph("0.5"), "and reproducibly");
     let two = points(
@@ -773,8 +788,8 @@ fn erdos_renyi_graphs_are_drawn_per_run() {
             ("network.graph", r#"{"kind": "edges", "edges": [[0, 1]]}"#),
         ],
     );
-    assert_eq!(run(&two[0], 1)[0].graph_components, Some(2));
-    assert_eq!(a2a[0].graph_components, None);
+    assert_eq!(run(&two[0], 1)[0].graph.graph_components, Some(2));
+    assert_eq!(a2a[0].graph.graph_components, None);
 }
 
 /// The shipped geometric range sweep goes from disconnected (12
@@ -786,11 +801,11 @@ fn the_geometric_range_sweep_connects_the_fleet() {
     assert!(
         first
             .iter()
-            .all(|m| m.graph_components == Some(12) && m.messages_sent == 0)
+            .all(|m| m.graph.graph_components == Some(12) && m.messages.messages_sent == 0)
     );
     let success = |i: usize| run(&p[i], 80).iter().filter(|m| m.success).count();
     for m in run(&p[1], 5) {
-        assert_eq!(m.graph_components, Some(1), "range 8 is a ring");
+        assert_eq!(m.graph.graph_components, Some(1), "range 8 is a ring");
     }
     let (ring, complete) = (success(1), success(p.len() - 1));
     assert!(
@@ -815,8 +830,11 @@ fn relaying_end_to_end() {
     // are not: everything else is equal.
     let strip = |mut m: Vec<rendezvous::metrics::RunMetrics>| {
         for m in &mut m {
-            assert_eq!((m.messages_relayed, m.max_hops), (Some(0), Some(1)));
-            (m.messages_relayed, m.max_hops) = (None, None);
+            assert_eq!(
+                (m.relay.messages_relayed, m.relay.max_hops),
+                (Some(0), Some(1))
+            );
+            (m.relay.messages_relayed, m.relay.max_hops) = (None, None);
         }
         m
     };
@@ -829,16 +847,19 @@ fn relaying_end_to_end() {
     doc["network"] = json!({"topology": "all-to-all", "delay": {"model": "none"}, "h_max": 0.5});
     let a2a = run(&inline_points(doc)[0], 30);
     for (r, a) in relayed.iter().zip(&a2a) {
-        assert!(r.messages_relayed.unwrap() > 0);
+        assert!(r.relay.messages_relayed.unwrap() > 0);
         assert_eq!(r.success, a.success);
         let close = |x: Option<f64>, y: Option<f64>| {
             (x.unwrap() - y.unwrap()).abs() <= 1e-6 * y.unwrap().abs().max(1.0)
         };
         assert!(
-            close(r.rendezvous_time, a.rendezvous_time),
+            close(r.arrival.rendezvous_time, a.arrival.rendezvous_time),
             "{r:?} vs {a:?}"
         );
-        assert!(close(r.arrival_spread, a.arrival_spread), "{r:?} vs {a:?}");
+        assert!(
+            close(r.arrival.arrival_spread, a.arrival.arrival_spread),
+            "{r:?} vs {a:?}"
+        );
     }
     for (file, min_gain) in [
         (ring, 50),
@@ -916,10 +937,13 @@ fn dynamic_geometric_graphs_follow_the_agents() {
     };
     let (fixed, moving) = (graph(false), graph(true));
     for (f, m) in fixed.iter().zip(&moving) {
-        assert_eq!((f.graph_components, m.graph_components), (Some(3), Some(3)));
-        assert_eq!(f.messages_sent, 0);
+        assert_eq!(
+            (f.graph.graph_components, m.graph.graph_components),
+            (Some(3), Some(3))
+        );
+        assert_eq!(f.messages.messages_sent, 0);
         assert!(
-            m.messages_sent > 0,
+            m.messages.messages_sent > 0,
             "edges appear as the agents converge: {m:?}"
         );
     }
@@ -1003,7 +1027,7 @@ fn relay_with_hops_0_defines_max_hops_as_one() {
             v[i]
         };
         assert_eq!(at("messages_relayed"), Some(0.0));
-        let accepted = m.messages_delivered > 0;
+        let accepted = m.messages.messages_delivered > 0;
         assert_eq!(at("max_hops"), Some(if accepted { 1.0 } else { 0.0 }));
         assert!(accepted);
     }
