@@ -123,7 +123,7 @@ for c in cycles:
 LAYERS = [
     ["input"],
     ["time", "rng", "stats", "poly", "metric"],
-    ["kernel", "plant", "actuation", "network", "target"],
+    ["kernel", "plant", "actuation", "network", "target", "guidance"],
     ["estimate", "topology"],
     ["protocol"],
     ["experiment", "registry"],

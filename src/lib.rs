@@ -21,8 +21,8 @@
 //! estimators ([`estimate`]), topologies ([`topology`]), delay and loss
 //! models ([`network::delay`], [`network::loss`]), output formats
 //! ([`output`]). A program built on the library adds its own ETA
-//! estimators, fusion rules, delay and loss models, disturbances and
-//! output formats through
+//! estimators, fusion rules, guidance laws, delay and loss models,
+//! disturbances and output formats through
 //! [`registry::Registry`] and runs them
 //! with the same command line ([`cli::main_with`]); docs/EXTENDING.md in
 //! the repository shows how, docs/ARCHITECTURE.md the layers.
@@ -53,6 +53,7 @@ pub mod batch;
 pub mod cli;
 pub mod estimate;
 pub mod experiment;
+pub mod guidance;
 pub mod input;
 pub mod kernel;
 pub mod metric;

@@ -56,6 +56,7 @@
 
 use crate::actuation::{Disturb, Disturbance};
 use crate::estimate::{Estimator, EstimatorKind, EstimatorModel, Setup};
+use crate::guidance::{Guidance, GuidanceKind, GuidanceLaw};
 use crate::input::registered;
 use crate::input::tagged::{list, params, parser, split_path};
 use crate::input::{Builtins, Check, Choice, InputError, Registered};
@@ -85,6 +86,7 @@ struct Entry<T: ?Sized> {
 pub struct Registry {
     estimators: Vec<Entry<dyn EstimatorModel>>,
     fusions: Vec<Entry<dyn FuseRule>>,
+    guidances: Vec<Entry<dyn GuidanceLaw>>,
     /// Members of the `{"model": …}` families (delay models,
     /// disturbances), installed at the ground floor.
     tagged: Vec<registered::Entry>,
@@ -99,6 +101,7 @@ impl std::fmt::Debug for Registry {
         f.debug_struct("Registry")
             .field("estimators", &names(&self.estimators))
             .field("fusions", &names(&self.fusions))
+            .field("guidances", &names(&self.guidances))
             .field(
                 "tagged",
                 &self
@@ -172,6 +175,24 @@ impl Registry {
             name,
             |v| params::<F>(v).map(|f| Arc::new(f) as Arc<dyn FuseRule>),
             F::json_schema,
+        );
+        self
+    }
+
+    /// Registers guidance law `G` under `name` (`"guidance": {"model": name,
+    /// …}` in `protocol`; its other keys deserialise into `G`).
+    ///
+    /// # Panics
+    /// If `name` is taken (a built-in law's or registered before).
+    pub fn guidance<G>(mut self, name: &str) -> Self
+    where
+        G: GuidanceLaw + DeserializeOwned + schemars::JsonSchema + 'static,
+    {
+        register::<GuidanceKind, _>(
+            &mut self.guidances,
+            name,
+            |v| params::<G>(v).map(|g| Arc::new(g) as Arc<dyn GuidanceLaw>),
+            G::json_schema,
         );
         self
     }
@@ -324,6 +345,23 @@ impl Registry {
         }
     }
 
+    /// Resolves `protocol.guidance` (at `path`).
+    pub(crate) fn guidance_of(
+        &self,
+        choice: &Choice<GuidanceKind>,
+        c: &Check,
+        path: &str,
+    ) -> Result<Guidance, InputError> {
+        match choice {
+            Choice::Builtin(k) => Ok(Guidance::Builtin(*k)),
+            Choice::Named { name, params } => {
+                let custom = resolve::<GuidanceKind, _>(&self.guidances, name, params, c, path)?;
+                custom.model.validate(c, path)?;
+                Ok(Guidance::Custom(custom))
+            }
+        }
+    }
+
     /// Per family, the schema name of its choice in the experiment schema
     /// and each registered model's alternative there.
     pub(crate) fn schema_alternatives(
@@ -339,6 +377,10 @@ impl Registry {
             (
                 Choice::<Rule>::schema_name().into_owned(),
                 alternatives(&self.fusions, true, g),
+            ),
+            (
+                Choice::<GuidanceKind>::schema_name().into_owned(),
+                alternatives(&self.guidances, true, g),
             ),
         ];
         for family in ["DelayModel", "LossModel", "Disturbance"] {

@@ -4,10 +4,12 @@
 
 use rendezvous::actuation::Disturb;
 use rendezvous::experiment::{Document, parse_value};
+use rendezvous::guidance::{GuidanceLaw, GuidanceView};
 use rendezvous::input::{Check, InputError};
 use rendezvous::network::delay::{Delay, Link, LinkShape};
 use rendezvous::network::loss::Loss;
 use rendezvous::output::{Context, Exporter, Finished};
+use rendezvous::plant::Goal;
 use rendezvous::protocol::metrics::RunMetrics;
 use rendezvous::protocol::observe::trace::Trace;
 use rendezvous::protocol::{RunId, Runner};
@@ -95,6 +97,27 @@ impl Loss for EveryKth {
     }
 }
 
+/// Aims `dx` beyond the agent's own goal on the first axis.
+#[derive(Debug, serde::Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+struct Overshoot {
+    dx: f64,
+}
+
+impl GuidanceLaw for Overshoot {
+    fn steer(&self, view: &GuidanceView) -> Goal {
+        let mut g = view.goal;
+        g.position[0] += self.dx;
+        g
+    }
+    fn validate(&self, c: &Check, path: &str) -> Result<(), InputError> {
+        if !self.dx.is_finite() {
+            return Err(c.err(&format!("{path}.dx"), "expected a finite number"));
+        }
+        Ok(())
+    }
+}
+
 /// An output format of a program's own: `arrivals.txt`, one line per run
 /// (point, run, rendezvous time) and one per traced run (its first agent's
 /// arrival, read from the trace the batch hands over).
@@ -152,6 +175,7 @@ fn install() {
             .delay::<Fixed>("fixed")
             .disturbance::<Biased>("biased")
             .loss::<EveryKth>("every-kth")
+            .guidance::<Overshoot>("overshoot")
             .exporter::<Arrivals>()
             .install()
             .unwrap();
@@ -346,4 +370,54 @@ fn a_registered_stateful_loss_model_keeps_its_state_per_worker_and_run() {
     )
     .unwrap_err();
     assert_eq!(e.path, "network.loss.every", "{e}");
+}
+
+#[test]
+fn a_registered_guidance_law_decides_what_every_plan_steers_for() {
+    install();
+    let metrics = |patches: &[(&str, &str)]| -> Vec<rendezvous::metrics::RunMetrics> {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let mut doc =
+            Document::load(&root.join("experiments/thesis-3.1.2-all-to-all.json")).unwrap();
+        for (p, v) in patches {
+            doc.patch(p, parse_value(v), "test").unwrap();
+        }
+        let points = doc.points().unwrap();
+        let mut r = Runner::new(&points[0].scenario);
+        (0..20)
+            .map(|run| {
+                let seed = points[0].seed;
+                r.run(RunId { seed, run }, &mut ())
+            })
+            .collect()
+    };
+    let own = metrics(&[]);
+    // No overshoot is the built-in law, run for run.
+    let zero = metrics(&[("protocol.guidance", r#"{"model": "overshoot", "dx": 0}"#)]);
+    assert_eq!(own, zero);
+    let named = metrics(&[("protocol.guidance", r#""minimum-energy""#)]);
+    assert_eq!(own, named);
+    // Every plan aims 0.5 beyond the goal: the agents end 0.5 from it (the
+    // last plan, made at the last control instant or change of t_f, is
+    // followed exactly up to the disturbance of one interval).
+    let over = metrics(&[("protocol.guidance", r#"{"model": "overshoot", "dx": 0.5}"#)]);
+    for m in &over {
+        let e = m.agents.max_terminal_error.unwrap();
+        assert!((e - 0.5).abs() < 0.05, "{m:?}");
+        assert!(!m.success, "0.5 off the target is a miss: {m:?}");
+    }
+    for m in &own {
+        assert!(m.agents.max_terminal_error.unwrap() < 0.05, "{m:?}");
+    }
+    let e = runs(
+        &[("protocol.guidance", r#"{"model": "overshoot", "dx": "x"}"#)],
+        1,
+    )
+    .unwrap_err();
+    assert_eq!(e.path, "protocol.guidance.dx", "{e}");
+    let e = runs(&[("protocol.guidance", r#"{"model": "overshot"}"#)], 1).unwrap_err();
+    assert!(
+        e.msg.contains("`overshoot`") && e.msg.contains("`minimum-energy`"),
+        "{e}"
+    );
 }

@@ -60,6 +60,7 @@ impl ScenarioBuilder {
                     t_freeze: None,
                     t_max: None,
                     estimator: Choice::Builtin(EstimatorKind::Plan),
+                    guidance: Choice::default(),
                     fusion: FusionCfg::default(),
                     delayed: Default::default(),
                 },

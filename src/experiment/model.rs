@@ -6,6 +6,7 @@ use super::defaults;
 use crate::actuation::Disturbance;
 use crate::actuation::limits::ActuationCfg;
 use crate::estimate::EstimatorKind;
+use crate::guidance::GuidanceKind;
 use crate::input::Choice;
 use crate::network::fusion::{Fallback, Rule};
 use crate::topology::NetworkModel;
@@ -154,6 +155,11 @@ pub struct ProtocolCfg {
     /// or a registered one `{"model": name, …}`.
     #[serde(default)]
     pub estimator: Choice<EstimatorKind>,
+    /// Guidance law, default `minimum-energy` (straight for the agent's own
+    /// goal): a built-in law's name, or a registered one `{"model": name,
+    /// …}` (protocol.md "Guidance").
+    #[serde(default, skip_serializing_if = "Choice::is_builtin_default")]
+    pub guidance: Choice<GuidanceKind>,
     /// Fusion rule and fallback.
     #[serde(default)]
     pub fusion: FusionCfg,

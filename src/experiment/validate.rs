@@ -68,6 +68,7 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
     let registry = crate::registry::installed();
     let estimator = registry.estimator_of(&p.estimator, &setup, &c, "protocol.estimator")?;
     let rule = registry.fusion_of(&p.fusion.rule, &c, "protocol.fusion.rule")?;
+    let guidance = registry.guidance_of(&p.guidance, &c, "protocol.guidance")?;
     let dc = m.map(|m| m as f64 * tm.du).unwrap_or(tm.span);
     let h_max = timeout(net, &c, dc)?;
     let delayed = variants(e, &c, h_max, m.map(|m| m as f64 * tm.du), rule.builtin())?;
@@ -117,6 +118,7 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
         t_freeze: tm.t_freeze,
         t_max: tm.t_max,
         estimator,
+        guidance,
         rule,
         fallback: p.fusion.fallback,
         network,

@@ -45,6 +45,14 @@ impl<K: Default> Default for Choice<K> {
     }
 }
 
+impl<K: Default + PartialEq> Choice<K> {
+    /// Whether this is the family's default built-in member (a key that
+    /// holds it is left out of written documents).
+    pub fn is_builtin_default(&self) -> bool {
+        matches!(self, Choice::Builtin(k) if *k == K::default())
+    }
+}
+
 impl<K: Builtins> Choice<K> {
     /// `name` as a built-in member, if it is one.
     fn builtin(name: &str) -> Option<K> {

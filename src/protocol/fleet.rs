@@ -9,6 +9,7 @@ use super::separation::Separation;
 use super::settle;
 use crate::actuation::limits::feasible_horizon;
 use crate::estimate::{AgentView, AnyEstimator};
+use crate::guidance::GuidanceView;
 use crate::kernel::{Key, Queue, Slot};
 use crate::network::Net;
 use crate::plant::{Factors, Goal, MAX_AXES, Plant};
@@ -72,7 +73,7 @@ impl<O: Observer> FleetView<'_, O> {
             };
             self.est.on_control(i, &view);
             if a.tf - t.0 >= sc.t_min {
-                a.replan(plant, &goal(sc, i, a.tf));
+                replan(sc, i, a, t.0);
             }
             if let Some(rng) = dist.get_mut(i) {
                 let k = plant.inputs();
@@ -228,6 +229,36 @@ pub fn agents_beyond_limits(sc: &Scenario) -> Vec<usize> {
         .collect()
 }
 
+/// Agent `i`'s plan from `t` (its state is at `t`) to its t_f, towards
+/// what the scenario's guidance steers for.
+#[inline(always)]
+fn replan(sc: &Scenario, i: usize, a: &mut Agent, t: f64) {
+    let plant = sc.plant(i);
+    let own = goal(sc, i, a.tf);
+    if sc.guidance.is_default() {
+        a.replan(plant, &own);
+    } else {
+        steered(sc, i, a, t, own);
+    }
+}
+
+/// [`replan`] under a guidance law of a program's: the goal is the law's.
+#[inline(never)]
+fn steered(sc: &Scenario, i: usize, a: &mut Agent, t: f64, own: Goal) {
+    let plant = sc.plant(i);
+    let view = GuidanceView {
+        agent: i,
+        plant,
+        x: &a.x,
+        t,
+        tf: a.tf,
+        goal: own,
+        target: &sc.target,
+    };
+    let g = sc.guidance.steer(&view);
+    a.replan(plant, &g);
+}
+
 pub(super) fn goal(sc: &Scenario, i: usize, tf: f64) -> Goal {
     let mut g = Goal {
         position: [0.0; MAX_AXES],
@@ -381,7 +412,7 @@ pub(super) fn change<O: Observer>(
     let plant = sc.plant(i);
     a.advance(plant, t);
     a.keep_left_limit(plant, t);
-    a.replan(plant, &goal(sc, i, v));
+    replan(sc, i, a, t);
     queue.schedule(Slot::Arrival(i as u32), Time(v), i as u32);
     obs.tf_change(t, i, old, v, clamped);
 }

@@ -4,6 +4,7 @@
 use crate::actuation::Disturbance;
 use crate::actuation::limits::Limits;
 use crate::estimate::{Estimator, Setup};
+use crate::guidance::Guidance;
 use crate::network::fusion::{Fallback, Fusion};
 use crate::plant::{AnyPlant, AnyState, MAX_AXES, Plant};
 use crate::target::{AnyTarget, Target};
@@ -44,6 +45,8 @@ pub struct Scenario {
     pub t_max: f64,
     /// Estimator.
     pub estimator: Estimator,
+    /// Guidance law (what each plan steers for).
+    pub guidance: Guidance,
     /// Fusion rule.
     pub rule: Fusion,
     /// Fallback.
