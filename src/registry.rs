@@ -63,6 +63,7 @@ use crate::input::{Builtins, Check, Choice, InputError, Registered};
 use crate::network::delay::{Delay, DelayModel};
 use crate::network::fusion::{FuseRule, Fusion, Rule};
 use crate::network::loss::{Loss, LossModel};
+use crate::network::transport::{Transport, TransportModel};
 use serde::de::DeserializeOwned;
 use serde_json::{Map, Value};
 use std::any::Any;
@@ -245,6 +246,31 @@ impl Registry {
         self
     }
 
+    /// Registers transport `T` under `name` (`"transport": {"model": name,
+    /// …}` in a network model; its other keys deserialise into `T`). It
+    /// carries every agent message instead of the delay, loss, link and
+    /// medium models; like a loss model it keeps its state per worker
+    /// (cloned from the file's, [`Transport::reset`] before every run).
+    ///
+    /// # Panics
+    /// If `name` is registered already.
+    pub fn transport<T>(mut self, name: &str) -> Self
+    where
+        T: Transport + Clone + DeserializeOwned + schemars::JsonSchema + 'static,
+    {
+        fn erase<T: Transport + Clone + 'static>(t: T) -> Box<dyn Any + Send + Sync> {
+            Box::new(Arc::new(t) as Arc<dyn Transport + Send + Sync>)
+        }
+        self.tagged_member(
+            "TransportModel",
+            TransportModel::NAMES,
+            name,
+            |v| parser::<T>(v, erase::<T>),
+            T::json_schema,
+        );
+        self
+    }
+
     /// Registers disturbance model `D` under `name` (`"disturbance":
     /// {"model": name, …}`; its other keys deserialise into `D`).
     ///
@@ -383,7 +409,7 @@ impl Registry {
                 alternatives(&self.guidances, true, g),
             ),
         ];
-        for family in ["DelayModel", "LossModel", "Disturbance"] {
+        for family in ["DelayModel", "LossModel", "TransportModel", "Disturbance"] {
             let members: Vec<(&str, SchemaOf)> = registered::entries(family)
                 .map(|e| (e.name.as_str(), e.schema))
                 .collect();

@@ -8,6 +8,7 @@ use rendezvous::guidance::{GuidanceLaw, GuidanceView};
 use rendezvous::input::{Check, InputError};
 use rendezvous::network::delay::{Delay, Link, LinkShape};
 use rendezvous::network::loss::Loss;
+use rendezvous::network::transport::{Packet, Transport, Wire};
 use rendezvous::output::{Context, Exporter, Finished};
 use rendezvous::plant::Goal;
 use rendezvous::protocol::metrics::RunMetrics;
@@ -15,6 +16,7 @@ use rendezvous::protocol::observe::trace::Trace;
 use rendezvous::protocol::{RunId, Runner};
 use rendezvous::registry::Registry;
 use rendezvous::rng::Stream;
+use rendezvous::time::Time;
 use std::io::Write;
 use std::path::Path;
 use std::sync::Once;
@@ -118,6 +120,48 @@ impl GuidanceLaw for Overshoot {
     }
 }
 
+/// Every message arrives `delay` seconds after it is sent, reported when
+/// the transport is woken then (a stand-in for a packet-level simulator
+/// that delivers later, asynchronously).
+#[derive(Clone, Debug, serde::Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+struct Deferred {
+    delay: f64,
+    /// Drop every message of this round (none when absent).
+    #[serde(default)]
+    drop_round: Option<u32>,
+    #[serde(skip)]
+    #[schemars(skip)]
+    in_flight: std::collections::VecDeque<(Packet, Time)>,
+}
+
+impl Transport for Deferred {
+    fn reset(&mut self, _links: usize, _agents: usize) {
+        self.in_flight.clear();
+    }
+    fn send(&mut self, p: Packet, wire: &mut Wire) {
+        if self.drop_round == Some(p.round()) {
+            return wire.lose(&p);
+        }
+        let at = Time(p.sent.0 + self.delay);
+        self.in_flight.push_back((p, at));
+        wire.wake_at(at);
+    }
+    fn wake(&mut self, wire: &mut Wire) {
+        while let Some(&(p, at)) = self.in_flight.front() {
+            if at.0 > wire.now().0 {
+                wire.wake_at(at);
+                break;
+            }
+            self.in_flight.pop_front();
+            wire.deliver(&p, at);
+        }
+    }
+    fn validate(&self, c: &Check, path: &str) -> Result<(), InputError> {
+        c.nonneg(&format!("{path}.delay"), self.delay).map(|_| ())
+    }
+}
+
 /// An output format of a program's own: `arrivals.txt`, one line per run
 /// (point, run, rendezvous time) and one per traced run (its first agent's
 /// arrival, read from the trace the batch hands over).
@@ -176,6 +220,7 @@ fn install() {
             .disturbance::<Biased>("biased")
             .loss::<EveryKth>("every-kth")
             .guidance::<Overshoot>("overshoot")
+            .transport::<Deferred>("deferred")
             .exporter::<Arrivals>()
             .install()
             .unwrap();
@@ -201,6 +246,23 @@ fn runs(patches: &[(&str, &str)], runs: u64) -> Result<Vec<String>, InputError> 
             format!("{:?}", r.run(id, &mut ()))
         })
         .collect())
+}
+
+/// [`runs`], as the metrics themselves.
+fn typed_runs(patches: &[(&str, &str)], runs: u64) -> Vec<rendezvous::metrics::RunMetrics> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut doc = Document::load(&root.join("experiments/thesis-3.1.2-all-to-all.json")).unwrap();
+    for (p, v) in patches {
+        doc.patch(p, parse_value(v), "test").unwrap();
+    }
+    let points = doc.points().unwrap();
+    let mut r = Runner::new(&points[0].scenario);
+    (0..runs)
+        .map(|run| {
+            let seed = points[0].seed;
+            r.run(RunId { seed, run }, &mut ())
+        })
+        .collect()
 }
 
 #[test]
@@ -375,22 +437,7 @@ fn a_registered_stateful_loss_model_keeps_its_state_per_worker_and_run() {
 #[test]
 fn a_registered_guidance_law_decides_what_every_plan_steers_for() {
     install();
-    let metrics = |patches: &[(&str, &str)]| -> Vec<rendezvous::metrics::RunMetrics> {
-        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-        let mut doc =
-            Document::load(&root.join("experiments/thesis-3.1.2-all-to-all.json")).unwrap();
-        for (p, v) in patches {
-            doc.patch(p, parse_value(v), "test").unwrap();
-        }
-        let points = doc.points().unwrap();
-        let mut r = Runner::new(&points[0].scenario);
-        (0..20)
-            .map(|run| {
-                let seed = points[0].seed;
-                r.run(RunId { seed, run }, &mut ())
-            })
-            .collect()
-    };
+    let metrics = |patches: &[(&str, &str)]| typed_runs(patches, 20);
     let own = metrics(&[]);
     // No overshoot is the built-in law, run for run.
     let zero = metrics(&[("protocol.guidance", r#"{"model": "overshoot", "dx": 0}"#)]);
@@ -420,4 +467,77 @@ fn a_registered_guidance_law_decides_what_every_plan_steers_for() {
         e.msg.contains("`overshoot`") && e.msg.contains("`minimum-energy`"),
         "{e}"
     );
+}
+
+#[test]
+fn a_transport_that_delivers_later_gives_the_runs_of_the_built_in_one() {
+    install();
+    let metrics = |patches: &[(&str, &str)]| typed_runs(patches, 40);
+    // A constant delay of 0.3 s decided at send time, and the same delay
+    // reported 0.3 s later by the transport's own wake-ups.
+    let built_in = metrics(&[
+        ("network.delay", r#"{"model": "constant", "value": 0.3}"#),
+        ("network.loss", r#"{"model": "bernoulli", "p": 0}"#),
+    ]);
+    let deferred = metrics(&[
+        ("network.delay", r#"{"model": "none"}"#),
+        ("network.loss", r#"{"model": "bernoulli", "p": 0}"#),
+        (
+            "network.transport",
+            r#"{"model": "deferred", "delay": 0.3}"#,
+        ),
+    ]);
+    for (run, (a, b)) in built_in.iter().zip(&deferred).enumerate() {
+        // The wake-ups are events of their own, and a message still in
+        // flight when the run ends is not counted as delivered (the
+        // built-in transport counts it when it is sent); everything else
+        // is equal.
+        let mut b2 = *b;
+        b2.agents.events = a.agents.events;
+        b2.messages.messages_delivered = a.messages.messages_delivered;
+        assert_eq!(*a, b2, "run {run}");
+        assert!(b.agents.events > a.agents.events, "run {run}");
+        assert!(b.messages.messages_delivered <= a.messages.messages_delivered);
+        assert!(b.messages.messages_delivered > 0);
+    }
+    // Losses come back through the transport too.
+    let dropped = metrics(&[
+        ("network.delay", r#"{"model": "none"}"#),
+        ("network.loss", r#"{"model": "bernoulli", "p": 0}"#),
+        (
+            "network.transport",
+            r#"{"model": "deferred", "delay": 0.3, "drop_round": 1}"#,
+        ),
+    ]);
+    for m in &dropped {
+        assert!(m.messages.messages_lost > 0, "{m:?}");
+        assert!(
+            m.messages.messages_sent
+                >= m.messages.messages_delivered
+                    + m.messages.messages_late
+                    + m.messages.messages_lost
+        );
+    }
+    // A delay model beside a transport would be ignored: refused.
+    let e = runs(
+        &[
+            ("network.delay", r#"{"model": "constant", "value": 0.3}"#),
+            (
+                "network.transport",
+                r#"{"model": "deferred", "delay": 0.3}"#,
+            ),
+        ],
+        1,
+    )
+    .unwrap_err();
+    assert_eq!(e.path, "network.delay", "{e}");
+    let e = runs(
+        &[
+            ("network.delay", r#"{"model": "none"}"#),
+            ("network.transport", r#"{"model": "deferred", "delay": -1}"#),
+        ],
+        1,
+    )
+    .unwrap_err();
+    assert_eq!(e.path, "network.transport.delay", "{e}");
 }

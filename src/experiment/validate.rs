@@ -10,8 +10,9 @@ use super::{Document, InputError, defaults};
 use crate::actuation::limits::Limits;
 use crate::estimate::Setup;
 use crate::input::Check;
-use crate::network::delay::LinkShape;
+use crate::network::delay::{DelayModel, LinkShape};
 use crate::network::fusion::Rule;
+use crate::network::loss::LossModel;
 use crate::plant::chain::MAX_ORDER;
 use crate::plant::{AnyPlant, AnyState, MAX_AXES, Plant};
 use crate::target::{AnyTarget, ConstantVelocity};
@@ -442,6 +443,29 @@ fn network_models(net: &NetworkModel, c: &Check, count: usize, dc: f64) -> Resul
     }
     if let Some(medium) = &net.medium {
         medium.validate(c, "network.medium", count, dc)?;
+    }
+    if let Some(tr) = &net.transport {
+        tr.get().validate(c, "network.transport")?;
+        // The transport carries every agent message: a delay, loss, link or
+        // medium model beside it would be silently ignored.
+        let beside = [
+            ("delay", net.delay != DelayModel::default()),
+            ("loss", net.loss != LossModel::default()),
+            ("link", net.link.is_some()),
+            ("medium", net.medium.is_some()),
+        ];
+        if let Some((key, _)) = beside.iter().find(|(_, set)| *set) {
+            return Err(c.err(
+                &format!("network.{key}"),
+                format!("a network with a `transport` leaves delays, losses and the medium to it: remove `network.{key}` (or the transport)"),
+            ));
+        }
+        if net.topology == TopologyKind::None {
+            return Err(c.err(
+                "network.transport",
+                "topology `none` sends no messages: a transport has nothing to carry",
+            ));
+        }
     }
     Ok(())
 }

@@ -120,6 +120,9 @@ pub enum Slot {
     Arrival(u32),
     /// A stream of messages, keyed by its earliest message.
     Stream(u32),
+    /// A transport of a program's own asked to be woken (ranked as a
+    /// message to agent 0: what it delivers now comes after it).
+    Wake,
 }
 
 impl Slot {
@@ -127,7 +130,7 @@ impl Slot {
     #[inline]
     pub fn kind(self) -> Kind {
         match self {
-            Slot::Stream(_) => Kind::Message,
+            Slot::Stream(_) | Slot::Wake => Kind::Message,
             Slot::Timer(_) => Kind::Timer,
             Slot::Round => Kind::Round,
             Slot::Control => Kind::Control,

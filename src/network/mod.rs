@@ -17,6 +17,7 @@ pub mod fusion;
 pub mod link;
 pub mod loss;
 pub mod medium;
+pub mod transport;
 
 use crate::kernel::streams::{Keyed, SameBits, Streams};
 use crate::metric::metric_group;
@@ -24,6 +25,7 @@ use crate::rng::Stream;
 use crate::time::Time;
 use delay::{DelayModel, Link};
 use loss::LossModel;
+use transport::{Hop, Packet, TransportModel, Wakes, Wire};
 
 /// A node of the network: an agent, or an infrastructure node (the
 /// central unit is infrastructure node 0). Four bytes (the high bit marks
@@ -312,6 +314,12 @@ pub struct Net<'a> {
     pub(crate) timers: &'a mut Vec<TimerRequest>,
     /// The medium's state.
     pub(crate) channel: &'a mut medium::Channel,
+    /// A transport of a program's own, with its run state.
+    pub(crate) transport: Option<&'a mut TransportModel>,
+    /// The wake-up that transport asked for.
+    pub(crate) wake: &'a mut Wakes,
+    /// The current instant.
+    pub(crate) now: Time,
 }
 
 impl Net<'_> {
@@ -350,7 +358,8 @@ impl Net<'_> {
 
     /// [`Net::send`] and [`Net::relay`]: `head` is the entry's (origin,
     /// origin round, origin send time, hops); the timeout applies to the
-    /// age since the origin's send.
+    /// age since the origin's send. A transport of a program's own takes
+    /// the message over; the built-in one decides its fate here.
     #[inline(always)]
     fn transmit(
         &mut self,
@@ -361,10 +370,20 @@ impl Net<'_> {
         out: Out,
         head: (NodeId, u32, Time, u8),
     ) {
-        let (origin, round, sent_at, hops) = head;
+        self.counters.sent += 1;
+        if self.transport.is_some() {
+            return self.carry(Packet {
+                sent: t,
+                from,
+                to,
+                link,
+                out,
+                head,
+            });
+        }
         let lost = self.loss.lost(self.rng, link, out.link_loss);
         let link = Link {
-            round,
+            round: head.1,
             from,
             to: to.agent(),
         };
@@ -372,35 +391,50 @@ impl Net<'_> {
         // Waiting for the medium counts against the timeout, and a lost
         // message occupies a shared channel too (protocol.md "Topologies").
         let wait = self.channel.wait(t.0, from);
-        let h = h.map(|h| wait + h);
-        // Age already spent before this hop (0 for an origin's own send).
-        let spent = t.0 - sent_at.0;
-        self.counters.sent += 1;
-        let (h, late) = match h {
-            _ if lost => return self.counters.lost += 1,
-            None => return self.counters.lost += 1,
-            Some(h) if !(spent + h <= out.timeout) => {
-                self.counters.late += 1;
-                if !out.keep_late {
-                    return;
-                }
-                (h, true)
-            }
+        match h {
+            _ if lost => self.counters.lost += 1,
+            None => self.counters.lost += 1,
             Some(h) => {
-                self.counters.delivered += 1;
-                (h, false)
+                let h = wait + h;
+                let hop = Hop {
+                    sent: t,
+                    from,
+                    to,
+                    head,
+                };
+                transport::arrive(self.counters, self.streams, hop, out, h, Time(t.0 + h));
             }
-        };
-        let sender = NodeId::of_agent(from as u32);
-        self.streams.send(Msg {
-            rho: out.rho,
-            late,
-            earliest: out.earliest,
-            origin,
-            hops,
-            delay: if out.observe { spent + h } else { 0.0 },
-            ..Msg::direct(Time(t.0 + h), sent_at, round, sender, to, out.value)
-        });
+        }
+    }
+
+    /// Hands a message to a transport of a program's own (out of line: the
+    /// built-in transport's path stays lean).
+    #[cold]
+    #[inline(never)]
+    fn carry(&mut self, p: Packet) {
+        self.with_transport(|tr, wire| tr.send(p, wire));
+    }
+
+    /// A wake-up of a transport of a program's own at the current instant:
+    /// it reports what arrived by now (and may ask for its next wake).
+    pub(crate) fn wake(&mut self) {
+        *self.wake = Wakes::default();
+        self.with_transport(|tr, wire| tr.wake(wire));
+    }
+
+    /// Calls `f` with the program's transport and the wire it reports
+    /// through now (nothing without one).
+    fn with_transport(&mut self, f: impl FnOnce(&mut dyn transport::Transport, &mut Wire)) {
+        if let Some(tr) = self.transport.as_deref_mut() {
+            let mut wire = Wire {
+                now: self.now,
+                counters: self.counters,
+                streams: self.streams,
+                wake: self.wake,
+                rng: self.rng,
+            };
+            f(tr.get_mut(), &mut wire);
+        }
     }
 
     /// Draws one delay from `model` on this run's network stream (for a

@@ -150,7 +150,7 @@ impl<O: Observer> WithTopology for Messages<'_, O> {
                 }
                 topology.deliver(&msg, &mut self.fleet, net);
             }
-            settle(net.streams, net.timers, self.fleet.queue);
+            settle(net.streams, net.timers, net.wake, self.fleet.queue);
             let f = &mut self.fleet;
             end_event(sc, f.obs, f.agents, self.sep, Slot::Stream(id), t);
             let next = f.queue.pop_until(Some(self.t_max));
@@ -158,6 +158,7 @@ impl<O: Observer> WithTopology for Messages<'_, O> {
                 return next;
             };
             (id, t) = (next_id, key.time());
+            self.net.now = t;
             begin_event(sc, f.obs, f.agents, self.sep, self.events, slot, t);
         }
     }

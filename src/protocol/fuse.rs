@@ -289,7 +289,7 @@ pub fn replay(input: &FuseInput) -> FuseOutput {
                     None => break,
                 },
             };
-            let mut net = state.net(&model.delay, input.h_max);
+            let mut net = state.net(&model.delay, input.h_max, at);
             let event = match slot {
                 Slot::Round => Some(NetEvent::Round((k + 1) as u32, at)),
                 Slot::Timer(id) => Some(NetEvent::Timer(id, at)),

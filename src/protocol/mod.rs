@@ -31,6 +31,7 @@ use crate::kernel::streams::Streams;
 use crate::network::delay::DelayModel;
 use crate::network::loss::LossModel;
 use crate::network::medium::{Channel, Medium};
+use crate::network::transport::{TransportModel, Wakes};
 use crate::network::{Counters, Msg, Net, TimerRequest};
 use crate::rng::{Purpose, Stream, stream};
 use crate::time::Time;
@@ -56,6 +57,8 @@ pub(crate) struct NetState {
     pub(crate) streams: Streams<Msg>,
     pub(crate) timers: Vec<TimerRequest>,
     pub(crate) channel: Channel,
+    pub(crate) transport: Option<TransportModel>,
+    pub(crate) wakes: Wakes,
 }
 
 impl NetState {
@@ -69,7 +72,16 @@ impl NetState {
             streams: Streams::default(),
             timers: Vec::new(),
             channel: Channel::new(medium, t0),
+            transport: None,
+            wakes: Wakes::default(),
         }
+    }
+
+    /// [`NetState::new`] for a network whose agents' messages travel over
+    /// `transport` (a program's own) instead.
+    pub(crate) fn with_transport(mut self, transport: Option<&TransportModel>) -> NetState {
+        self.transport = transport.cloned();
+        self
     }
 
     /// Resets for a run of `agents` agents with the given stream over
@@ -81,10 +93,14 @@ impl NetState {
         self.counters = Counters::default();
         self.streams.clear();
         self.timers.clear();
+        self.wakes = Wakes::default();
+        if let Some(tr) = &mut self.transport {
+            tr.get_mut().reset(links, agents);
+        }
     }
 
     /// The handler-facing view.
-    pub(crate) fn net<'a>(&'a mut self, delay: &'a DelayModel, h_max: f64) -> Net<'a> {
+    pub(crate) fn net<'a>(&'a mut self, delay: &'a DelayModel, h_max: f64, now: Time) -> Net<'a> {
         Net {
             delay,
             loss: &mut self.loss,
@@ -94,6 +110,9 @@ impl NetState {
             streams: &mut self.streams,
             timers: &mut self.timers,
             channel: &mut self.channel,
+            transport: self.transport.as_mut(),
+            wake: &mut self.wakes,
+            now,
         }
     }
 
@@ -101,18 +120,24 @@ impl NetState {
     /// are applied.
     #[inline(always)]
     pub(crate) fn settle(&mut self, q: &mut Queue) {
-        settle(&mut self.streams, &mut self.timers, q);
+        settle(&mut self.streams, &mut self.timers, &mut self.wakes, q);
     }
 }
 
 /// After a handler: the messages it sent become one stream, its timer
 /// requests are applied (in request order).
 #[inline(always)]
-pub(crate) fn settle(streams: &mut Streams<Msg>, timers: &mut Vec<TimerRequest>, q: &mut Queue) {
+pub(crate) fn settle(
+    streams: &mut Streams<Msg>,
+    timers: &mut Vec<TimerRequest>,
+    wakes: &mut Wakes,
+    q: &mut Queue,
+) {
     streams.flush(q);
     if !timers.is_empty() {
         apply_timers(timers, q);
     }
+    wakes.settle(q);
 }
 
 /// Applies the pending timer requests, in request order.

@@ -74,7 +74,8 @@ impl<'a> Runner<'a> {
                 &sc.network.loss,
                 sc.network.medium.unwrap_or_default(),
                 sc.clock.t0,
-            ),
+            )
+            .with_transport(sc.network.transport.as_ref()),
             topology: AnyTopology::new(&sc.network, &sc.topology_setup()),
             estimator: AnyEstimator::new(&sc.estimator, &sc.estimator_setup()),
             dist_rngs: Vec::new(),
@@ -289,7 +290,7 @@ impl<'a> Runner<'a> {
         while let Some((slot, key)) = next {
             let t = key.time();
             begin_event(sc, obs, &self.agents, &mut self.sep, &mut events, slot, t);
-            let mut net = self.net.net(&sc.network.delay, sc.h_max);
+            let mut net = self.net.net(&sc.network.delay, sc.h_max, t);
             let mut fleet = FleetView {
                 sc,
                 agents: &mut self.agents,
@@ -311,6 +312,7 @@ impl<'a> Runner<'a> {
                     });
                     continue;
                 }
+                Slot::Wake => net.wake(),
                 Slot::Timer(id) => {
                     let event = NetEvent::Timer(id, t);
                     network_event(event, &mut self.topology, &mut fleet, &mut net);

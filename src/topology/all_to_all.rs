@@ -127,7 +127,7 @@ mod tests {
         let mut state = NetState::new(&model.loss, model.medium.unwrap_or_default(), 0.0);
         state.reset(stream(5, 0, Purpose::Network, 0), n * n, n);
         let delay: DelayModel = model.delay.clone();
-        let mut net = state.net(&delay, 0.6);
+        let mut net = state.net(&delay, 0.6, Time(0.0));
         for k in 1..=rounds {
             topo.round(k, Time(4.0 * k as f64), &mut fleet, &mut net);
         }

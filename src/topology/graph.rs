@@ -763,7 +763,7 @@ mod tests {
             let mut state = NetState::new(&model.loss, Default::default(), 0.0);
             state.reset(stream(1, 0, Purpose::Network, 0), 16, 8);
             let delay: DelayModel = serde_json::from_str(delay).unwrap();
-            let mut net = state.net(&delay, h_max);
+            let mut net = state.net(&delay, h_max, Time(0.0));
             for (k, set) in etas.iter().enumerate() {
                 fleet.etas = set.to_vec();
                 g.round(k as u32 + 1, Time(4.0 * (k + 1) as f64), &mut fleet, &mut net);
@@ -843,7 +843,7 @@ mod tests {
             let mut state = NetState::new(&state_model.loss, Default::default(), 0.0);
             state.reset(stream(1, 0, Purpose::Network, 0), 16, 8);
             let delay = DelayModel::default();
-            let mut net = state.net(&delay, 1.0);
+            let mut net = state.net(&delay, 1.0, Time(0.0));
             let msg = |origin: u32, round: u32, sent: f64, value: f64| Msg {
                 time: Time(sent + 0.1),
                 to: NodeId::of_agent(0),

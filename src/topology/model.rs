@@ -9,6 +9,7 @@ use crate::network::delay::DelayModel;
 use crate::network::link;
 use crate::network::loss::LossModel;
 use crate::network::medium;
+use crate::network::transport::TransportModel;
 use serde::{Deserialize, Serialize};
 
 /// The network model (a `models/network/*.json` file). Topology-specific
@@ -54,6 +55,11 @@ pub struct NetworkModel {
     /// The medium, default `ideal`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub medium: Option<medium::Medium>,
+    /// A transport of a program's own (`{"model": name, …}`,
+    /// protocol.md "Transports"), instead of the delay, loss, link and
+    /// medium models; default none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub transport: Option<TransportModel>,
 }
 
 /// Multi-hop relaying (protocol.md "Topologies"), the `relay` of a network model.

@@ -310,7 +310,7 @@ pub(crate) mod tests {
         peers.reset(2, 20.0, |_| 2);
         let mut state = NetState::new(&LossModel::default(), Default::default(), 0.0);
         let delay = DelayModel::default();
-        let mut net = state.net(&delay, 0.5);
+        let mut net = state.net(&delay, 0.5, Time(0.0));
         let late = Msg {
             time: Time(5.0),
             to: NodeId::of_agent(1),
@@ -351,7 +351,7 @@ pub(crate) mod tests {
         peers.reset(3, 20.0, |_| 3);
         let mut state = NetState::new(&LossModel::default(), Default::default(), 0.0);
         let delay = DelayModel::default();
-        let mut net = state.net(&delay, 0.5);
+        let mut net = state.net(&delay, 0.5, Time(0.0));
         let mut fleet = Fake {
             frozen: vec![false; 3],
             etas: vec![19.0, 25.0, 21.0],

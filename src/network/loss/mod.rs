@@ -62,7 +62,7 @@ impl LossModel {
     /// one loss uniform u, lost iff u < 1 − (1 − q)(1 − p_link) with
     /// p_link the link's own loss probability (protocol.md "Topologies"; 0 without a link
     /// model, which leaves u < q exactly, 1 out of range).
-    #[inline]
+    #[inline(always)]
     pub fn lost(&mut self, rng: &mut Stream, link: usize, p_link: f64) -> bool {
         let q = self.with_mut(|m| m.step(rng, link));
         let u: f64 = rng.random();
