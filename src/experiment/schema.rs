@@ -47,6 +47,20 @@ pub fn experiment_schema() -> Value {
             }
         }
     }
+    // A family with no member at all (a transport when no program
+    // registered one) admits no value: `"oneOf": []` is not a valid schema.
+    if let Some(defs) = s.get_mut("$defs").and_then(Value::as_object_mut) {
+        for node in defs.values_mut() {
+            if let Some(o) = node.as_object_mut()
+                && o.get("oneOf")
+                    .and_then(Value::as_array)
+                    .is_some_and(Vec::is_empty)
+            {
+                o.remove("oneOf");
+                o.insert("not".into(), json!({}));
+            }
+        }
+    }
     let more = g.take_definitions(true);
     if let Some(defs) = s.get_mut("$defs").and_then(Value::as_object_mut) {
         for (k, v) in more {
