@@ -219,13 +219,16 @@ pub fn write(
     interrupt: Option<&AtomicBool>,
     progress: Option<&(dyn Fn(u64) + Sync)>,
 ) -> io::Result<Written> {
+    let tracing = Tracing {
+        first: inv.request.trace,
+        exact: &inv.request.trace_runs,
+    };
     let ctx = Context {
         dir,
         batch: &inv.batch,
         points: &inv.points,
         shard: inv.request.shard,
-        trace: inv.request.trace,
-        trace_runs: &inv.request.trace_runs,
+        tracing,
         record: &inv.record,
         command,
     };
@@ -234,10 +237,7 @@ pub fn write(
         shard: inv.request.shard,
         interrupt,
         progress,
-        tracing: Tracing {
-            first: inv.request.trace,
-            exact: &inv.request.trace_runs,
-        },
+        tracing,
     };
     export(&ctx, |sink| {
         batch::execute(&inv.batch, &inv.points, &opts, sink)

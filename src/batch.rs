@@ -75,6 +75,12 @@ pub struct Tracing<'a> {
 }
 
 impl Tracing<'_> {
+    /// Whether run `run` of point `point` is traced for its own files (the
+    /// first `first` or an exact one; a sweep's overlay run alone is not).
+    pub fn writes(&self, point: usize, run: u64) -> bool {
+        run < self.first || self.exact.contains(&(point, run))
+    }
+
     /// The traced runs of point `point` in `[lo, hi)`, ascending.
     pub fn runs(&self, points: &[Point], point: usize, (lo, hi): (u64, u64)) -> Vec<u64> {
         let mut runs: Vec<u64> = (lo..hi.min(self.first)).collect();

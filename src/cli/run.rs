@@ -171,16 +171,14 @@ pub(crate) fn write_merged(
         batch,
         points,
         shard: Shard::default(),
-        trace: 0,
-        trace_runs: &[],
+        tracing: batch::Tracing::default(),
         record: &record,
         command: &command,
     };
     // The merged runs are not re-run, but a sweep's overlay figure needs
     // the trace of run 0 of every point: those runs are traced afresh.
-    let tracing = batch::Tracing::default();
     let traced: Vec<Vec<u64>> = (0..points.len())
-        .map(|p| tracing.runs(points, p, (0, batch.runs)))
+        .map(|p| ctx.tracing.runs(points, p, (0, batch.runs)))
         .collect();
     let written = app::export(&ctx, |sink| {
         for (p, r, m) in rows {

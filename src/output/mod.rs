@@ -22,7 +22,7 @@ pub mod summary_json;
 pub mod table;
 pub mod traces;
 
-use crate::batch::{BatchResult, PointAgg, Shard};
+use crate::batch::{BatchResult, PointAgg, Shard, Tracing};
 use crate::experiment::{Batch, Point};
 use crate::protocol::metrics::RunMetrics;
 use crate::protocol::observe::trace::Trace;
@@ -46,10 +46,8 @@ pub struct Context<'a> {
     pub points: &'a [Point],
     /// This invocation's shard.
     pub shard: Shard,
-    /// Traced runs per point (`--trace K`).
-    pub trace: u64,
-    /// Exactly traced runs (point, run) (`--trace-run P:R`).
-    pub trace_runs: &'a [(usize, u64)],
+    /// The traced runs (`--trace K`, `--trace-run P:R`).
+    pub tracing: Tracing<'a>,
     /// The experiment record (experiment.json's content).
     pub record: &'a Value,
     /// The command line that made the outputs.
@@ -100,8 +98,13 @@ fn builtin() -> Vec<Box<dyn Exporter>> {
 /// The exporters of a batch, in writing order: the built-in ones, then a
 /// program's ([`Registry::exporter`]) in their order of registration.
 pub fn exporters() -> Vec<Box<dyn Exporter>> {
+    exporters_of(registry::installed())
+}
+
+/// The built-in exporters and those registered in `r`.
+fn exporters_of(r: &Registry) -> Vec<Box<dyn Exporter>> {
     let mut all = builtin();
-    all.extend(registered(registry::installed()).map(|e| (e.0)()));
+    all.extend(registered(r).map(|e| (e.0)()));
     all
 }
 
@@ -127,8 +130,7 @@ impl Registry {
         fn build<E: Exporter + Default + 'static>() -> Box<dyn Exporter> {
             Box::new(E::default())
         }
-        let mut existing = builtin();
-        existing.extend(registered(&self).map(|e| (e.0)()));
+        let existing = exporters_of(&self);
         let taken: Vec<&str> = existing.iter().flat_map(|e| e.owns().to_vec()).collect();
         if let Some(clash) = E::default().owns().iter().find(|f| taken.contains(f)) {
             panic!("an exporter owning `{clash}` exists already");

@@ -34,7 +34,7 @@ impl Exporter for Traces {
     }
 
     fn trace(&mut self, ctx: &Context, pi: usize, run: u64, t: &Trace) -> io::Result<()> {
-        if run < ctx.trace || ctx.trace_runs.contains(&(pi, run)) {
+        if ctx.tracing.writes(pi, run) {
             let traces = ctx.dir.join("traces");
             let plots = ctx.dir.join("plots");
             std::fs::create_dir_all(&traces)?;

@@ -222,15 +222,11 @@ impl Separation {
         self.t_a = t;
     }
 
-    /// The run's min_separation (None when off; a single agent has none).
-    pub(crate) fn value(&self) -> Option<f64> {
-        (self.on && self.min_d2.is_finite()).then(|| self.min_d2.sqrt())
-    }
-
-    /// The run's separation metrics.
+    /// The run's separation metrics: min_separation is undefined when off
+    /// (and a single agent has none).
     pub(crate) fn metrics(&self) -> SeparationMetrics {
         SeparationMetrics {
-            min_separation: self.value(),
+            min_separation: (self.on && self.min_d2.is_finite()).then(|| self.min_d2.sqrt()),
         }
     }
 }
