@@ -44,8 +44,9 @@
 //! parameter schema joins the experiment file's JSON Schema
 //! (`rendezvous schema`).
 //!
-//! Delay models, loss models and disturbances (`Registry::delay`,
-//! `Registry::loss`, `Registry::disturbance`)
+//! Delay models, loss models, media, transports and disturbances
+//! (`Registry::delay`, `Registry::loss`, `Registry::medium`,
+//! `Registry::transport`, `Registry::disturbance`)
 //! sit inside model files and are resolved when the file is read, through
 //! the table the registry installs at the ground floor
 //! ([`crate::input::registered`]).
@@ -58,12 +59,14 @@ use crate::actuation::{Disturb, Disturbance};
 use crate::estimate::{Estimator, EstimatorKind, EstimatorModel, Setup};
 use crate::guidance::{Guidance, GuidanceKind, GuidanceLaw};
 use crate::input::registered;
-use crate::input::tagged::{list, params, parser, split_path};
+use crate::input::tagged::{list, params, split_path};
 use crate::input::{Builtins, Check, Choice, InputError, Registered};
 use crate::network::delay::{Delay, DelayModel};
 use crate::network::fusion::{FuseRule, Fusion, Rule};
 use crate::network::loss::{Loss, LossModel};
+use crate::network::medium::{Medium, MediumModel};
 use crate::network::transport::{Transport, TransportModel};
+use crate::target::{Target, TargetModel};
 use serde::de::DeserializeOwned;
 use serde_json::{Map, Value};
 use std::any::Any;
@@ -203,21 +206,13 @@ impl Registry {
     ///
     /// # Panics
     /// If `name` is taken (a built-in delay model's or registered before).
-    pub fn delay<D>(mut self, name: &str) -> Self
+    pub fn delay<D>(self, name: &str) -> Self
     where
         D: Delay + Send + Sync + DeserializeOwned + schemars::JsonSchema + 'static,
     {
-        fn erase<D: Delay + Send + Sync + 'static>(d: D) -> Box<dyn Any + Send + Sync> {
-            Box::new(Arc::new(d) as Arc<dyn Delay + Send + Sync>)
-        }
-        self.tagged_member(
-            "DelayModel",
-            DelayModel::NAMES,
-            name,
-            |v| parser::<D>(v, erase::<D>),
-            D::json_schema,
-        );
-        self
+        self.tagged_member("DelayModel", DelayModel::NAMES, name, |d: D| {
+            Arc::new(d) as Arc<dyn Delay + Send + Sync>
+        })
     }
 
     /// Registers loss model `L` under `name` (`"loss": {"model": name, …}`
@@ -229,21 +224,29 @@ impl Registry {
     ///
     /// # Panics
     /// If `name` is taken (a built-in loss model's or registered before).
-    pub fn loss<L>(mut self, name: &str) -> Self
+    pub fn loss<L>(self, name: &str) -> Self
     where
         L: Loss + Clone + Send + Sync + DeserializeOwned + schemars::JsonSchema + 'static,
     {
-        fn erase<L: Loss + Clone + Send + Sync + 'static>(l: L) -> Box<dyn Any + Send + Sync> {
-            Box::new(Arc::new(l) as Arc<dyn Loss + Send + Sync>)
-        }
-        self.tagged_member(
-            "LossModel",
-            LossModel::NAMES,
-            name,
-            |v| parser::<L>(v, erase::<L>),
-            L::json_schema,
-        );
-        self
+        self.tagged_member("LossModel", LossModel::NAMES, name, |l: L| {
+            Arc::new(l) as Arc<dyn Loss + Send + Sync>
+        })
+    }
+
+    /// Registers medium `M` under `name` (`"medium": {"model": name, …}` in
+    /// a network model; its other keys deserialise into `M`). Like a loss
+    /// model it keeps its state per worker ([`Medium::reset`] before every
+    /// run).
+    ///
+    /// # Panics
+    /// If `name` is taken (a built-in medium's or registered before).
+    pub fn medium<M>(self, name: &str) -> Self
+    where
+        M: Medium + Clone + Send + Sync + DeserializeOwned + schemars::JsonSchema + 'static,
+    {
+        self.tagged_member("MediumModel", MediumModel::NAMES, name, |m: M| {
+            Arc::new(m) as Arc<dyn Medium + Send + Sync>
+        })
     }
 
     /// Registers transport `T` under `name` (`"transport": {"model": name,
@@ -254,21 +257,13 @@ impl Registry {
     ///
     /// # Panics
     /// If `name` is registered already.
-    pub fn transport<T>(mut self, name: &str) -> Self
+    pub fn transport<T>(self, name: &str) -> Self
     where
         T: Transport + Clone + DeserializeOwned + schemars::JsonSchema + 'static,
     {
-        fn erase<T: Transport + Clone + 'static>(t: T) -> Box<dyn Any + Send + Sync> {
-            Box::new(Arc::new(t) as Arc<dyn Transport + Send + Sync>)
-        }
-        self.tagged_member(
-            "TransportModel",
-            TransportModel::NAMES,
-            name,
-            |v| parser::<T>(v, erase::<T>),
-            T::json_schema,
-        );
-        self
+        self.tagged_member("TransportModel", TransportModel::NAMES, name, |t: T| {
+            Arc::new(t) as Arc<dyn Transport + Send + Sync>
+        })
     }
 
     /// Registers disturbance model `D` under `name` (`"disturbance":
@@ -276,32 +271,47 @@ impl Registry {
     ///
     /// # Panics
     /// If `name` is taken (a built-in disturbance's or registered before).
-    pub fn disturbance<D>(mut self, name: &str) -> Self
+    pub fn disturbance<D>(self, name: &str) -> Self
     where
         D: Disturb + Send + Sync + DeserializeOwned + schemars::JsonSchema + 'static,
     {
-        fn erase<D: Disturb + Send + Sync + 'static>(d: D) -> Box<dyn Any + Send + Sync> {
-            Box::new(Arc::new(d) as Arc<dyn Disturb + Send + Sync>)
-        }
-        self.tagged_member(
-            "Disturbance",
-            Disturbance::NAMES,
-            name,
-            |v| parser::<D>(v, erase::<D>),
-            D::json_schema,
-        );
-        self
+        self.tagged_member("Disturbance", Disturbance::NAMES, name, |d: D| {
+            Arc::new(d) as Arc<dyn Disturb + Send + Sync>
+        })
     }
 
-    /// Adds a member of a `{"model": …}` family.
-    fn tagged_member(
-        &mut self,
+    /// Registers target `T` under `name` (`"target": {"model": name, …}`;
+    /// its other keys deserialise into `T`). Its motion is in absolute
+    /// time; the root-rule estimators follow its [`Target::poly`] from each
+    /// communication instant, and under actuator limits every horizon is
+    /// scanned (the plants' peak bound assumes a goal at constant
+    /// velocity).
+    ///
+    /// # Panics
+    /// If `name` is taken (`constant-velocity`, or registered before).
+    pub fn target<T>(self, name: &str) -> Self
+    where
+        T: Target + Send + Sync + DeserializeOwned + schemars::JsonSchema + 'static,
+    {
+        self.tagged_member("TargetModel", TargetModel::NAMES, name, |t: T| {
+            Arc::new(t) as Arc<dyn Target + Send + Sync>
+        })
+    }
+
+    /// Adds member `name` of the `{"model": …}` family `family` (its enum's
+    /// name; `builtin` its members): parameters `P`, stored as the
+    /// family's trait object `erase` makes of them.
+    fn tagged_member<P, A>(
+        mut self,
         family: &'static str,
         builtin: &[&str],
         name: &str,
-        parse: registered::Parse,
-        schema: SchemaOf,
-    ) {
+        erase: fn(P) -> A,
+    ) -> Self
+    where
+        P: DeserializeOwned + schemars::JsonSchema + 'static,
+        A: Any + Send + Sync,
+    {
         assert!(
             !builtin.contains(&name)
                 && self
@@ -313,9 +323,12 @@ impl Registry {
         self.tagged.push(registered::Entry {
             family,
             name: name.to_string(),
-            parse,
-            schema,
+            parse: Box::new(move |v| {
+                params::<P>(v).map(|p| Box::new(erase(p)) as Box<dyn Any + Send + Sync>)
+            }),
+            schema: P::json_schema,
         });
+        self
     }
 
     /// Makes this the process's registry. Fails (returning it) when one is
@@ -409,7 +422,14 @@ impl Registry {
                 alternatives(&self.guidances, true, g),
             ),
         ];
-        for family in ["DelayModel", "LossModel", "TransportModel", "Disturbance"] {
+        for family in [
+            "DelayModel",
+            "LossModel",
+            "MediumModel",
+            "TransportModel",
+            "Disturbance",
+            "TargetModel",
+        ] {
             let members: Vec<(&str, SchemaOf)> = registered::entries(family)
                 .map(|e| (e.name.as_str(), e.schema))
                 .collect();

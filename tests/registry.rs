@@ -8,14 +8,17 @@ use rendezvous::guidance::{GuidanceLaw, GuidanceView};
 use rendezvous::input::{Check, InputError};
 use rendezvous::network::delay::{Delay, Link, LinkShape};
 use rendezvous::network::loss::Loss;
+use rendezvous::network::medium::{Fleet, Medium};
 use rendezvous::network::transport::{Packet, Transport, Wire};
 use rendezvous::output::{Context, Exporter, Finished};
 use rendezvous::plant::Goal;
+use rendezvous::poly::Poly;
 use rendezvous::protocol::metrics::RunMetrics;
 use rendezvous::protocol::observe::trace::Trace;
 use rendezvous::protocol::{RunId, Runner};
 use rendezvous::registry::Registry;
 use rendezvous::rng::Stream;
+use rendezvous::target::Target;
 use rendezvous::time::Time;
 use std::io::Write;
 use std::path::Path;
@@ -212,6 +215,76 @@ impl Exporter for Clash {
     }
 }
 
+/// One channel for everybody, `rate` messages a second, in send order
+/// (the built-in `shared`, again, with its busy period kept as the
+/// instant the channel is next free).
+#[derive(Clone, Debug, serde::Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+struct Fifo {
+    rate: f64,
+    #[serde(skip)]
+    busy: (f64, u64),
+}
+
+impl Medium for Fifo {
+    fn reset(&mut self, _agents: usize, _t0: f64) {
+        self.busy = (f64::NEG_INFINITY, 0);
+    }
+    fn wait(&mut self, t: f64, _from: usize) -> f64 {
+        let (from, count) = &mut self.busy;
+        if *from + *count as f64 / self.rate <= t {
+            (*from, *count) = (t, 0);
+        }
+        *count += 1;
+        (*from - t) + *count as f64 / self.rate
+    }
+    fn validate(&self, c: &Check, path: &str, _fleet: &Fleet) -> Result<(), InputError> {
+        c.positive(&format!("{path}.rate"), self.rate).map(|_| ())
+    }
+}
+
+/// A target at constant acceleration on one axis: p(t) = p + v·t + a·t²/2.
+#[derive(Debug, serde::Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+struct Accelerating {
+    position: f64,
+    velocity: f64,
+    acceleration: f64,
+}
+
+impl Target for Accelerating {
+    fn position(&self, axis: usize, t: f64) -> f64 {
+        self.poly(axis, 0.0).eval(t)
+    }
+    fn velocity(&self, axis: usize, t: f64) -> f64 {
+        self.poly(axis, 0.0).deriv().eval(t)
+    }
+    fn poly(&self, axis: usize, t: f64) -> Poly {
+        if axis > 0 {
+            return Poly::new(&[0.0]);
+        }
+        // In τ = t′ − t.
+        let v = self.velocity + self.acceleration * t;
+        Poly::new(&[
+            self.position + (self.velocity + 0.5 * self.acceleration * t) * t,
+            v,
+            0.5 * self.acceleration,
+        ])
+    }
+    fn next_manoeuvre(&self, _t: f64) -> Option<f64> {
+        None
+    }
+    fn validate(&self, c: &Check, path: &str, axes: usize) -> Result<(), InputError> {
+        if axes != 1 {
+            return Err(c.err(path, "a target on one axis"));
+        }
+        if self.acceleration.abs() > 1.0 {
+            return Err(c.err(&format!("{path}.acceleration"), "expected |a| ≤ 1"));
+        }
+        Ok(())
+    }
+}
+
 fn install() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
@@ -219,6 +292,8 @@ fn install() {
             .delay::<Fixed>("fixed")
             .disturbance::<Biased>("biased")
             .loss::<EveryKth>("every-kth")
+            .medium::<Fifo>("fifo")
+            .target::<Accelerating>("accelerating")
             .guidance::<Overshoot>("overshoot")
             .transport::<Deferred>("deferred")
             .exporter::<Arrivals>()
@@ -540,4 +615,77 @@ fn a_transport_that_delivers_later_gives_the_runs_of_the_built_in_one() {
     )
     .unwrap_err();
     assert_eq!(e.path, "network.transport.delay", "{e}");
+}
+
+#[test]
+fn a_registered_medium_queues_messages_like_the_built_in_one_it_copies() {
+    install();
+    // A slow channel: three agents' six messages a round take 0.6 s, so
+    // late messages appear and the runs differ from the ideal medium's.
+    let fifo = runs(
+        &[("network.medium", r#"{"model": "fifo", "rate": 10}"#)],
+        20,
+    )
+    .unwrap();
+    let shared = runs(
+        &[("network.medium", r#"{"model": "shared", "rate": 10}"#)],
+        20,
+    )
+    .unwrap();
+    let ideal = runs(&[], 20).unwrap();
+    assert_eq!(fifo, shared);
+    assert_ne!(fifo, ideal);
+    let e = runs(&[("network.medium", r#"{"model": "fifo", "rate": 0}"#)], 1).unwrap_err();
+    assert_eq!(e.path, "network.medium.rate", "{e}");
+    let e = runs(&[("network.medium", r#"{"model": "fifo", "rat": 1}"#)], 1).unwrap_err();
+    assert_eq!(e.path, "network.medium.rat", "{e}");
+}
+
+#[test]
+fn a_registered_target_is_what_the_agents_meet_and_what_their_etas_aim_at() {
+    install();
+    let target = |a: f64| {
+        format!(
+            r#"{{"model": "accelerating", "position": 0.5, "velocity": 0.02, "acceleration": {a}}}"#
+        )
+    };
+    let cv = r#"{"position": [0.5], "velocity": [0.02]}"#;
+    // Without acceleration the program's target is the built-in one: the
+    // same runs, the ETAs' root rule included (history-fit, then
+    // held-input).
+    for est in [r#""history-fit""#, r#""held-input""#] {
+        let own = runs(&[("target", &target(0.0)), ("protocol.estimator", est)], 10).unwrap();
+        let builtin = runs(&[("target", cv), ("protocol.estimator", est)], 10).unwrap();
+        assert_eq!(own, builtin, "{est}");
+    }
+    // Accelerating (it moves a·t²/2 ≈ 0.7 more than at constant velocity
+    // by t = 19 s), every agent still meets it where it is at its arrival.
+    let accelerating = target(0.004);
+    let held = r#""held-input""#;
+    let moving = typed_runs(
+        &[("target", &accelerating), ("protocol.estimator", held)],
+        20,
+    );
+    for m in &moving {
+        assert!(m.agents.max_terminal_error.unwrap() < 1e-3, "{m:?}");
+    }
+    // Undisturbed, an agent on its plan reaches the goal exactly at t_f, so
+    // its ETA is t_f and no t_f ever changes — only if the root rule
+    // subtracts the target's own polynomial (with its acceleration) from
+    // the predicted position; a straight-line extrapolation of the target
+    // would move every ETA.
+    let quiet = ("disturbance", r#"{"model": "none"}"#);
+    for m in typed_runs(
+        &[
+            ("target", &accelerating),
+            ("protocol.estimator", held),
+            quiet,
+        ],
+        5,
+    ) {
+        assert_eq!(m.agents.tf_updates, 0, "{m:?}");
+        assert!(m.success, "{m:?}");
+    }
+    let e = runs(&[("target", &target(5.0))], 1).unwrap_err();
+    assert_eq!(e.path, "target.acceleration", "{e}");
 }

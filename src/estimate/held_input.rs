@@ -16,6 +16,7 @@ use super::{AgentView, Estimate, Setup};
 use crate::input::InputError;
 use crate::input::Check;
 use crate::plant::{AnySignal, MAX_AXES, Plant};
+use crate::poly::Poly;
 
 /// The held-input estimator.
 #[derive(Clone, Debug)]
@@ -56,9 +57,9 @@ impl Estimate for HeldInput {
                 return self.nearest_minimiser(view, applied);
             };
             let p0 = plant.position(view.x, ax);
-            if let Some(e) =
-                self.rule
-                    .axis_eta(view.t, view.tf, &p, p0, view.target_p[ax], view.target_v[ax])
+            if let Some(e) = self
+                .rule
+                .axis_eta(view.t, view.tf, &p, p0, &view.goal_poly(ax))
             {
                 best = Some(best.map_or(e, |b: f64| b.min(e)));
             }
@@ -73,14 +74,16 @@ impl HeldInput {
         let plant = view.plant;
         let d = plant.axes();
         let (tk, tf) = (view.t, view.tf);
-        let goal = |tau: f64, ax: usize| view.target_p[ax] + view.target_v[ax] * tau;
+        let goals: [Poly; MAX_AXES] = std::array::from_fn(|ax| view.goal_poly(ax));
+        let rates: [Poly; MAX_AXES] = std::array::from_fn(|ax| goals[ax].deriv());
+        let goal = |tau: f64, ax: usize| goals[ax].eval(tau);
         // ‖p̂ − g‖ and φ = (p̂ − g)·(p̂' − g') at τ.
         let measure = |tau: f64, p: &[f64; MAX_AXES], r: &[f64; MAX_AXES]| {
             let (mut d2, mut phi) = (0.0, 0.0);
             for ax in 0..d {
                 let e = p[ax] - goal(tau, ax);
                 d2 += e * e;
-                phi += e * (r[ax] - view.target_v[ax]);
+                phi += e * (r[ax] - rates[ax].eval(tau));
             }
             (d2.sqrt(), phi)
         };

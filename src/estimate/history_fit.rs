@@ -175,9 +175,9 @@ impl Estimate for HistoryFit {
             }
             let p0 = plant.position(view.x, ax);
             let p = self.position_model(&window[..count.min(MAX_SAMPLES)], p0);
-            if let Some(e) =
-                self.rule
-                    .axis_eta(view.t, view.tf, &p, p0, view.target_p[ax], view.target_v[ax])
+            if let Some(e) = self
+                .rule
+                .axis_eta(view.t, view.tf, &p, p0, &view.goal_poly(ax))
             {
                 best = Some(best.map_or(e, |b: f64| b.min(e)));
             }

@@ -22,6 +22,8 @@ pub mod root_rule;
 
 use crate::input::{Builtins, Check, InputError, Registered};
 use crate::plant::{AnyPlant, AnySignal, AnyState, MAX_AXES};
+use crate::poly::Poly;
+use crate::target::{AnyTarget, Target};
 use serde::{Deserialize, Serialize};
 
 /// One agent at a communication or control instant, as an estimator sees it.
@@ -44,6 +46,24 @@ pub struct AgentView<'a> {
     pub target_p: [f64; MAX_AXES],
     /// Target velocity, per axis.
     pub target_v: [f64; MAX_AXES],
+    /// The target, for an estimator that looks ahead ([`AgentView::goal_poly`]).
+    pub target: &'a AnyTarget,
+}
+
+impl AgentView<'_> {
+    /// The goal's position on `axis` as a polynomial in τ = t′ − t: the
+    /// target's motion from now ([`Target::poly`], exact up to its next
+    /// manoeuvre, which no agent foresees) moved to the goal's position
+    /// now, `target_p` (the formation offset). For a target at constant
+    /// velocity: `target_p + target_v·τ`.
+    pub fn goal_poly(&self, axis: usize) -> Poly {
+        let mut p = self.target.poly(axis, self.t);
+        match p.coeffs_mut().first_mut() {
+            Some(c0) => *c0 = self.target_p[axis],
+            None => p = Poly::new(&[self.target_p[axis]]),
+        }
+        p
+    }
 }
 
 /// What an estimator is built from.

@@ -302,21 +302,15 @@ impl RootRule {
     }
 
     /// The axis ETA (absolute time) from the position model `p` of one axis
-    /// at `tk`, against a target at `target_p` moving at `target_v`; `None`
+    /// at `tk`, against the goal's motion `goal` (both polynomials in
+    /// τ = t − t_k, [`super::AgentView::goal_poly`]); `None`
     /// when the axis gives no estimate (identically zero, no kept root, or
     /// beyond t_max). `p0` is the agent's position at t_k; `tf` its
     /// current final time, where the roots are looked for first.
-    pub fn axis_eta(
-        &mut self,
-        tk: f64,
-        tf: f64,
-        p: &Poly,
-        p0: f64,
-        target_p: f64,
-        target_v: f64,
-    ) -> Option<f64> {
-        let r = p.sub(&Poly::new(&[target_p, target_v]));
-        let zero_scale = 1f64.max(p0.abs()).max(target_p.abs());
+    pub fn axis_eta(&mut self, tk: f64, tf: f64, p: &Poly, p0: f64, goal: &Poly) -> Option<f64> {
+        let r = p.sub(goal);
+        let goal_now = goal.coeffs().first().copied().unwrap_or(0.0);
+        let zero_scale = 1f64.max(p0.abs()).max(goal_now.abs());
         let found = largest_real_cluster_near(
             r.coeffs(),
             self.horizon,

@@ -2,8 +2,8 @@
 //! documented defaults, validated by exactly the rules a file goes through.
 
 use super::model::{
-    AgentInit, DynamicsModel, ExperimentDoc, FusionCfg, ProtocolCfg, SuccessCfg, TargetModel,
-    TraceCfg,
+    AgentInit, ConstantVelocityModel, DynamicsModel, ExperimentDoc, FusionCfg, ProtocolCfg,
+    SuccessCfg, TargetModel, TraceCfg,
 };
 use super::{Batch, Document, InputError, Scenario};
 use crate::actuation::Disturbance;
@@ -128,8 +128,11 @@ impl ScenarioBuilder {
     /// The target's position at t0 and velocity (D values each, length
     /// units and length units / s).
     pub fn target(mut self, position: &[f64], velocity: &[f64]) -> Self {
-        self.doc.target.position = position.to_vec();
-        self.doc.target.velocity = velocity.to_vec();
+        self.doc.target = TargetModel::ConstantVelocity(ConstantVelocityModel {
+            description: String::new(),
+            position: position.to_vec(),
+            velocity: velocity.to_vec(),
+        });
         self
     }
 

@@ -91,20 +91,7 @@ impl DynamicsModel {
     }
 }
 
-/// The target: p_T(t) = position + velocity·(t − t0).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default, schemars::JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct TargetModel {
-    /// Free text.
-    #[serde(default, skip_serializing_if = "String::is_empty")]
-    pub description: String,
-    /// Position at t0 (D values; empty: origin).
-    #[serde(default)]
-    pub position: Vec<f64>,
-    /// Constant velocity (D values; empty: fixed target).
-    #[serde(default)]
-    pub velocity: Vec<f64>,
-}
+pub use crate::target::{ConstantVelocityModel, TargetModel};
 
 /// Fusion settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default, schemars::JsonSchema)]

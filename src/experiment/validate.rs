@@ -15,7 +15,6 @@ use crate::network::fusion::Rule;
 use crate::network::loss::LossModel;
 use crate::plant::chain::MAX_ORDER;
 use crate::plant::{AnyPlant, AnyState, MAX_AXES, Plant};
-use crate::target::{AnyTarget, ConstantVelocity};
 use crate::time::Clock;
 use crate::topology::NetworkModel;
 use crate::topology::TopologyKind;
@@ -80,7 +79,7 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
     if let Some(eps) = delayed.consensus {
         convex_consensus(&network, &c, eps, count)?;
     }
-    let target = target(e, &c, d, tm.t0)?;
+    let target = e.target.build(&c, "target", d, tm.t0)?;
     network_models(net, &c, count, dc)?;
     e.disturbance.get().validate(&c, "disturbance")?;
     let limits = match &e.actuation {
@@ -410,25 +409,6 @@ fn convex_consensus(
     Ok(())
 }
 
-/// The target: its position at t0 and velocity, per axis.
-fn target(e: &ExperimentDoc, c: &Check, d: usize, t0: f64) -> Result<AnyTarget, InputError> {
-    let mut target_p0 = [0.0; MAX_AXES];
-    let mut target_v = [0.0; MAX_AXES];
-    if !e.target.position.is_empty() {
-        c.vector("target.position", &e.target.position, d)?;
-        target_p0[..d].copy_from_slice(&e.target.position);
-    }
-    if !e.target.velocity.is_empty() {
-        c.vector("target.velocity", &e.target.velocity, d)?;
-        target_v[..d].copy_from_slice(&e.target.velocity);
-    }
-    Ok(AnyTarget::ConstantVelocity(ConstantVelocity {
-        p0: target_p0,
-        v: target_v,
-        t0,
-    }))
-}
-
 /// The network's delay, loss, link and medium models, each checking its
 /// own parameters.
 fn network_models(net: &NetworkModel, c: &Check, count: usize, dc: f64) -> Result<(), InputError> {
@@ -442,7 +422,11 @@ fn network_models(net: &NetworkModel, c: &Check, count: usize, dc: f64) -> Resul
         link.validate(c, "network.link")?;
     }
     if let Some(medium) = &net.medium {
-        medium.validate(c, "network.medium", count, dc)?;
+        let fleet = crate::network::medium::Fleet {
+            agents: count,
+            comm_period: dc,
+        };
+        medium.get().validate(c, "network.medium", &fleet)?;
     }
     if let Some(tr) = &net.transport {
         tr.get().validate(c, "network.transport")?;

@@ -69,6 +69,34 @@ pub trait Fresh {
     fn fresh(&self) -> Box<Self>;
 }
 
+/// Declares `$copy`, the copy of a stateful family's member behind its
+/// trait object `dyn $tr + Send + Sync`, implemented for every
+/// `$tr + Clone + Send + Sync` type, and makes that trait object
+/// [`Fresh`]: a program's model needs only `Clone`.
+macro_rules! fresh_copies {
+    ($(#[$meta:meta])* $copy:ident for $tr:ident) => {
+        $(#[$meta])*
+        pub trait $copy {
+            /// A copy of the model with its state.
+            fn fresh_box(&self) -> Box<dyn $tr + Send + Sync>;
+        }
+
+        impl<T: $tr + Clone + Send + Sync + 'static> $copy for T {
+            fn fresh_box(&self) -> Box<dyn $tr + Send + Sync> {
+                Box::new(self.clone())
+            }
+        }
+
+        impl $crate::input::Fresh for dyn $tr + Send + Sync {
+            fn fresh(&self) -> Box<Self> {
+                self.fresh_box()
+            }
+        }
+    };
+}
+
+pub(crate) use fresh_copies;
+
 /// A registered member with state of its own (a loss model's per-link
 /// chain): the model as the file gave it, and the instance a run mutates.
 /// Every clone (each worker clones its scenario's) gets a fresh copy of
@@ -126,7 +154,7 @@ impl<T: ?Sized + Fresh> Serialize for Owned<T> {
 }
 
 /// Deserialises a member's parameters into its model, type-erased.
-pub type Parse = fn(Value) -> Result<Box<dyn Any + Send + Sync>, String>;
+pub type Parse = Box<dyn Fn(Value) -> Result<Box<dyn Any + Send + Sync>, String> + Send + Sync>;
 /// A member's parameter schema.
 pub type SchemaOf = fn(&mut schemars::SchemaGenerator) -> schemars::Schema;
 

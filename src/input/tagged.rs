@@ -210,16 +210,6 @@ pub(crate) fn full_path(e: &serde_path_to_error::Error<serde_json::Error>) -> (S
     (path, msg)
 }
 
-/// A registered member's parse function for its parameters type `P`,
-/// stored as the family's trait object by `erase` (see
-/// [`super::registered`]).
-pub(crate) fn parser<P: DeserializeOwned>(
-    v: Value,
-    erase: fn(P) -> Box<dyn std::any::Any + Send + Sync>,
-) -> Result<Box<dyn std::any::Any + Send + Sync>, String> {
-    params::<P>(v).map(erase)
-}
-
 /// `value` serialised as an object with `"model": tag` first (the form an
 /// internally tagged serde enum writes).
 pub(crate) fn with_tag<T: serde::Serialize, S: serde::Serializer>(

@@ -312,8 +312,8 @@ pub struct Net<'a> {
     pub(crate) streams: &'a mut Streams<Msg>,
     /// Timers the handler asks for, applied after it returns.
     pub(crate) timers: &'a mut Vec<TimerRequest>,
-    /// The medium's state.
-    pub(crate) channel: &'a mut medium::Channel,
+    /// The medium with its run state.
+    pub(crate) medium: &'a mut medium::MediumModel,
     /// A transport of a program's own, with its run state.
     pub(crate) transport: Option<&'a mut TransportModel>,
     /// The wake-up that transport asked for.
@@ -390,7 +390,7 @@ impl Net<'_> {
         let h = self.delay.with(|m| m.sample(self.rng, link));
         // Waiting for the medium counts against the timeout, and a lost
         // message occupies a shared channel too (protocol.md "Topologies").
-        let wait = self.channel.wait(t.0, from);
+        let wait = self.medium.wait(t.0, from);
         match h {
             _ if lost => self.counters.lost += 1,
             None => self.counters.lost += 1,

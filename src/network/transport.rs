@@ -16,7 +16,7 @@
 
 use super::{Counters, Msg, NodeId, Out};
 use crate::input::tagged::tagged_models;
-use crate::input::{Check, Fresh, InputError};
+use crate::input::{Check, InputError};
 use crate::kernel::streams::Streams;
 use crate::rng::Stream;
 use crate::time::Time;
@@ -190,23 +190,9 @@ pub trait Transport: CopyTransport + Send + Sync {
     fn validate(&self, c: &Check, path: &str) -> Result<(), InputError>;
 }
 
-/// A transport's copy behind the trait object (implemented for every
-/// `Transport + Clone` type).
-pub trait CopyTransport {
-    /// A copy of the transport with its state.
-    fn fresh_box(&self) -> Box<dyn Transport + Send + Sync>;
-}
-
-impl<T: Transport + Clone + 'static> CopyTransport for T {
-    fn fresh_box(&self) -> Box<dyn Transport + Send + Sync> {
-        Box::new(self.clone())
-    }
-}
-
-impl Fresh for dyn Transport + Send + Sync {
-    fn fresh(&self) -> Box<Self> {
-        self.fresh_box()
-    }
+crate::input::registered::fresh_copies! {
+    /// A transport's copy behind the trait object.
+    CopyTransport for Transport
 }
 
 tagged_models! {

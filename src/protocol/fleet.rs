@@ -70,6 +70,7 @@ impl<O: Observer> FleetView<'_, O> {
                     [f64::NAN; MAX_AXES]
                 },
                 target_v: sc.target.velocity_at(t.0),
+                target: &sc.target,
             };
             self.est.on_control(i, &view);
             if a.tf - t.0 >= sc.t_min {
@@ -97,7 +98,7 @@ impl<O: Observer> FleetView<'_, O> {
         for ax in 0..d {
             e2 += (plant.position(&a.x, ax) - sc.goal_at(i, ax, t.0)).powi(2);
             if let Some(v) = plant.velocity(&a.x, ax) {
-                s2 += (v - sc.target.get().velocity(ax, t.0)).powi(2);
+                s2 += (v - sc.target.velocity(ax, t.0)).powi(2);
             }
         }
         a.terminal_error = e2.sqrt();
@@ -300,6 +301,7 @@ impl<O: Observer> Fleet for FleetView<'_, O> {
             tf: a.tf,
             target_p: goal_now(sc, i, t.0),
             target_v: sc.target.velocity_at(t.0),
+            target: &sc.target,
         };
         let eta = self.est.eta(i, &view);
         self.obs.eta(i, eta);
@@ -314,7 +316,13 @@ impl<O: Observer> Fleet for FleetView<'_, O> {
         let plant = sc.plant(i);
         a.advance(plant, t.0);
         let x = a.x;
-        let bound = plant.peak_bound(&x, &goal(sc, i, t.0));
+        // The plants' bound assumes a goal at constant velocity; another
+        // target's horizons are all scanned.
+        let bound = if sc.target.is_linear() {
+            plant.peak_bound(&x, &goal(sc, i, t.0))
+        } else {
+            None
+        };
         let horizon = feasible_horizon(
             |h| plant.plan_peak(&x, &goal(sc, i, t.0 + h), h),
             |ta, tb| bound.map_or(f64::INFINITY, |b| b.over(ta, tb)),

@@ -14,7 +14,6 @@ use crate::kernel::{Queue, Slot};
 use crate::network::delay::trace::Trace;
 use crate::network::delay::{DelayModel, TraceRound};
 use crate::network::fusion::{Fallback, Rule};
-use crate::network::medium::Medium;
 use crate::rng::{Purpose, stream};
 use crate::time::Time;
 use crate::topology::NetworkModel;
@@ -272,7 +271,7 @@ pub fn replay(input: &FuseInput) -> FuseOutput {
         eta: vec![0.0; n],
     };
     let mut queue = Queue::new();
-    let mut state = NetState::new(&model.loss, Medium::Ideal, 0.0);
+    let mut state = NetState::new(&model.loss, &Default::default(), 0.0);
     state.reset(stream(0, 0, Purpose::Network, 0), topo.links(n), n);
     // Rounds are spaced by more than h_max, so each resolves before the next.
     let period = 2.0 * input.h_max + 1.0;

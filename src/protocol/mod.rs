@@ -30,7 +30,7 @@ use crate::kernel::Queue;
 use crate::kernel::streams::Streams;
 use crate::network::delay::DelayModel;
 use crate::network::loss::LossModel;
-use crate::network::medium::{Channel, Medium};
+use crate::network::medium::MediumModel;
 use crate::network::transport::{TransportModel, Wakes};
 use crate::network::{Counters, Msg, Net, TimerRequest};
 use crate::rng::{Purpose, Stream, stream};
@@ -56,22 +56,25 @@ pub(crate) struct NetState {
     pub(crate) counters: Counters,
     pub(crate) streams: Streams<Msg>,
     pub(crate) timers: Vec<TimerRequest>,
-    pub(crate) channel: Channel,
+    pub(crate) medium: MediumModel,
+    /// The scenario's start, where TDMA frames begin.
+    t0: f64,
     pub(crate) transport: Option<TransportModel>,
     pub(crate) wakes: Wakes,
 }
 
 impl NetState {
-    /// The state of a network with loss model `loss` and `medium`, whose
-    /// TDMA frames start at `t0`.
-    pub(crate) fn new(loss: &LossModel, medium: Medium, t0: f64) -> NetState {
+    /// The state of a network with loss model `loss` and `medium` in a
+    /// scenario that starts at `t0`.
+    pub(crate) fn new(loss: &LossModel, medium: &MediumModel, t0: f64) -> NetState {
         NetState {
             loss: loss.clone(),
             rng: stream(0, 0, Purpose::Network, 0),
             counters: Counters::default(),
             streams: Streams::default(),
             timers: Vec::new(),
-            channel: Channel::new(medium, t0),
+            medium: medium.clone(),
+            t0,
             transport: None,
             wakes: Wakes::default(),
         }
@@ -88,7 +91,7 @@ impl NetState {
     /// `links` links.
     pub(crate) fn reset(&mut self, rng: Stream, links: usize, agents: usize) {
         self.rng = rng;
-        self.channel.reset(agents);
+        self.medium.get_mut().reset(agents, self.t0);
         self.loss.get_mut().reset(links);
         self.counters = Counters::default();
         self.streams.clear();
@@ -109,7 +112,7 @@ impl NetState {
             counters: &mut self.counters,
             streams: &mut self.streams,
             timers: &mut self.timers,
-            channel: &mut self.channel,
+            medium: &mut self.medium,
             transport: self.transport.as_mut(),
             wake: &mut self.wakes,
             now,

@@ -72,7 +72,7 @@ impl<'a> Runner<'a> {
             queue: Queue::new(),
             net: NetState::new(
                 &sc.network.loss,
-                sc.network.medium.unwrap_or_default(),
+                &sc.network.medium.clone().unwrap_or_default(),
                 sc.clock.t0,
             )
             .with_transport(sc.network.transport.as_ref()),

@@ -102,7 +102,7 @@ impl Scenario {
     /// Target position on `axis` at time `t`.
     #[inline]
     pub fn target_at(&self, axis: usize, t: f64) -> f64 {
-        self.target.get().position(axis, t)
+        self.target.position(axis, t)
     }
 
     /// Agent `i`'s goal position on `axis` at time `t`: the target's plus

@@ -93,7 +93,7 @@ mod tests {
     use crate::network::delay::DelayModel;
     use crate::network::link::{DistanceLoss, LinkModel};
     use crate::network::loss::{LossModel, bernoulli::Bernoulli};
-    use crate::network::medium::Medium;
+    use crate::network::medium::{MediumModel, shared::Shared, tdma::Tdma};
     use crate::network::fusion::{Fallback, Rule};
     use crate::protocol::NetState;
     use crate::rng::{Purpose, stream};
@@ -124,7 +124,7 @@ mod tests {
             positions: x.iter().map(|&p| [p, 0.0, 0.0]).collect(),
             ..Fake::default()
         };
-        let mut state = NetState::new(&model.loss, model.medium.unwrap_or_default(), 0.0);
+        let mut state = NetState::new(&model.loss, &model.medium.clone().unwrap_or_default(), 0.0);
         state.reset(stream(5, 0, Purpose::Network, 0), n * n, n);
         let delay: DelayModel = model.delay.clone();
         let mut net = state.net(&delay, 0.6, Time(0.0));
@@ -190,7 +190,7 @@ mod tests {
     fn a_shared_medium_queues_each_round_in_send_order() {
         let quiet = NetworkModel::default();
         let shared = |rate: f64| NetworkModel {
-            medium: Some(Medium::Shared { rate }),
+            medium: Some(MediumModel::Shared(Shared::new(rate))),
             ..NetworkModel::default()
         };
         // 6 agents: 30 messages a round.
@@ -214,7 +214,7 @@ mod tests {
     #[test]
     fn tdma_messages_leave_in_their_senders_slots() {
         let tdma = NetworkModel {
-            medium: Some(Medium::Tdma { slot: 0.05 }),
+            medium: Some(MediumModel::Tdma(Tdma::new(0.05))),
             ..NetworkModel::default()
         };
         let (sent, c) = rounds_of(&tdma, 5, 3, &[]);

@@ -760,7 +760,7 @@ mod tests {
                 frozen: vec![false; 8],
                 ..Fake::default()
             };
-            let mut state = NetState::new(&model.loss, Default::default(), 0.0);
+            let mut state = NetState::new(&model.loss, &Default::default(), 0.0);
             state.reset(stream(1, 0, Purpose::Network, 0), 16, 8);
             let delay: DelayModel = serde_json::from_str(delay).unwrap();
             let mut net = state.net(&delay, h_max, Time(0.0));
@@ -840,7 +840,7 @@ mod tests {
         fn an_older_entry_never_replaces_a_newer_one() {
             let (mut g, mut fleet, _) = ring_round(2, r#"{"model": "none"}"#, 1.0);
             let state_model = NetworkModel::default();
-            let mut state = NetState::new(&state_model.loss, Default::default(), 0.0);
+            let mut state = NetState::new(&state_model.loss, &Default::default(), 0.0);
             state.reset(stream(1, 0, Purpose::Network, 0), 16, 8);
             let delay = DelayModel::default();
             let mut net = state.net(&delay, 1.0, Time(0.0));

@@ -275,10 +275,7 @@ pub(crate) fn reject_foreign_settings(model: &NetworkModel, c: &Check) -> Result
             "links depend on the distance between two agents: only the all-to-all and graph topologies have them (the central unit has no position)",
         ));
     }
-    if model
-        .medium
-        .is_some_and(|m| m != crate::network::medium::Medium::Ideal)
-        && model.topology == TopologyKind::None
+    if model.medium.as_ref().is_some_and(|m| !m.is_ideal()) && model.topology == TopologyKind::None
     {
         return Err(c.err(
             "network.medium",

@@ -54,7 +54,7 @@ pub struct NetworkModel {
     pub relay: Option<RelayCfg>,
     /// The medium, default `ideal`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub medium: Option<medium::Medium>,
+    pub medium: Option<medium::MediumModel>,
     /// A transport of a program's own (`{"model": name, …}`,
     /// protocol.md "Transports"), instead of the delay, loss, link and
     /// medium models; default none.

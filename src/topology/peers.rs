@@ -308,7 +308,7 @@ pub(crate) mod tests {
         };
         let mut peers = Peers::new(&setup, None);
         peers.reset(2, 20.0, |_| 2);
-        let mut state = NetState::new(&LossModel::default(), Default::default(), 0.0);
+        let mut state = NetState::new(&LossModel::default(), &Default::default(), 0.0);
         let delay = DelayModel::default();
         let mut net = state.net(&delay, 0.5, Time(0.0));
         let late = Msg {
@@ -349,7 +349,7 @@ pub(crate) mod tests {
         setup.delayed.consensus = Some(0.2);
         let mut peers = Peers::new(&setup, None);
         peers.reset(3, 20.0, |_| 3);
-        let mut state = NetState::new(&LossModel::default(), Default::default(), 0.0);
+        let mut state = NetState::new(&LossModel::default(), &Default::default(), 0.0);
         let delay = DelayModel::default();
         let mut net = state.net(&delay, 0.5, Time(0.0));
         let mut fleet = Fake {

@@ -2,6 +2,7 @@
 //! targets, every thesis scenario.
 
 use crate::common::*;
+use rendezvous::poly::Poly;
 use rendezvous::topology::AnyTopology;
 
 /// history-fit on an undisturbed run returns t_f to 1e-6 at every round;
@@ -260,9 +261,13 @@ fn logged_etas_match_the_history_fit_of_the_traced_velocities() {
                 continue;
             };
             let model = est.position_model(&window, now.p);
-            if let Some(eta) =
-                rule.axis_eta(r.t, f64::NAN, &model, now.p, sc.target_at(0, r.t), 0.0)
-            {
+            if let Some(eta) = rule.axis_eta(
+                r.t,
+                f64::NAN,
+                &model,
+                now.p,
+                &Poly::new(&[sc.target_at(0, r.t), 0.0]),
+            ) {
                 let logged = r.eta.unwrap();
                 assert!(
                     (eta - logged).abs() < 1e-9 * logged,

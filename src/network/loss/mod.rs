@@ -6,9 +6,9 @@
 //! | `bernoulli` | [`bernoulli`] | each message lost independently with probability `p` |
 //! | `gilbert-elliott` | [`gilbert_elliott`] | per-link two-state Markov chain (good/bad), each state with its own loss probability |
 
+use crate::input::Check;
 use crate::input::InputError;
 use crate::input::tagged::tagged_models;
-use crate::input::{Check, Fresh};
 use crate::rng::Stream;
 use rand::RngExt;
 
@@ -28,23 +28,9 @@ pub trait Loss: CopyLoss {
     fn validate(&self, c: &Check, path: &str) -> Result<(), InputError>;
 }
 
-/// A loss model's copy behind the trait object (implemented for every
-/// `Loss + Clone + Send + Sync` type).
-pub trait CopyLoss {
-    /// A copy of the model with its state.
-    fn fresh_box(&self) -> Box<dyn Loss + Send + Sync>;
-}
-
-impl<T: Loss + Clone + Send + Sync + 'static> CopyLoss for T {
-    fn fresh_box(&self) -> Box<dyn Loss + Send + Sync> {
-        Box::new(self.clone())
-    }
-}
-
-impl Fresh for dyn Loss + Send + Sync {
-    fn fresh(&self) -> Box<Self> {
-        self.fresh_box()
-    }
+crate::input::registered::fresh_copies! {
+    /// A loss model's copy behind the trait object.
+    CopyLoss for Loss
 }
 
 tagged_models! {
