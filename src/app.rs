@@ -323,7 +323,8 @@ pub fn warnings(points: &[Point]) -> Vec<String> {
         .filter_map(|(k, p)| {
             let sc = &p.scenario;
             let g = sc.network.graph.as_ref()?;
-            (sc.network.topology == crate::topology::TopologyKind::Graph)
+            sc.network
+                .is(crate::topology::TopologyKind::Graph)
                 .then(|| g.components_at_t0(sc.agents()))
                 .flatten()
                 .filter(|c| *c > 1)

@@ -67,6 +67,8 @@ use crate::network::loss::{Loss, LossModel};
 use crate::network::medium::{Medium, MediumModel};
 use crate::network::transport::{Transport, TransportModel};
 use crate::target::{Target, TargetModel};
+use crate::topology::TopologyKind;
+use crate::topology::program::TopologyModel;
 use serde::de::DeserializeOwned;
 use serde_json::{Map, Value};
 use std::any::Any;
@@ -91,6 +93,7 @@ pub struct Registry {
     estimators: Vec<Entry<dyn EstimatorModel>>,
     fusions: Vec<Entry<dyn FuseRule>>,
     guidances: Vec<Entry<dyn GuidanceLaw>>,
+    topologies: Vec<Entry<dyn TopologyModel>>,
     /// Members of the `{"model": …}` families (delay models,
     /// disturbances), installed at the ground floor.
     tagged: Vec<registered::Entry>,
@@ -106,6 +109,7 @@ impl std::fmt::Debug for Registry {
             .field("estimators", &names(&self.estimators))
             .field("fusions", &names(&self.fusions))
             .field("guidances", &names(&self.guidances))
+            .field("topologies", &names(&self.topologies))
             .field(
                 "tagged",
                 &self
@@ -197,6 +201,25 @@ impl Registry {
             name,
             |v| params::<G>(v).map(|g| Arc::new(g) as Arc<dyn GuidanceLaw>),
             G::json_schema,
+        );
+        self
+    }
+
+    /// Registers topology `T` under `name` (`"topology": {"model": name,
+    /// …}` in a network model; its other keys deserialise into `T`): a
+    /// protocol of the program's own, see [`crate::topology::program`].
+    ///
+    /// # Panics
+    /// If `name` is taken (a built-in topology's or registered before).
+    pub fn topology<T>(mut self, name: &str) -> Self
+    where
+        T: TopologyModel + DeserializeOwned + schemars::JsonSchema + 'static,
+    {
+        register::<TopologyKind, _>(
+            &mut self.topologies,
+            name,
+            |v| params::<T>(v).map(|t| Arc::new(t) as Arc<dyn TopologyModel>),
+            T::json_schema,
         );
         self
     }
@@ -334,15 +357,15 @@ impl Registry {
     /// Makes this the process's registry. Fails (returning it) when one is
     /// in use already: models resolved under the old one would disagree
     /// with files read under the new one.
-    pub fn install(mut self) -> Result<(), Registry> {
+    pub fn install(mut self) -> Result<(), Box<Registry>> {
         if INSTALLED.get().is_some() {
-            return Err(self);
+            return Err(Box::new(self));
         }
         if let Err(tagged) = registered::install(std::mem::take(&mut self.tagged)) {
             self.tagged = tagged;
-            return Err(self);
+            return Err(Box::new(self));
         }
-        INSTALLED.set(self)
+        INSTALLED.set(self).map_err(Box::new)
     }
 
     /// Resolves `protocol.estimator` (at `path`) and checks it can run in
@@ -401,6 +424,17 @@ impl Registry {
         }
     }
 
+    /// Resolves the program's topology `name` with `params` (at `path`).
+    pub(crate) fn topology_of(
+        &self,
+        name: &str,
+        params: &Map<String, Value>,
+        c: &Check,
+        path: &str,
+    ) -> Result<Registered<dyn TopologyModel>, InputError> {
+        resolve::<TopologyKind, _>(&self.topologies, name, params, c, path)
+    }
+
     /// Per family, the schema name of its choice in the experiment schema
     /// and each registered model's alternative there.
     pub(crate) fn schema_alternatives(
@@ -420,6 +454,10 @@ impl Registry {
             (
                 Choice::<GuidanceKind>::schema_name().into_owned(),
                 alternatives(&self.guidances, true, g),
+            ),
+            (
+                Choice::<TopologyKind>::schema_name().into_owned(),
+                alternatives(&self.topologies, true, g),
             ),
         ];
         for family in [

@@ -8,8 +8,9 @@ use rendezvous::guidance::{GuidanceLaw, GuidanceView};
 use rendezvous::input::{Check, InputError};
 use rendezvous::network::delay::{Delay, Link, LinkShape};
 use rendezvous::network::loss::Loss;
-use rendezvous::network::medium::{Fleet, Medium};
+use rendezvous::network::medium::{Medium, Senders};
 use rendezvous::network::transport::{Packet, Transport, Wire};
+use rendezvous::network::{Msg, Net, NodeId, Out};
 use rendezvous::output::{Context, Exporter, Finished};
 use rendezvous::plant::Goal;
 use rendezvous::poly::Poly;
@@ -20,6 +21,8 @@ use rendezvous::registry::Registry;
 use rendezvous::rng::Stream;
 use rendezvous::target::Target;
 use rendezvous::time::Time;
+use rendezvous::topology::program::{TopologyModel, TopologyRun};
+use rendezvous::topology::{Fleet, Setup};
 use std::io::Write;
 use std::path::Path;
 use std::sync::Once;
@@ -238,7 +241,7 @@ impl Medium for Fifo {
         *count += 1;
         (*from - t) + *count as f64 / self.rate
     }
-    fn validate(&self, c: &Check, path: &str, _fleet: &Fleet) -> Result<(), InputError> {
+    fn validate(&self, c: &Check, path: &str, _senders: &Senders) -> Result<(), InputError> {
         c.positive(&format!("{path}.rate"), self.rate).map(|_| ())
     }
 }
@@ -285,6 +288,106 @@ impl Target for Accelerating {
     }
 }
 
+/// A protocol of the program's own: every round each follower sends its
+/// ETA to agent 0, the leader; `wait` seconds later the leader takes the
+/// latest of its own ETA and those that reached it (plus `margin`), adopts
+/// it and sends it to every follower, which adopts it on arrival.
+#[derive(Debug, serde::Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+struct LeaderModel {
+    wait: f64,
+    #[serde(default)]
+    margin: f64,
+}
+
+impl TopologyModel for LeaderModel {
+    fn validate(&self, c: &Check, path: &str, agents: usize) -> Result<(), InputError> {
+        c.positive(&format!("{path}.wait"), self.wait)?;
+        if agents < 2 {
+            return Err(c.err(path, "a leader needs a follower"));
+        }
+        Ok(())
+    }
+    fn build(&self, setup: &Setup) -> Box<dyn TopologyRun> {
+        Box::new(Leader {
+            wait: self.wait,
+            margin: self.margin,
+            h_max: setup.h_max,
+            best: f64::NEG_INFINITY,
+            round: 0,
+        })
+    }
+}
+
+struct Leader {
+    wait: f64,
+    margin: f64,
+    h_max: f64,
+    best: f64,
+    round: u32,
+}
+
+impl Leader {
+    fn out(&self, value: f64) -> Out {
+        Out {
+            value,
+            rho: 0.0,
+            timeout: self.h_max,
+            keep_late: false,
+            observe: false,
+            earliest: f64::NEG_INFINITY,
+            link_loss: 0.0,
+        }
+    }
+}
+
+impl TopologyRun for Leader {
+    /// Uplinks 0..n−1 (follower i on i − 1), downlinks n−1..2(n−1).
+    fn links(&self, agents: usize) -> usize {
+        2 * (agents - 1)
+    }
+    fn reset(&mut self, _agents: usize, _tf0: f64) {
+        self.best = f64::NEG_INFINITY;
+        self.round = 0;
+    }
+    fn round(&mut self, k: u32, t: Time, fleet: &mut dyn Fleet, net: &mut Net) {
+        self.round = k;
+        self.best = if fleet.listening(0, t) {
+            fleet.eta(0, k, t)
+        } else {
+            f64::NEG_INFINITY
+        };
+        for i in 1..fleet.len() {
+            if fleet.listening(i, t) {
+                let eta = fleet.eta(i, k, t);
+                net.send(t, k, i, NodeId::of_agent(0), i - 1, self.out(eta));
+            }
+        }
+        net.set_timer(0, 0, Time(t.0 + self.wait));
+    }
+    fn deliver(&mut self, msg: &Msg, fleet: &mut dyn Fleet, _net: &mut Net) {
+        match msg.to.agent() {
+            Some(0) => self.best = self.best.max(msg.value),
+            Some(i) => fleet.propose(i, msg.value, msg.time),
+            None => {}
+        }
+    }
+    fn timer(&mut self, _id: u32, t: Time, fleet: &mut dyn Fleet, net: &mut Net) {
+        if self.best == f64::NEG_INFINITY {
+            return;
+        }
+        let decision = self.best + self.margin;
+        if fleet.listening(0, t) {
+            fleet.propose(0, decision, t);
+        }
+        let n = fleet.len();
+        for i in 1..n {
+            let out = self.out(decision);
+            net.send(t, self.round, 0, NodeId::of_agent(i as u32), n - 2 + i, out);
+        }
+    }
+}
+
 fn install() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
@@ -294,6 +397,7 @@ fn install() {
             .loss::<EveryKth>("every-kth")
             .medium::<Fifo>("fifo")
             .target::<Accelerating>("accelerating")
+            .topology::<LeaderModel>("leader")
             .guidance::<Overshoot>("overshoot")
             .transport::<Deferred>("deferred")
             .exporter::<Arrivals>()
@@ -688,4 +792,71 @@ fn a_registered_target_is_what_the_agents_meet_and_what_their_etas_aim_at() {
     }
     let e = runs(&[("target", &target(5.0))], 1).unwrap_err();
     assert_eq!(e.path, "target.acceleration", "{e}");
+}
+
+#[test]
+fn a_registered_topology_runs_its_own_protocol_over_the_network() {
+    install();
+    let leader = r#"{"model": "leader", "wait": 0.5}"#;
+    let typed = typed_runs(&[("network.topology", leader)], 30);
+    let mut changed = 0;
+    for m in &typed {
+        // Uplinks and downlinks are the network's messages: each one sent
+        // is delivered, late or lost.
+        let c = &m.messages;
+        assert_eq!(
+            c.messages_sent,
+            c.messages_delivered + c.messages_late + c.messages_lost,
+            "{m:?}"
+        );
+        assert!(c.messages_sent > 0);
+        changed += m.agents.tf_updates;
+    }
+    // The leader's decisions move t_f, and the followers adopt them: the
+    // fleet arrives together in most runs.
+    assert!(changed > 30, "{changed}");
+    let mut spreads: Vec<f64> = typed
+        .iter()
+        .filter(|m| m.agents.tf_updates > 0)
+        .filter_map(|m| m.arrival.arrival_spread)
+        .collect();
+    spreads.sort_by(f64::total_cmp);
+    assert!(spreads.len() >= 10, "{spreads:?}");
+    assert!(spreads[spreads.len() / 2] < 1e-6, "{spreads:?}");
+    // A margin moves every decision, so the runs differ; the same file
+    // gives the same runs again (a fresh protocol state per run).
+    let again = runs(&[("network.topology", leader)], 30).unwrap();
+    assert_eq!(
+        again,
+        typed.iter().map(|m| format!("{m:?}")).collect::<Vec<_>>()
+    );
+    let later = runs(
+        &[(
+            "network.topology",
+            r#"{"model": "leader", "wait": 0.5, "margin": 0.3}"#,
+        )],
+        30,
+    )
+    .unwrap();
+    assert_ne!(later, again);
+    // Its parameters, and the built-in topologies' settings beside it.
+    let e = runs(
+        &[("network.topology", r#"{"model": "leader", "wait": 0}"#)],
+        1,
+    )
+    .unwrap_err();
+    assert_eq!(e.path, "network.topology.wait", "{e}");
+    let e = runs(&[("network.topology", r#"{"model": "leader"}"#)], 1).unwrap_err();
+    assert_eq!(e.path, "network.topology", "{e}");
+    let e = runs(
+        &[
+            ("network.topology", leader),
+            ("network.decision", r#""deadline""#),
+        ],
+        1,
+    )
+    .unwrap_err();
+    assert_eq!(e.path, "network.decision", "{e}");
+    let e = runs(&[("network.topology", r#"{"model": "leaderr"}"#)], 1).unwrap_err();
+    assert!(e.to_string().contains("`leader`"), "{e}");
 }

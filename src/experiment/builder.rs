@@ -46,7 +46,7 @@ impl ScenarioBuilder {
                 dynamics: DynamicsModel::chain(2, 1),
                 target: TargetModel::default(),
                 network: NetworkModel {
-                    topology: TopologyKind::None,
+                    topology: Choice::Builtin(TopologyKind::None),
                     ..NetworkModel::default()
                 },
                 disturbance: Disturbance::default(),

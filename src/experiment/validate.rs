@@ -9,7 +9,7 @@ use super::scenario::{Batch, Scenario};
 use super::{Document, InputError, defaults};
 use crate::actuation::limits::Limits;
 use crate::estimate::Setup;
-use crate::input::Check;
+use crate::input::{Check, Choice, Registered};
 use crate::network::delay::{DelayModel, LinkShape};
 use crate::network::fusion::Rule;
 use crate::network::loss::LossModel;
@@ -19,6 +19,7 @@ use crate::time::Clock;
 use crate::topology::NetworkModel;
 use crate::topology::TopologyKind;
 use crate::topology::delayed::Delayed;
+use crate::topology::program::TopologyModel;
 
 /// Largest fleet.
 pub const MAX_AGENTS: usize = 1_000_000;
@@ -74,7 +75,7 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
     let delayed = variants(e, &c, h_max, m.map(|m| m as f64 * tm.du), rule.builtin())?;
     let initial = agents(e, &c, &plants, &plant_of, d)?;
     let count = initial.len();
-    net.topology.validate(net, &c, count)?;
+    let program_topology = topology(registry, net, &c, count)?;
     let network = resolved_graph(net, &c, &initial, &plants, &plant_of, d)?;
     if let Some(eps) = delayed.consensus {
         convex_consensus(&network, &c, eps, count)?;
@@ -119,6 +120,7 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
         t_max: tm.t_max,
         estimator,
         guidance,
+        program_topology,
         rule,
         fallback: p.fusion.fallback,
         network,
@@ -290,7 +292,7 @@ fn rounds(
     c: &Check,
     du: f64,
 ) -> Result<Option<u64>, InputError> {
-    if !net.topology.has_rounds() {
+    if !net.has_rounds() {
         return Ok(None);
     }
     let dc = match p.comm_period {
@@ -409,12 +411,32 @@ fn convex_consensus(
     Ok(())
 }
 
+/// The network's topology, checked: a built-in one checks its own settings;
+/// a program's is resolved through the registry (its parameters checked at
+/// `network.topology`) and has none of the built-in ones' settings.
+fn topology(
+    registry: &crate::registry::Registry,
+    net: &NetworkModel,
+    c: &Check,
+    count: usize,
+) -> Result<Option<Registered<dyn TopologyModel>>, InputError> {
+    match &net.topology {
+        Choice::Builtin(k) => k.validate(net, c, count).map(|_| None),
+        Choice::Named { name, params } => {
+            let program = registry.topology_of(name, params, c, "network.topology")?;
+            program.model.validate(c, "network.topology", count)?;
+            crate::topology::reject_foreign_settings(net, c)?;
+            Ok(Some(program))
+        }
+    }
+}
+
 /// The network's delay, loss, link and medium models, each checking its
 /// own parameters.
 fn network_models(net: &NetworkModel, c: &Check, count: usize, dc: f64) -> Result<(), InputError> {
     let shape = LinkShape {
         agents: count,
-        matrix: net.topology.per_link_delays(),
+        matrix: net.per_link_delays(),
     };
     net.delay.get().validate(c, "network.delay", shape)?;
     net.loss.get().validate(c, "network.loss")?;
@@ -422,11 +444,11 @@ fn network_models(net: &NetworkModel, c: &Check, count: usize, dc: f64) -> Resul
         link.validate(c, "network.link")?;
     }
     if let Some(medium) = &net.medium {
-        let fleet = crate::network::medium::Fleet {
+        let senders = crate::network::medium::Senders {
             agents: count,
             comm_period: dc,
         };
-        medium.get().validate(c, "network.medium", &fleet)?;
+        medium.get().validate(c, "network.medium", &senders)?;
     }
     if let Some(tr) = &net.transport {
         tr.get().validate(c, "network.transport")?;
@@ -444,7 +466,7 @@ fn network_models(net: &NetworkModel, c: &Check, count: usize, dc: f64) -> Resul
                 format!("a network with a `transport` leaves delays, losses and the medium to it: remove `network.{key}` (or the transport)"),
             ));
         }
-        if net.topology == TopologyKind::None {
+        if net.is(TopologyKind::None) {
             return Err(c.err(
                 "network.transport",
                 "topology `none` sends no messages: a transport has nothing to carry",
@@ -593,7 +615,7 @@ fn consensus(
         )),
         (Some(Rule::Consensus), Some(eps)) => {
             c.positive("protocol.fusion.epsilon", eps)?;
-            if !matches!(net.topology, TopologyKind::AllToAll | TopologyKind::Graph) {
+            if !net.is(TopologyKind::AllToAll) && !net.is(TopologyKind::Graph) {
                 return Err(c.err(
                     "protocol.fusion.rule",
                     "consensus runs between peers: use the all-to-all or graph topology",

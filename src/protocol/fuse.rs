@@ -9,6 +9,7 @@
 //! agent uses after each round. Agents never freeze or clamp here.
 
 use super::{NetEvent, NetState, network_event};
+use crate::input::Choice;
 use crate::input::InputError;
 use crate::kernel::{Queue, Slot};
 use crate::network::delay::trace::Trace;
@@ -253,7 +254,7 @@ fn check_round(k: usize, r: &RoundIn, n: usize, all: bool) -> Result<(), Problem
 pub fn replay(input: &FuseInput) -> FuseOutput {
     let n = input.rounds.first().map_or(0, |r| r.eta.len());
     let model = NetworkModel {
-        topology: input.topology,
+        topology: Choice::Builtin(input.topology),
         delay: DelayModel::Trace(Trace {
             rounds: input.rounds.iter().map(|r| r.delay.clone()).collect(),
             file: None,

@@ -5,11 +5,13 @@ use crate::actuation::Disturbance;
 use crate::actuation::limits::Limits;
 use crate::estimate::{Estimator, Setup};
 use crate::guidance::Guidance;
+use crate::input::Registered;
 use crate::network::fusion::{Fallback, Fusion};
 use crate::plant::{AnyPlant, AnyState, MAX_AXES, Plant};
 use crate::target::{AnyTarget, Target};
 use crate::time::Clock;
 use crate::topology::NetworkModel;
+use crate::topology::program::TopologyModel;
 
 /// A validated, resolved scenario: everything one run needs.
 #[derive(Clone, Debug)]
@@ -53,6 +55,9 @@ pub struct Scenario {
     pub fallback: Fallback,
     /// Network.
     pub network: NetworkModel,
+    /// The topology of a program's that `network.topology` names, resolved
+    /// (`None`: a built-in one).
+    pub program_topology: Option<Registered<dyn TopologyModel>>,
     /// Timeout h_max (s).
     pub h_max: f64,
     /// The protocol variant for delayed and lost messages (protocol.md "Protocol variants").
@@ -126,6 +131,7 @@ impl Scenario {
             comm_period: self.clock.m.map_or(0.0, |m| m as f64 * self.clock.du),
             t_freeze: self.t_freeze,
             limited: self.limits.is_some(),
+            program: self.program_topology.clone(),
         }
     }
 

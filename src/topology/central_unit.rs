@@ -317,7 +317,7 @@ impl CentralUnitMetrics {
     /// downlink loss model).
     pub fn of(net: &NetworkModel, c: &Counters) -> Self {
         CentralUnitMetrics {
-            downlinks_stale: (net.topology == TopologyKind::CentralUnit)
+            downlinks_stale: net.is(TopologyKind::CentralUnit)
                 .then_some(c.downlinks_stale),
             downlinks_lost: net.downlink_loss.is_some().then_some(c.downlinks_lost),
         }

@@ -19,8 +19,7 @@
 //! A new topology (ring, k-nearest, random graph) is one new file plus one
 //! line in the `topologies!` list below.
 
-use crate::input::Check;
-use crate::input::InputError;
+use crate::input::{Builtins, Check, Choice, InputError, Registered};
 use crate::network::fusion::{Fallback, Fusion, Rule};
 use crate::network::{Msg, Net};
 use crate::plant::MAX_AXES;
@@ -30,6 +29,7 @@ use serde::{Deserialize, Serialize};
 
 pub mod delayed;
 pub mod model;
+pub mod program;
 
 pub use model::{NetworkModel, RelayCfg};
 
@@ -80,6 +80,8 @@ pub struct Setup {
     /// Actuator limits in force: fusions are bounded by the senders'
     /// earliest arrivals (protocol.md "Actuator limits").
     pub limited: bool,
+    /// A program's topology, resolved (`None` for a built-in one).
+    pub program: Option<Registered<dyn program::TopologyModel>>,
 }
 
 impl Setup {
@@ -94,6 +96,7 @@ impl Setup {
             comm_period: 0.0,
             t_freeze: 0.0,
             limited: false,
+            program: None,
         }
     }
 }
@@ -164,6 +167,13 @@ macro_rules! topologies {
         #[allow(clippy::large_enum_variant)]
         pub enum AnyTopology {
             $(#[doc = stringify!($ty)] $name($ty),)*
+            /// A program's topology ([`program`]).
+            Program(program::Program),
+        }
+
+        impl Builtins for TopologyKind {
+            const FAMILY: &'static str = "topology";
+            const NAMES: &'static [&'static str] = &[$($tag),*];
         }
 
         impl TopologyKind {
@@ -184,48 +194,51 @@ macro_rules! topologies {
         impl AnyTopology {
             /// Builds the topology a network model names.
             pub fn new(model: &NetworkModel, setup: &Setup) -> AnyTopology {
-                match model.topology { $(TopologyKind::$name => AnyTopology::$name(<$ty>::new(model, setup)),)* }
+                match model.topology {
+                    $(Choice::Builtin(TopologyKind::$name) => AnyTopology::$name(<$ty>::new(model, setup)),)*
+                    Choice::Named { .. } => AnyTopology::Program(program::Program::new(model, setup)),
+                }
             }
             /// Number of links the topology uses (for per-link loss state).
             pub fn links(&self, n: usize) -> usize {
-                match self { $(Self::$name(t) => t.links(n),)* }
+                match self { $(Self::$name(t) => t.links(n),)* Self::Program(t) => t.links(n) }
             }
             /// See [`Topology::draw`].
             pub fn draw(&mut self, n: usize, seed: u64, run: u64) {
-                match self { $(Self::$name(t) => t.draw(n, seed, run),)* }
+                match self { $(Self::$name(t) => t.draw(n, seed, run),)* Self::Program(t) => t.draw(n, seed, run) }
             }
             /// See [`Topology::reset`].
             pub fn reset(&mut self, n: usize, tf0: f64) {
-                match self { $(Self::$name(t) => t.reset(n, tf0),)* }
+                match self { $(Self::$name(t) => t.reset(n, tf0),)* Self::Program(t) => t.reset(n, tf0) }
             }
             /// See [`Topology::components`].
             pub fn components(&self) -> Option<u64> {
-                match self { $(Self::$name(t) => t.components(),)* }
+                match self { $(Self::$name(t) => t.components(),)* Self::Program(t) => t.components() }
             }
             /// See [`Topology::round`].
             #[inline]
             pub fn round<F: Fleet>(&mut self, k: u32, t: Time, fleet: &mut F, net: &mut Net) {
-                match self { $(Self::$name(x) => x.round(k, t, fleet, net),)* }
+                match self { $(Self::$name(x) => x.round(k, t, fleet, net),)* Self::Program(x) => x.round(k, t, fleet, net) }
             }
             /// See [`Topology::deliver`].
             #[inline]
             pub fn deliver<F: Fleet>(&mut self, msg: &Msg, fleet: &mut F, net: &mut Net) {
-                match self { $(Self::$name(x) => x.deliver(msg, fleet, net),)* }
+                match self { $(Self::$name(x) => x.deliver(msg, fleet, net),)* Self::Program(x) => x.deliver(msg, fleet, net) }
             }
             /// See [`Topology::prefetch`].
             #[inline]
             pub fn prefetch(&self, msg: &Msg) {
-                match self { $(Self::$name(x) => x.prefetch(msg),)* }
+                match self { $(Self::$name(x) => x.prefetch(msg),)* Self::Program(x) => x.prefetch(msg) }
             }
             /// See [`Topology::timer`].
             #[inline]
             pub fn timer<F: Fleet>(&mut self, id: u32, t: Time, fleet: &mut F, net: &mut Net) {
-                match self { $(Self::$name(x) => x.timer(id, t, fleet, net),)* }
+                match self { $(Self::$name(x) => x.timer(id, t, fleet, net),)* Self::Program(x) => x.timer(id, t, fleet, net) }
             }
             /// Runs `work` on the topology held, compiled for its type.
             #[inline]
             pub fn with<W: WithTopology>(&mut self, work: W) -> W::Out {
-                match self { $(Self::$name(x) => work.run(x),)* }
+                match self { $(Self::$name(x) => work.run(x),)* Self::Program(x) => work.run(x) }
             }
         }
     };
@@ -248,7 +261,7 @@ topologies! {
 
 /// Rejects settings that belong to another topology than `model`'s.
 pub(crate) fn reject_foreign_settings(model: &NetworkModel, c: &Check) -> Result<(), InputError> {
-    let unit = model.topology == TopologyKind::CentralUnit;
+    let unit = model.is(TopologyKind::CentralUnit);
     if model.downlink_loss.is_some() && !unit {
         return Err(c.err(
             "network.downlink_loss",
@@ -267,28 +280,25 @@ pub(crate) fn reject_foreign_settings(model: &NetworkModel, c: &Check) -> Result
             "only the central-unit topology has a decision mode",
         ));
     }
-    if model.link.is_some()
-        && !matches!(model.topology, TopologyKind::AllToAll | TopologyKind::Graph)
-    {
+    if model.link.is_some() && !model.is(TopologyKind::AllToAll) && !model.is(TopologyKind::Graph) {
         return Err(c.err(
             "network.link",
             "links depend on the distance between two agents: only the all-to-all and graph topologies have them (the central unit has no position)",
         ));
     }
-    if model.medium.as_ref().is_some_and(|m| !m.is_ideal()) && model.topology == TopologyKind::None
-    {
+    if model.medium.as_ref().is_some_and(|m| !m.is_ideal()) && model.is(TopologyKind::None) {
         return Err(c.err(
             "network.medium",
             "topology \"none\" sends no messages: it has no medium",
         ));
     }
-    if model.relay.is_some() && model.topology != TopologyKind::Graph {
+    if model.relay.is_some() && !model.is(TopologyKind::Graph) {
         return Err(c.err(
             "network.relay",
             "only the graph topology relays (all-to-all already reaches everyone; set \"topology\": \"graph\")",
         ));
     }
-    if model.graph.is_some() && model.topology != TopologyKind::Graph {
+    if model.graph.is_some() && !model.is(TopologyKind::Graph) {
         return Err(c.err(
             "network.graph",
             "only the graph topology has a graph (set \"topology\": \"graph\")",

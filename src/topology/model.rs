@@ -5,6 +5,7 @@
 use super::TopologyKind;
 use super::central_unit::Decision;
 use super::graph::GraphSpec;
+use crate::input::Choice;
 use crate::network::delay::DelayModel;
 use crate::network::link;
 use crate::network::loss::LossModel;
@@ -21,9 +22,10 @@ pub struct NetworkModel {
     /// Free text.
     #[serde(default, skip_serializing_if = "String::is_empty")]
     pub description: String,
-    /// Topology, default `all-to-all`.
+    /// Topology, default `all-to-all`; `{"model": name, …}`: a program's
+    /// ([`super::program`]).
     #[serde(default)]
-    pub topology: TopologyKind,
+    pub topology: Choice<TopologyKind>,
     /// Per-message delay, default `none`.
     #[serde(default)]
     pub delay: DelayModel,
@@ -60,6 +62,35 @@ pub struct NetworkModel {
     /// medium models; default none.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub transport: Option<TransportModel>,
+}
+
+impl NetworkModel {
+    /// The built-in topology this model names (`None`: a program's).
+    #[inline]
+    pub fn kind(&self) -> Option<TopologyKind> {
+        match self.topology {
+            Choice::Builtin(k) => Some(k),
+            Choice::Named { .. } => None,
+        }
+    }
+
+    /// Whether this model names built-in topology `k`.
+    #[inline]
+    pub fn is(&self, k: TopologyKind) -> bool {
+        self.kind() == Some(k)
+    }
+
+    /// Whether the topology has communication rounds (a program's always
+    /// has).
+    pub fn has_rounds(&self) -> bool {
+        self.kind().is_none_or(TopologyKind::has_rounds)
+    }
+
+    /// Whether a trace delay model gives one delay per link (a program's
+    /// topology: one per sender).
+    pub fn per_link_delays(&self) -> bool {
+        self.kind().is_some_and(TopologyKind::per_link_delays)
+    }
 }
 
 /// Multi-hop relaying (protocol.md "Topologies"), the `relay` of a network model.

@@ -1,6 +1,6 @@
 //! `ideal`: no channel; every message leaves the moment it is sent.
 
-use super::{Fleet, Medium};
+use super::{Senders, Medium};
 use crate::input::{Check, InputError};
 use serde::{Deserialize, Serialize};
 
@@ -15,7 +15,7 @@ impl Medium for Ideal {
     fn wait(&mut self, _t: f64, _from: usize) -> f64 {
         0.0
     }
-    fn validate(&self, _c: &Check, _path: &str, _fleet: &Fleet) -> Result<(), InputError> {
+    fn validate(&self, _c: &Check, _path: &str, _senders: &Senders) -> Result<(), InputError> {
         Ok(())
     }
 }

@@ -17,7 +17,7 @@ use crate::input::{Check, InputError};
 
 /// The network a medium's parameters are checked against.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Fleet {
+pub struct Senders {
     /// Agents (senders).
     pub agents: usize,
     /// The communication period Δc (s; infinite without rounds).
@@ -37,7 +37,7 @@ pub trait Medium: CopyMedium {
     /// order, lost messages included.
     fn wait(&mut self, t: f64, from: usize) -> f64;
     /// Checks the parameters for `fleet`; `path` is the model's JSON path.
-    fn validate(&self, c: &Check, path: &str, fleet: &Fleet) -> Result<(), InputError>;
+    fn validate(&self, c: &Check, path: &str, senders: &Senders) -> Result<(), InputError>;
 }
 
 crate::input::registered::fresh_copies! {

@@ -3,7 +3,7 @@
 //! until every message sent before it in the current busy period has been
 //! transmitted, then its own transmission.
 
-use super::{Fleet, Medium};
+use super::{Senders, Medium};
 use crate::input::{Check, InputError};
 use serde::{Deserialize, Serialize};
 
@@ -55,7 +55,7 @@ impl Medium for Shared {
         (self.busy_from - t) + self.busy_count as f64 / self.rate
     }
 
-    fn validate(&self, c: &Check, path: &str, _fleet: &Fleet) -> Result<(), InputError> {
+    fn validate(&self, c: &Check, path: &str, _senders: &Senders) -> Result<(), InputError> {
         c.positive(&format!("{path}.rate"), self.rate).map(|_| ())
     }
 }

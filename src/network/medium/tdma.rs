@@ -3,7 +3,7 @@
 //! of every frame, and its messages leave at the start of its next slot
 //! (now, if one starts now).
 
-use super::{Fleet, Medium};
+use super::{Senders, Medium};
 use crate::input::{Check, InputError};
 use serde::{Deserialize, Serialize};
 
@@ -55,16 +55,16 @@ impl Medium for Tdma {
         at(m) - t
     }
 
-    fn validate(&self, c: &Check, path: &str, fleet: &Fleet) -> Result<(), InputError> {
+    fn validate(&self, c: &Check, path: &str, senders: &Senders) -> Result<(), InputError> {
         let slot = self.slot;
         c.positive(&format!("{path}.slot"), slot)?;
-        let agents = fleet.agents;
-        if !(agents as f64 * slot <= fleet.comm_period) {
+        let agents = senders.agents;
+        if !(agents as f64 * slot <= senders.comm_period) {
             return Err(c.err(
                 &format!("{path}.slot"),
                 format!(
                     "a frame of {agents} slots of {slot} s is longer than Δc = {} s (need N·slot ≤ Δc)",
-                    fleet.comm_period
+                    senders.comm_period
                 ),
             ));
         }
