@@ -13,7 +13,9 @@ fn short(v: Option<f64>) -> String {
 
 /// The human-readable summary table: times in s, the miss in length units
 /// L, energy in input²·s; `tf upd/run` is the mean over runs of the
-/// per-run total of t_f changes over agents (docs/reference/metrics.md).
+/// per-run total of t_f changes over agents; `late p95|max` the 95th
+/// percentile and the largest `lateness`, the last arrival's delay past tf0
+/// (docs/reference/metrics.md).
 pub fn table(name: &str, reports: &[PointReport], batch: &BatchResult) -> String {
     let total: u64 = reports.iter().map(|r| r.runs).sum();
     let wall = batch.wall_s.max(1e-9);
@@ -35,7 +37,7 @@ pub fn table(name: &str, reports: &[PointReport], batch: &BatchResult) -> String
         }
     );
     s += &format!(
-        "{:<5} {:<28} {:>6} {:>9} {:>17} {:>12} {:>14} {:>12} {:>10} {:>10}\n",
+        "{:<5} {:<28} {:>6} {:>9} {:>17} {:>12} {:>14} {:>12} {:>10} {:>10} {:>17}\n",
         "point",
         "params",
         "runs",
@@ -45,7 +47,8 @@ pub fn table(name: &str, reports: &[PointReport], batch: &BatchResult) -> String
         "spread p95 (s)",
         "miss p95 (L)",
         "energy p50",
-        "tf upd/run"
+        "tf upd/run",
+        "late p95|max (s)"
     );
     for (i, r) in reports.iter().enumerate() {
         let params = if r.params.is_empty() {
@@ -62,7 +65,7 @@ pub fn table(name: &str, reports: &[PointReport], batch: &BatchResult) -> String
             None => "-".into(),
         };
         s += &format!(
-            "{:<5} {:<28} {:>6} {:>9} {:>17} {:>12} {:>14} {:>12} {:>10} {:>10}\n",
+            "{:<5} {:<28} {:>6} {:>9} {:>17} {:>12} {:>14} {:>12} {:>10} {:>10} {:>17}\n",
             i,
             params,
             r.runs,
@@ -73,6 +76,11 @@ pub fn table(name: &str, reports: &[PointReport], batch: &BatchResult) -> String
             short(r.metric("max_miss").p95),
             short(r.metric("energy_total").p50),
             short(r.metric("tf_updates").mean),
+            format!(
+                "{}|{}",
+                short(r.metric("lateness").p95),
+                short(r.metric("lateness").max)
+            ),
         );
     }
     s

@@ -140,6 +140,30 @@ run_metrics! {
     graph: GraphMetrics,
     /// Relaying.
     relay: RelayMetrics,
+    /// The tail: how late the fleet finished.
+    tail: TailMetrics,
+}
+
+metric_group! {
+    /// How far a run's end strayed from its first plan (columns after every
+    /// model's, so that existing files keep their column order).
+    pub struct TailMetrics {
+        /// Last arrival − tf0 (s; an agent that never arrived counts the
+        /// run's end t_max; negative: the fleet finished early).
+        lateness: Option<f64> = "s",
+    }
+}
+
+impl TailMetrics {
+    /// From the agents at the end of a run: the last arrival (t_max for
+    /// an agent that never arrived) minus tf0.
+    pub fn of(sc: &Scenario, agents: &[Agent]) -> Self {
+        let end = |a: &Agent| if a.arrived { a.arrival_time } else { sc.t_max };
+        let last = agents.iter().map(end).fold(f64::NEG_INFINITY, f64::max);
+        TailMetrics {
+            lateness: Some(last - sc.tf0),
+        }
+    }
 }
 
 impl RunMetrics {
@@ -207,6 +231,7 @@ impl RunMetrics {
             ),
             graph,
             relay: RelayMetrics::of(&sc.network, c),
+            tail: TailMetrics::of(sc, agents),
         };
         let mut finite = true;
         m.finite(&mut finite);
@@ -273,6 +298,9 @@ mod tests {
                 messages_relayed: None,
                 max_hops: Some(3),
             },
+            tail: TailMetrics {
+                lateness: Some(-0.25),
+            },
         }
     }
 
@@ -302,7 +330,8 @@ mod tests {
             messages_sent messages_delivered messages_late messages_lost tf_updates events \
             clamped_updates max_terminal_error max_terminal_speed_error downlinks_stale \
             downlinks_lost messages_late_applied numerical_failures min_separation \
-            infeasible_updates saturated_time graph_components messages_relayed max_hops";
+            infeasible_updates saturated_time graph_components messages_relayed max_hops \
+            lateness";
         assert_eq!(
             RunMetrics::NAMES.join(" "),
             expect.split_whitespace().collect::<Vec<_>>().join(" ")

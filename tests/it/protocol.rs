@@ -468,3 +468,37 @@ fn a_run_stepped_from_outside_is_the_run_in_one_go() {
         }
     }
 }
+
+/// `lateness` (docs/reference/metrics.md): the last arrival minus tf0,
+/// which is rendezvous_time + arrival_spread − tf0 whenever every agent
+/// arrived. On thesis-2.3 (the file's seed, 1000 runs) it shows the tail
+/// the success rate and the t_f quantiles hide: the thesis estimator's ETA
+/// jump just before arrival sends both vehicles away and back, more than
+/// 10 s late, in some run.
+#[test]
+fn lateness_is_the_last_arrival_past_tf0_and_shows_thesis_2_3_s_tail() {
+    let p = &points(root().join("experiments/thesis-2.3-two-vehicles.json"), &[])[0];
+    let tf0 = p.scenario.tf0;
+    let runs = run(p, 1000);
+    let mut late = 0;
+    for m in &runs {
+        let lateness = m.tail.lateness.unwrap();
+        if let (Some(t), Some(s)) = (m.arrival.rendezvous_time, m.arrival.arrival_spread) {
+            assert!((lateness - (t + s - tf0)).abs() < 1e-9, "{m:?}");
+        }
+        late += usize::from(lateness > 10.0);
+    }
+    assert!(late >= 1, "no run more than 10 s late");
+    assert!(runs.iter().all(|m| m.success));
+    // Without a network nobody changes t_f: every agent arrives at tf0.
+    let alone = &points(
+        root().join("experiments/thesis-2.3-two-vehicles.json"),
+        &[
+            ("network", r#"{"topology": "none"}"#),
+            ("protocol.comm_period", "null"),
+        ],
+    )[0];
+    for m in run(alone, 20) {
+        assert_eq!(m.tail.lateness, Some(0.0), "{m:?}");
+    }
+}
