@@ -10,6 +10,7 @@
 //! | target | file form | motion |
 //! |---|---|---|
 //! | [`ConstantVelocity`] | `"target": {"position": […], "velocity": […]}` | p(t) = p₀ + v·(t − t0), never manoeuvres |
+//! | [`Piecewise`] | `{"model": "piecewise", "position", "velocity", "segments": [{"from": t, "acceleration": […]} \| {"from": t, "turn_rate": ω}, …]}` | constant velocity until the first segment, then each segment's constant acceleration or coordinated turn until the next |
 //! | a program's | `"target": {"model": name, …}` | what its [`Target`] says |
 //!
 //! A program's target is registered with `Registry::target`; its motion is
@@ -74,6 +75,8 @@ impl Target for ConstantVelocity {
 pub enum AnyTarget {
     /// See [`ConstantVelocity`].
     ConstantVelocity(ConstantVelocity),
+    /// See [`Piecewise`].
+    Piecewise(Piecewise),
     /// A target a program registered.
     Registered(Registered<dyn Target + Send + Sync>),
 }
@@ -83,6 +86,7 @@ impl Target for AnyTarget {
     fn position(&self, axis: usize, t: f64) -> f64 {
         match self {
             AnyTarget::ConstantVelocity(m) => m.position(axis, t),
+            AnyTarget::Piecewise(m) => m.position(axis, t),
             AnyTarget::Registered(r) => r.model.position(axis, t),
         }
     }
@@ -90,24 +94,28 @@ impl Target for AnyTarget {
     fn velocity(&self, axis: usize, t: f64) -> f64 {
         match self {
             AnyTarget::ConstantVelocity(m) => m.velocity(axis, t),
+            AnyTarget::Piecewise(m) => m.velocity(axis, t),
             AnyTarget::Registered(r) => r.model.velocity(axis, t),
         }
     }
     fn poly(&self, axis: usize, t: f64) -> Poly {
         match self {
             AnyTarget::ConstantVelocity(m) => m.poly(axis, t),
+            AnyTarget::Piecewise(m) => m.poly(axis, t),
             AnyTarget::Registered(r) => r.model.poly(axis, t),
         }
     }
     fn next_manoeuvre(&self, t: f64) -> Option<f64> {
         match self {
             AnyTarget::ConstantVelocity(m) => m.next_manoeuvre(t),
+            AnyTarget::Piecewise(m) => m.next_manoeuvre(t),
             AnyTarget::Registered(r) => r.model.next_manoeuvre(t),
         }
     }
     fn validate(&self, c: &Check, path: &str, axes: usize) -> Result<(), InputError> {
         match self {
             AnyTarget::ConstantVelocity(m) => m.validate(c, path, axes),
+            AnyTarget::Piecewise(m) => m.validate(c, path, axes),
             AnyTarget::Registered(r) => r.model.validate(c, path, axes),
         }
     }
@@ -135,6 +143,209 @@ impl AnyTarget {
     }
 }
 
+/// One manoeuvre of a [`PiecewiseModel`], from its start until the next.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SegmentModel {
+    /// Start (s), after t0 and after the previous segment's.
+    pub from: f64,
+    /// Constant acceleration (D values, length units/s²).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub acceleration: Option<Vec<f64>>,
+    /// Coordinated turn in the plane of axes 0 and 1 at this rate (rad/s,
+    /// positive counter-clockwise): the speed is kept, axis 2 (if any)
+    /// keeps its velocity.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub turn_rate: Option<f64>,
+}
+
+/// A manoeuvring target as a file gives it: at constant velocity from its
+/// position at t0, then each segment's motion from its start.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PiecewiseModel {
+    /// Free text.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub description: String,
+    /// Position at t0 (D values; empty: origin).
+    #[serde(default)]
+    pub position: Vec<f64>,
+    /// Velocity until the first segment (D values; empty: at rest).
+    #[serde(default)]
+    pub velocity: Vec<f64>,
+    /// The manoeuvres, in time order (each: `acceleration` or
+    /// `turn_rate`).
+    pub segments: Vec<SegmentModel>,
+}
+
+impl PiecewiseModel {
+    /// The target of a scenario of `axes` axes starting at `t0`.
+    fn build(&self, c: &Check, path: &str, axes: usize, t0: f64) -> Result<Piecewise, InputError> {
+        let mut p = [0.0; MAX_AXES];
+        let mut v = [0.0; MAX_AXES];
+        if !self.position.is_empty() {
+            c.vector(&format!("{path}.position"), &self.position, axes)?;
+            p[..axes].copy_from_slice(&self.position);
+        }
+        if !self.velocity.is_empty() {
+            c.vector(&format!("{path}.velocity"), &self.velocity, axes)?;
+            v[..axes].copy_from_slice(&self.velocity);
+        }
+        let mut segments = vec![Segment {
+            from: t0,
+            motion: Motion::Accelerate([0.0; MAX_AXES]),
+            p,
+            v,
+        }];
+        for (k, s) in self.segments.iter().enumerate() {
+            let at = format!("{path}.segments.{k}");
+            let prev = *segments.last().expect("the segment from t0 is first");
+            let from = c.finite(&format!("{at}.from"), s.from)?;
+            if !(from > prev.from) {
+                return Err(c.err(
+                    &format!("{at}.from"),
+                    format!(
+                        "expected a start after {} s (t0, or the previous segment's)",
+                        prev.from
+                    ),
+                ));
+            }
+            let motion = match (&s.acceleration, s.turn_rate) {
+                (Some(a), None) => {
+                    c.vector(&format!("{at}.acceleration"), a, axes)?;
+                    let mut acc = [0.0; MAX_AXES];
+                    acc[..axes].copy_from_slice(a);
+                    Motion::Accelerate(acc)
+                }
+                (None, Some(w)) => {
+                    let w = c.finite(&format!("{at}.turn_rate"), w)?;
+                    if axes < 2 {
+                        return Err(c.err(
+                            &format!("{at}.turn_rate"),
+                            "a turn needs a plane: at least 2 axes",
+                        ));
+                    }
+                    Motion::Turn(w)
+                }
+                _ => {
+                    return Err(c.err(
+                        &at,
+                        "expected exactly one of `acceleration` and `turn_rate`",
+                    ));
+                }
+            };
+            let tau = from - prev.from;
+            let p = std::array::from_fn(|ax| prev.at(ax, 0, tau));
+            let v = std::array::from_fn(|ax| prev.at(ax, 1, tau));
+            segments.push(Segment { from, motion, p, v });
+        }
+        if segments
+            .iter()
+            .flat_map(|s| s.p.iter().chain(&s.v))
+            .any(|x| !x.is_finite())
+        {
+            return Err(c.err(path, "the target's motion overflows"));
+        }
+        Ok(Piecewise { segments })
+    }
+}
+
+/// How a [`Piecewise`] target moves during one segment.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Motion {
+    /// Constant acceleration, per axis.
+    Accelerate([f64; MAX_AXES]),
+    /// A coordinated turn at this rate (rad/s) in the plane of axes 0, 1.
+    Turn(f64),
+}
+
+/// One segment: its start, motion, and the target's state at its start.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Segment {
+    from: f64,
+    motion: Motion,
+    p: [f64; MAX_AXES],
+    v: [f64; MAX_AXES],
+}
+
+impl Segment {
+    /// Position (`order` 0) or velocity (otherwise) on `axis`, `tau` into
+    /// the segment.
+    fn at(&self, axis: usize, order: usize, tau: f64) -> f64 {
+        let (p, v) = (self.p, self.v);
+        match self.motion {
+            Motion::Accelerate(a) => match order {
+                0 => p[axis] + (v[axis] + 0.5 * a[axis] * tau) * tau,
+                _ => v[axis] + a[axis] * tau,
+            },
+            Motion::Turn(w) if axis < 2 && w != 0.0 => {
+                // v(τ) = R(ωτ)·v, p(τ) = p + (sin ωτ · v + (1 − cos ωτ) · Jv)/ω
+                // with J the rotation by +90° (Jv = (−v₁, v₀)).
+                let jv = [-v[1], v[0]];
+                let (s, co) = (w * tau).sin_cos();
+                match order {
+                    0 => p[axis] + (s * v[axis] + (1.0 - co) * jv[axis]) / w,
+                    _ => co * v[axis] + s * jv[axis],
+                }
+            }
+            Motion::Turn(_) => match order {
+                0 => p[axis] + v[axis] * tau,
+                _ => v[axis],
+            },
+        }
+    }
+}
+
+/// A manoeuvring target (see [`PiecewiseModel`]): exact constant-
+/// acceleration and coordinated-turn motion. Its [`Target::poly`] is exact
+/// in a constant-acceleration segment; in a turn it is the position's
+/// second-order Taylor polynomial at `t` — now's position, velocity and
+/// centripetal acceleration, held — which is what the estimators look
+/// ahead with (a higher degree would give the root rule spurious far
+/// roots); goals use the exact position and velocity.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Piecewise {
+    /// The segment from t0 (constant velocity), then the manoeuvres.
+    segments: Vec<Segment>,
+}
+
+impl Piecewise {
+    /// The segment `t` falls in (the first one before t0).
+    fn segment(&self, t: f64) -> &Segment {
+        let k = self.segments.partition_point(|s| s.from <= t);
+        &self.segments[k.saturating_sub(1)]
+    }
+}
+
+impl Target for Piecewise {
+    fn position(&self, axis: usize, t: f64) -> f64 {
+        let s = self.segment(t);
+        s.at(axis, 0, t - s.from)
+    }
+    fn velocity(&self, axis: usize, t: f64) -> f64 {
+        let s = self.segment(t);
+        s.at(axis, 1, t - s.from)
+    }
+    fn poly(&self, axis: usize, t: f64) -> Poly {
+        let s = self.segment(t);
+        let tau = t - s.from;
+        let p = s.at(axis, 0, tau);
+        let v = s.at(axis, 1, tau);
+        match s.motion {
+            Motion::Accelerate(a) => Poly::new(&[p, v, 0.5 * a[axis]]),
+            Motion::Turn(w) if axis < 2 && w != 0.0 => {
+                // The centripetal acceleration ω·J·v(τ), held.
+                let jv = [-s.at(1, 1, tau), s.at(0, 1, tau)];
+                Poly::new(&[p, v, 0.5 * w * jv[axis]])
+            }
+            Motion::Turn(_) => Poly::new(&[p, v]),
+        }
+    }
+    fn next_manoeuvre(&self, t: f64) -> Option<f64> {
+        self.segments.iter().map(|s| s.from).find(|&f| f > t)
+    }
+}
+
 /// A constant-velocity target as a file gives it: p_T(t) = position +
 /// velocity·(t − t0).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default, schemars::JsonSchema)]
@@ -158,6 +369,8 @@ pub struct ConstantVelocityModel {
 pub enum TargetModel {
     /// See [`ConstantVelocityModel`].
     ConstantVelocity(ConstantVelocityModel),
+    /// See [`PiecewiseModel`].
+    Piecewise(PiecewiseModel),
     /// A target a program registered.
     Registered(Registered<dyn Target + Send + Sync>),
 }
@@ -170,7 +383,7 @@ impl Default for TargetModel {
 
 impl TargetModel {
     /// The built-in `model` names.
-    pub const NAMES: &'static [&'static str] = &["constant-velocity"];
+    pub const NAMES: &'static [&'static str] = &["constant-velocity", "piecewise"];
     /// The family's name in the registry and the schema.
     const FAMILY: &'static str = "TargetModel";
 
@@ -197,6 +410,7 @@ impl TargetModel {
                 }
                 AnyTarget::ConstantVelocity(ConstantVelocity { p0, v, t0 })
             }
+            TargetModel::Piecewise(m) => AnyTarget::Piecewise(m.build(c, path, axes, t0)?),
             TargetModel::Registered(r) => AnyTarget::Registered(r.clone()),
         };
         target.validate(c, path, axes)?;
@@ -208,6 +422,7 @@ impl Serialize for TargetModel {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         match self {
             TargetModel::ConstantVelocity(m) => m.serialize(s),
+            TargetModel::Piecewise(m) => tagged::with_tag("piecewise", m, s),
             TargetModel::Registered(r) => r.serialize(s),
         }
     }
@@ -230,6 +445,7 @@ impl<'de> Deserialize<'de> for TargetModel {
                 "constant-velocity" => {
                     Some(tagged::params(rest).map(TargetModel::ConstantVelocity))
                 }
+                "piecewise" => Some(tagged::params(rest).map(TargetModel::Piecewise)),
                 _ => registered::parse(Self::FAMILY, tag, rest)
                     .map(|r| r.map(TargetModel::Registered)),
             },
@@ -251,7 +467,16 @@ impl schemars::JsonSchema for TargetModel {
                 serde_json::json!({"const": "constant-velocity"}),
             );
         }
-        schemars::json_schema!({"anyOf": [cv]})
+        let mut pw = PiecewiseModel::json_schema(g);
+        if let Some(o) = pw.as_object_mut() {
+            if let Some(props) = o.get_mut("properties").and_then(|p| p.as_object_mut()) {
+                props.insert("model".into(), serde_json::json!({"const": "piecewise"}));
+            }
+            if let Some(r) = o.get_mut("required").and_then(|r| r.as_array_mut()) {
+                r.insert(0, "model".into());
+            }
+        }
+        schemars::json_schema!({"anyOf": [cv, pw]})
     }
 }
 
@@ -274,5 +499,100 @@ mod tests {
             assert!((p.eval(tau) - t.position(0, 4.0 + tau)).abs() < 1e-12);
         }
         assert_eq!(t.next_manoeuvre(0.0), None);
+    }
+
+    struct Here;
+    impl crate::input::Provenance for Here {
+        fn file_of(&self, _path: &str) -> String {
+            "test".into()
+        }
+    }
+
+    fn piecewise(json: serde_json::Value, axes: usize) -> Result<Piecewise, InputError> {
+        let m: PiecewiseModel = serde_json::from_value(json).unwrap();
+        m.build(&Check::new(&Here), "target", axes, 1.0)
+    }
+
+    /// A turn at ω then a braking segment: the motion is continuous, the
+    /// velocity is the position's derivative, a turn keeps the speed and a
+    /// full turn closes its circle; the polynomial is exact under constant
+    /// acceleration and the held centripetal one in a turn.
+    #[test]
+    fn a_piecewise_target_is_continuous_and_its_parts_are_exact() {
+        let w = 0.25;
+        let full = 2.0 * std::f64::consts::PI / w;
+        let t = piecewise(
+            serde_json::json!({
+                "position": [1.0, 2.0, 3.0], "velocity": [0.5, 0.0, 0.1],
+                "segments": [
+                    {"from": 3.0, "turn_rate": w},
+                    {"from": 3.0 + full, "acceleration": [-0.05, 0.0, 0.0]}
+                ]
+            }),
+            3,
+        )
+        .unwrap();
+        // Constant velocity from t0 = 1 until 3.
+        assert_eq!(t.position(0, 2.0), 1.5);
+        assert_eq!(t.next_manoeuvre(2.0), Some(3.0));
+        assert_eq!(t.next_manoeuvre(3.0), Some(3.0 + full));
+        assert_eq!(t.next_manoeuvre(3.0 + full), None);
+        for tb in [3.0, 3.0 + full] {
+            for ax in 0..3 {
+                let (l, r) = (t.position(ax, tb - 1e-9), t.position(ax, tb));
+                assert!((l - r).abs() < 1e-8, "axis {ax} at {tb}: {l} vs {r}");
+                let (l, r) = (t.velocity(ax, tb - 1e-9), t.velocity(ax, tb));
+                assert!((l - r).abs() < 1e-8, "axis {ax} at {tb}: {l} vs {r}");
+            }
+        }
+        for k in 0..200 {
+            let at = 1.0 + 0.2 * k as f64;
+            for ax in 0..3 {
+                let h = 1e-6;
+                let fd = (t.position(ax, at + h) - t.position(ax, at - h)) / (2.0 * h);
+                assert!((fd - t.velocity(ax, at)).abs() < 1e-6, "axis {ax} at {at}");
+            }
+        }
+        let speed = |at: f64| t.velocity(0, at).hypot(t.velocity(1, at));
+        assert!((speed(3.0 + full / 3.0) - 0.5).abs() < 1e-12);
+        assert!((t.position(0, 3.0 + full) - 2.0).abs() < 1e-9);
+        assert!((t.position(1, 3.0 + full) - 2.0).abs() < 1e-9);
+        assert!((t.position(2, 3.0 + full) - (3.0 + 0.1 * (2.0 + full))).abs() < 1e-9);
+        let braking = 5.0 + full;
+        let p = t.poly(0, braking);
+        for tau in [0.0, 1.0, 4.0] {
+            assert!((p.eval(tau) - t.position(0, braking + tau)).abs() < 1e-9);
+        }
+        // In the turn: position, velocity and ω·Jv at t.
+        let at = 3.0 + full / 8.0;
+        let q = t.poly(1, at);
+        assert_eq!(q.eval(0.0), t.position(1, at));
+        assert!((q.deriv().eval(0.0) - t.velocity(1, at)).abs() < 1e-15);
+        assert!((q.coeffs()[2] - 0.5 * w * t.velocity(0, at)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_piecewise_target_refuses_what_it_cannot_follow() {
+        let seg = |segments: serde_json::Value, axes| {
+            piecewise(serde_json::json!({"segments": segments}), axes).unwrap_err()
+        };
+        let e = seg(
+            serde_json::json!([{"from": 2.0, "turn_rate": 0.1}, {"from": 2.0, "turn_rate": 0.2}]),
+            2,
+        );
+        assert_eq!(e.path, "target.segments.1.from", "{e}");
+        let e = seg(serde_json::json!([{"from": 0.5, "turn_rate": 0.1}]), 2);
+        assert_eq!(e.path, "target.segments.0.from", "{e}");
+        let e = seg(
+            serde_json::json!([{"from": 2.0, "turn_rate": 0.1, "acceleration": [0, 0]}]),
+            2,
+        );
+        assert_eq!(e.path, "target.segments.0", "{e}");
+        let e = seg(serde_json::json!([{"from": 2.0}]), 2);
+        assert_eq!(e.path, "target.segments.0", "{e}");
+        let e = seg(serde_json::json!([{"from": 2.0, "turn_rate": 0.1}]), 1);
+        assert_eq!(e.path, "target.segments.0.turn_rate", "{e}");
+        let e = seg(serde_json::json!([{"from": 2.0, "acceleration": [1.0]}]), 2);
+        assert_eq!(e.path, "target.segments.0.acceleration", "{e}");
     }
 }

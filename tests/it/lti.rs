@@ -326,6 +326,10 @@ fn chain_as_lti_reproduces_the_chain_fast_path() {
         {
             continue;
         }
+        // A sweep of the estimator would override the patch to `plan`.
+        if doc["sweep"].get("protocol.estimator").is_some() {
+            continue;
+        }
         let order = dynamics["order"].as_u64().unwrap() as usize;
         let axes = dynamics["axes"].as_u64().unwrap() as usize;
         // Accelerations given per agent are a chain-only field.

@@ -502,3 +502,26 @@ fn lateness_is_the_last_arrival_past_tf0_and_shows_thesis_2_3_s_tail() {
         assert_eq!(m.tail.lateness, Some(0.0), "{m:?}");
     }
 }
+
+/// experiments/target-manoeuvring.json: at turn rate 0 the piecewise
+/// target is thesis §3.2.2's constant-velocity one, run for run; turning,
+/// every agent still meets the target where it is when it arrives.
+#[test]
+fn a_turning_target_is_met_where_it_is_and_a_straight_one_is_the_thesis_target() {
+    let sweep = points(root().join("experiments/target-manoeuvring.json"), &[]);
+    let thesis = &points(root().join("experiments/thesis-3.2.2.json"), &[])[0];
+    let straight = run(&sweep[0], 100);
+    let expect = run(thesis, 100);
+    for (a, b) in straight.iter().zip(&expect) {
+        assert_eq!(a.values(), b.values());
+    }
+    // Point 5: ω = 0.1 rad/s, held-input ETAs.
+    let turning = &sweep[5];
+    assert_eq!(turning.params[0].1, serde_json::json!(0.1));
+    let runs = run(turning, 200);
+    for m in &runs {
+        assert!(m.agents.max_terminal_error.unwrap() < 0.01, "{m:?}");
+    }
+    let met = runs.iter().filter(|m| m.success).count();
+    assert!(met >= 190, "{met} of 200");
+}
