@@ -82,54 +82,62 @@ pub enum AnyTarget {
 }
 
 impl Target for AnyTarget {
-    #[inline]
+    // The constant-velocity target is evaluated in line at every replan;
+    // the others out of line (their code would stop the callers from being
+    // inlined).
+    #[inline(always)]
     fn position(&self, axis: usize, t: f64) -> f64 {
         match self {
             AnyTarget::ConstantVelocity(m) => m.position(axis, t),
-            AnyTarget::Piecewise(m) => m.position(axis, t),
-            AnyTarget::Registered(r) => r.model.position(axis, t),
+            other => other.manoeuvring().position(axis, t),
         }
     }
-    #[inline]
+    #[inline(always)]
     fn velocity(&self, axis: usize, t: f64) -> f64 {
         match self {
             AnyTarget::ConstantVelocity(m) => m.velocity(axis, t),
-            AnyTarget::Piecewise(m) => m.velocity(axis, t),
-            AnyTarget::Registered(r) => r.model.velocity(axis, t),
+            other => other.manoeuvring().velocity(axis, t),
         }
     }
     fn poly(&self, axis: usize, t: f64) -> Poly {
         match self {
             AnyTarget::ConstantVelocity(m) => m.poly(axis, t),
-            AnyTarget::Piecewise(m) => m.poly(axis, t),
-            AnyTarget::Registered(r) => r.model.poly(axis, t),
+            other => other.manoeuvring().poly(axis, t),
         }
     }
     fn next_manoeuvre(&self, t: f64) -> Option<f64> {
         match self {
             AnyTarget::ConstantVelocity(m) => m.next_manoeuvre(t),
-            AnyTarget::Piecewise(m) => m.next_manoeuvre(t),
-            AnyTarget::Registered(r) => r.model.next_manoeuvre(t),
+            other => other.manoeuvring().next_manoeuvre(t),
         }
     }
     fn validate(&self, c: &Check, path: &str, axes: usize) -> Result<(), InputError> {
         match self {
             AnyTarget::ConstantVelocity(m) => m.validate(c, path, axes),
-            AnyTarget::Piecewise(m) => m.validate(c, path, axes),
-            AnyTarget::Registered(r) => r.model.validate(c, path, axes),
+            other => other.manoeuvring().validate(c, path, axes),
         }
     }
 }
 
 impl AnyTarget {
+    /// Every target but the constant-velocity one, behind its trait.
+    #[inline(never)]
+    fn manoeuvring(&self) -> &dyn Target {
+        match self {
+            AnyTarget::ConstantVelocity(m) => m,
+            AnyTarget::Piecewise(m) => m,
+            AnyTarget::Registered(r) => &*r.model,
+        }
+    }
+
     /// Position at `t`, per axis.
-    #[inline]
+    #[inline(always)]
     pub fn position_at(&self, t: f64) -> [f64; MAX_AXES] {
         std::array::from_fn(|ax| self.position(ax, t))
     }
 
     /// Velocity at `t`, per axis.
-    #[inline]
+    #[inline(always)]
     pub fn velocity_at(&self, t: f64) -> [f64; MAX_AXES] {
         std::array::from_fn(|ax| self.velocity(ax, t))
     }

@@ -15,7 +15,7 @@ use crate::network::Net;
 use crate::plant::{Factors, Goal, MAX_AXES, Plant};
 use crate::protocol::observe::Observer;
 use crate::rng::Stream;
-use crate::target::Target;
+use crate::target::{AnyTarget, Target};
 use crate::time::{Time, tf_tolerance};
 use crate::topology::{Fleet, Topology, WithTopology};
 
@@ -261,15 +261,27 @@ fn steered(sc: &Scenario, i: usize, a: &mut Agent, t: f64, own: Goal) {
     a.replan(plant, &g);
 }
 
+#[inline(always)]
 pub(super) fn goal(sc: &Scenario, i: usize, tf: f64) -> Goal {
-    let mut g = Goal {
-        position: [0.0; MAX_AXES],
-        velocity: sc.target.velocity_at(tf),
-    };
-    for (ax, p) in g.position.iter_mut().enumerate() {
-        *p = sc.goal_at(i, ax, tf);
+    /// The goal for target `t` (one dispatch per goal, not per axis).
+    #[inline(always)]
+    fn of<T: Target + ?Sized>(t: &T, sc: &Scenario, i: usize, tf: f64) -> Goal {
+        let offset = sc.offsets.get(i);
+        Goal {
+            position: std::array::from_fn(|ax| {
+                let p = t.position(ax, tf);
+                match offset {
+                    Some(o) => p + o[ax],
+                    None => p,
+                }
+            }),
+            velocity: std::array::from_fn(|ax| t.velocity(ax, tf)),
+        }
     }
-    g
+    match &sc.target {
+        AnyTarget::ConstantVelocity(t) => of(t, sc, i, tf),
+        other => of(other, sc, i, tf),
+    }
 }
 
 impl<O: Observer> Fleet for FleetView<'_, O> {
