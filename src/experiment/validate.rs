@@ -89,13 +89,7 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
     };
     let (max_spread, max_miss, min_separation) = success(e, &c)?;
     let offsets = offsets(e, &c, d)?;
-    let separation = !offsets.is_empty() || min_separation.is_some();
-    if separation && count > MAX_SEPARATION_AGENTS {
-        return Err(c.err(
-            if min_separation.is_some() { "success.min_separation" } else { "agents" },
-            format!("min_separation compares every pair of agents: at most {MAX_SEPARATION_AGENTS} agents (this fleet has {count})"),
-        ));
-    }
+    let separation = separation(&c, !offsets.is_empty(), min_separation, count)?;
     if let Some(lim) = limits {
         plants = plants.into_iter().map(|p| p.limited(lim.u_max)).collect();
     }
@@ -409,6 +403,25 @@ fn convex_consensus(
         ));
     }
     Ok(())
+}
+
+/// Whether min_separation is computed (some formation offset, or
+/// `success.min_separation` given), for a fleet small enough to compare
+/// every pair.
+fn separation(
+    c: &Check,
+    offsets: bool,
+    min_separation: Option<f64>,
+    count: usize,
+) -> Result<bool, InputError> {
+    let separation = offsets || min_separation.is_some();
+    if separation && count > MAX_SEPARATION_AGENTS {
+        return Err(c.err(
+            if min_separation.is_some() { "success.min_separation" } else { "agents" },
+            format!("min_separation compares every pair of agents: at most {MAX_SEPARATION_AGENTS} agents (this fleet has {count})"),
+        ));
+    }
+    Ok(separation)
 }
 
 /// The network's topology, checked: a built-in one checks its own settings;
