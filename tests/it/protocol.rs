@@ -525,3 +525,19 @@ fn a_turning_target_is_met_where_it_is_and_a_straight_one_is_the_thesis_target()
     let met = runs.iter().filter(|m| m.success).count();
     assert!(met >= 190, "{met} of 200");
 }
+
+/// min_separation compares every pair: a fleet beyond
+/// `MAX_SEPARATION_AGENTS` is refused where the request comes from (the
+/// bound, or the formation offsets that turn the metric on).
+#[test]
+fn min_separation_refuses_a_fleet_too_large_to_compare_pairwise() {
+    let mut doc = relocatable("experiments/thesis-3.1.2-all-to-all.json");
+    doc.as_object_mut().unwrap().remove("agents");
+    doc["fleet"] = serde_json::json!({"count": 1001, "from": [0], "to": [100]});
+    doc["success"] = serde_json::json!({"min_separation": 0.01});
+    let err = inline_error(doc.clone());
+    assert_eq!(err.path, "success.min_separation", "{err}");
+    doc["fleet"]["count"] = serde_json::json!(1000);
+    let ok = rendezvous::experiment::Document::from_value(doc, "inline", &root());
+    assert!(ok.and_then(|d| d.points()).is_ok());
+}
