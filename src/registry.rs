@@ -44,9 +44,9 @@
 //! parameter schema joins the experiment file's JSON Schema
 //! (`rendezvous schema`).
 //!
-//! Delay models, loss models, media, transports and disturbances
+//! Delay models, loss models, media, transports, disturbances and targets
 //! (`Registry::delay`, `Registry::loss`, `Registry::medium`,
-//! `Registry::transport`, `Registry::disturbance`)
+//! `Registry::transport`, `Registry::disturbance`, `Registry::target`)
 //! sit inside model files and are resolved when the file is read, through
 //! the table the registry installs at the ground floor
 //! ([`crate::input::registered`]).
@@ -311,7 +311,7 @@ impl Registry {
     /// velocity).
     ///
     /// # Panics
-    /// If `name` is taken (`constant-velocity`, or registered before).
+    /// If `name` is taken (a built-in target's, or registered before).
     pub fn target<T>(self, name: &str) -> Self
     where
         T: Target + Send + Sync + DeserializeOwned + schemars::JsonSchema + 'static,
