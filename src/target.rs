@@ -151,6 +151,28 @@ impl AnyTarget {
     }
 }
 
+/// A target's position and velocity at t0 as a file gives them (`axes`
+/// values each, or none: zero), checked at `path`.
+fn start(
+    c: &Check,
+    path: &str,
+    position: &[f64],
+    velocity: &[f64],
+    axes: usize,
+) -> Result<([f64; MAX_AXES], [f64; MAX_AXES]), InputError> {
+    let mut out = [[0.0; MAX_AXES]; 2];
+    for ((key, given), o) in [("position", position), ("velocity", velocity)]
+        .iter()
+        .zip(&mut out)
+    {
+        if !given.is_empty() {
+            c.vector(&format!("{path}.{key}"), given, axes)?;
+            o[..axes].copy_from_slice(given);
+        }
+    }
+    Ok((out[0], out[1]))
+}
+
 /// One manoeuvre of a [`PiecewiseModel`], from its start until the next.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
@@ -189,16 +211,7 @@ pub struct PiecewiseModel {
 impl PiecewiseModel {
     /// The target of a scenario of `axes` axes starting at `t0`.
     fn build(&self, c: &Check, path: &str, axes: usize, t0: f64) -> Result<Piecewise, InputError> {
-        let mut p = [0.0; MAX_AXES];
-        let mut v = [0.0; MAX_AXES];
-        if !self.position.is_empty() {
-            c.vector(&format!("{path}.position"), &self.position, axes)?;
-            p[..axes].copy_from_slice(&self.position);
-        }
-        if !self.velocity.is_empty() {
-            c.vector(&format!("{path}.velocity"), &self.velocity, axes)?;
-            v[..axes].copy_from_slice(&self.velocity);
-        }
+        let (p, v) = start(c, path, &self.position, &self.velocity, axes)?;
         let mut segments = vec![Segment {
             from: t0,
             motion: Motion::Accelerate([0.0; MAX_AXES]),
@@ -406,16 +419,7 @@ impl TargetModel {
     ) -> Result<AnyTarget, InputError> {
         let target = match self {
             TargetModel::ConstantVelocity(m) => {
-                let mut p0 = [0.0; MAX_AXES];
-                let mut v = [0.0; MAX_AXES];
-                if !m.position.is_empty() {
-                    c.vector(&format!("{path}.position"), &m.position, axes)?;
-                    p0[..axes].copy_from_slice(&m.position);
-                }
-                if !m.velocity.is_empty() {
-                    c.vector(&format!("{path}.velocity"), &m.velocity, axes)?;
-                    v[..axes].copy_from_slice(&m.velocity);
-                }
+                let (p0, v) = start(c, path, &m.position, &m.velocity, axes)?;
                 AnyTarget::ConstantVelocity(ConstantVelocity { p0, v, t0 })
             }
             TargetModel::Piecewise(m) => AnyTarget::Piecewise(m.build(c, path, axes, t0)?),
