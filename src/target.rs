@@ -384,8 +384,9 @@ pub struct ConstantVelocityModel {
 }
 
 /// The `target` of an experiment file: at constant velocity (an object
-/// without `model`, or with `"model": "constant-velocity"`), or a model a
-/// program registered (`{"model": name, …}`).
+/// without `model`, or with `"model": "constant-velocity"`), piecewise
+/// (`"model": "piecewise"`), or a model a program registered
+/// (`{"model": name, …}`).
 #[derive(Clone, Debug, PartialEq)]
 pub enum TargetModel {
     /// See [`ConstantVelocityModel`].
@@ -472,24 +473,27 @@ impl schemars::JsonSchema for TargetModel {
     }
     fn json_schema(g: &mut schemars::SchemaGenerator) -> schemars::Schema {
         // Inline, so that a model file's `$schema` key can be allowed in it.
-        let mut cv = ConstantVelocityModel::json_schema(g);
-        if let Some(props) = cv.get_mut("properties").and_then(|p| p.as_object_mut()) {
-            props.insert(
-                "model".into(),
-                serde_json::json!({"const": "constant-velocity"}),
-            );
-        }
-        let mut pw = PiecewiseModel::json_schema(g);
-        if let Some(o) = pw.as_object_mut() {
-            if let Some(props) = o.get_mut("properties").and_then(|p| p.as_object_mut()) {
-                props.insert("model".into(), serde_json::json!({"const": "piecewise"}));
-            }
-            if let Some(r) = o.get_mut("required").and_then(|r| r.as_array_mut()) {
-                r.insert(0, "model".into());
-            }
-        }
+        let cv = named(
+            ConstantVelocityModel::json_schema(g),
+            "constant-velocity",
+            false,
+        );
+        let pw = named(PiecewiseModel::json_schema(g), "piecewise", true);
         schemars::json_schema!({"anyOf": [cv, pw]})
     }
+}
+
+/// `schema` with a `model` key fixed to `name`, `required` or optional.
+fn named(mut schema: schemars::Schema, name: &str, required: bool) -> schemars::Schema {
+    if let Some(o) = schema.as_object_mut() {
+        if let Some(props) = o.get_mut("properties").and_then(|p| p.as_object_mut()) {
+            props.insert("model".into(), serde_json::json!({"const": name}));
+        }
+        if required && let Some(r) = o.get_mut("required").and_then(|r| r.as_array_mut()) {
+            r.insert(0, "model".into());
+        }
+    }
+    schema
 }
 
 #[cfg(test)]

@@ -266,15 +266,8 @@ pub(super) fn goal(sc: &Scenario, i: usize, tf: f64) -> Goal {
     /// The goal for target `t` (one dispatch per goal, not per axis).
     #[inline(always)]
     fn of<T: Target + ?Sized>(t: &T, sc: &Scenario, i: usize, tf: f64) -> Goal {
-        let offset = sc.offsets.get(i);
         Goal {
-            position: std::array::from_fn(|ax| {
-                let p = t.position(ax, tf);
-                match offset {
-                    Some(o) => p + o[ax],
-                    None => p,
-                }
-            }),
+            position: std::array::from_fn(|ax| sc.offset_goal(i, ax, t.position(ax, tf))),
             velocity: std::array::from_fn(|ax| t.velocity(ax, tf)),
         }
     }

@@ -114,7 +114,13 @@ impl Scenario {
     /// its formation offset.
     #[inline]
     pub fn goal_at(&self, i: usize, axis: usize, t: f64) -> f64 {
-        let p = self.target_at(axis, t);
+        self.offset_goal(i, axis, self.target_at(axis, t))
+    }
+
+    /// Agent `i`'s goal on `axis` where the target is at `p`: `p` plus its
+    /// formation offset.
+    #[inline(always)]
+    pub fn offset_goal(&self, i: usize, axis: usize, p: f64) -> f64 {
         match self.offsets.get(i) {
             Some(o) => p + o[axis],
             None => p,
