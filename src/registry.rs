@@ -44,9 +44,10 @@
 //! parameter schema joins the experiment file's JSON Schema
 //! (`rendezvous schema`).
 //!
-//! Delay models, loss models, media, transports, disturbances and targets
-//! (`Registry::delay`, `Registry::loss`, `Registry::medium`,
-//! `Registry::transport`, `Registry::disturbance`, `Registry::target`)
+//! Plants, delay models, loss models, media, transports, disturbances and
+//! targets (`Registry::plant`, `Registry::delay`, `Registry::loss`,
+//! `Registry::medium`, `Registry::transport`, `Registry::disturbance`,
+//! `Registry::target`)
 //! sit inside model files and are resolved when the file is read, through
 //! the table the registry installs at the ground floor
 //! ([`crate::input::registered`]).
@@ -66,6 +67,8 @@ use crate::network::fusion::{FuseRule, Fusion, Rule};
 use crate::network::loss::{Loss, LossModel};
 use crate::network::medium::{Medium, MediumModel};
 use crate::network::transport::{Transport, TransportModel};
+use crate::plant::model::DynamicsModel;
+use crate::plant::program::{DynPlant, PlantModel};
 use crate::target::{Target, TargetModel};
 use crate::topology::TopologyKind;
 use crate::topology::program::TopologyModel;
@@ -321,6 +324,33 @@ impl Registry {
         })
     }
 
+    /// Registers plant `P` under `name` (`"dynamics": {"model": name, …}`
+    /// in an experiment or a model file, or an agent's own `dynamics`; its
+    /// other keys deserialise into `P`). It plans and flows like a
+    /// built-in plant behind [`Plant`](crate::plant::Plant); its state and
+    /// signal are packed into fixed f64 slots at every call (docs/EXTENDING.md
+    /// "A plant").
+    ///
+    /// # Panics
+    /// If `name` is taken, or `P`'s state or signal needs more slots than
+    /// [`STATE_SLOTS`](crate::plant::program::STATE_SLOTS) or
+    /// [`SIGNAL_SLOTS`](crate::plant::program::SIGNAL_SLOTS).
+    pub fn plant<P>(self, name: &str) -> Self
+    where
+        P: PlantModel + DeserializeOwned + schemars::JsonSchema,
+    {
+        use crate::plant::program::{SIGNAL_SLOTS, STATE_SLOTS, Slots};
+        assert!(
+            <P::State as Slots>::LEN <= STATE_SLOTS && <P::Signal as Slots>::LEN <= SIGNAL_SLOTS,
+            "plant `{name}`: a state of {} slots (at most {STATE_SLOTS}) and a signal of {} (at most {SIGNAL_SLOTS})",
+            <P::State as Slots>::LEN,
+            <P::Signal as Slots>::LEN,
+        );
+        self.tagged_member(DynamicsModel::FAMILY, DynamicsModel::NAMES, name, |p: P| {
+            Arc::new(p) as Arc<dyn DynPlant>
+        })
+    }
+
     /// Adds member `name` of the `{"model": …}` family `family` (its enum's
     /// name; `builtin` its members): parameters `P`, stored as the
     /// family's trait object `erase` makes of them.
@@ -467,6 +497,7 @@ impl Registry {
             "TransportModel",
             "Disturbance",
             "TargetModel",
+            DynamicsModel::FAMILY,
         ] {
             let members: Vec<(&str, SchemaOf)> = registered::entries(family)
                 .map(|e| (e.name.as_str(), e.schema))

@@ -473,27 +473,14 @@ impl schemars::JsonSchema for TargetModel {
     }
     fn json_schema(g: &mut schemars::SchemaGenerator) -> schemars::Schema {
         // Inline, so that a model file's `$schema` key can be allowed in it.
-        let cv = named(
+        let cv = tagged::named(
             ConstantVelocityModel::json_schema(g),
             "constant-velocity",
             false,
         );
-        let pw = named(PiecewiseModel::json_schema(g), "piecewise", true);
+        let pw = tagged::named(PiecewiseModel::json_schema(g), "piecewise", true);
         schemars::json_schema!({"anyOf": [cv, pw]})
     }
-}
-
-/// `schema` with a `model` key fixed to `name`, `required` or optional.
-fn named(mut schema: schemars::Schema, name: &str, required: bool) -> schemars::Schema {
-    if let Some(o) = schema.as_object_mut() {
-        if let Some(props) = o.get_mut("properties").and_then(|p| p.as_object_mut()) {
-            props.insert("model".into(), serde_json::json!({"const": name}));
-        }
-        if required && let Some(r) = o.get_mut("required").and_then(|r| r.as_array_mut()) {
-            r.insert(0, "model".into());
-        }
-    }
-    schema
 }
 
 #[cfg(test)]

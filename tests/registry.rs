@@ -12,7 +12,9 @@ use rendezvous::network::medium::{Medium, Senders};
 use rendezvous::network::transport::{Packet, Transport, Wire};
 use rendezvous::network::{Msg, Net, NodeId, Out};
 use rendezvous::output::{Context, Exporter, Finished};
-use rendezvous::plant::Goal;
+use rendezvous::plant::chain::{ChainPlant, ChainSignal, ChainState, PeakBound};
+use rendezvous::plant::program::PlantModel;
+use rendezvous::plant::{Factors, Goal, Horizons, Plant, Sign, Spend, Visit};
 use rendezvous::poly::Poly;
 use rendezvous::protocol::metrics::RunMetrics;
 use rendezvous::protocol::observe::trace::Trace;
@@ -388,6 +390,221 @@ impl TopologyRun for Leader {
     }
 }
 
+/// The built-in chain of `order` integrators on one axis, behind a
+/// program's plant: what the erased seam must reproduce bit for bit (state
+/// [p, v, a, j], signal [len, c₀ … c₇]).
+#[derive(Clone, Debug, serde::Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+struct Integrators {
+    order: usize,
+    #[serde(skip)]
+    #[schemars(skip)]
+    plant: std::sync::OnceLock<ChainPlant>,
+}
+
+type OneAxis = [f64; 4];
+type OneInput = [f64; 9];
+
+impl Integrators {
+    fn chain(&self) -> &ChainPlant {
+        self.plant.get_or_init(|| ChainPlant::new(self.order, 1))
+    }
+}
+
+fn chain_state(x: &OneAxis) -> ChainState {
+    [*x, [0.0; 4], [0.0; 4]]
+}
+
+fn chain_signal(u: &OneInput) -> ChainSignal {
+    let len = u[0] as usize;
+    [Poly::new(&u[1..1 + len]), Poly::zero(), Poly::zero()]
+}
+
+fn one_input(u: &ChainSignal) -> OneInput {
+    let mut out = [0.0; 9];
+    out[0] = u[0].len() as f64;
+    out[1..1 + u[0].len()].copy_from_slice(u[0].coeffs());
+    out
+}
+
+impl Plant for Integrators {
+    type State = OneAxis;
+    type Signal = OneInput;
+    fn axes(&self) -> usize {
+        1
+    }
+    fn inputs(&self) -> usize {
+        1
+    }
+    fn has_velocity(&self) -> bool {
+        self.chain().has_velocity()
+    }
+    fn zero_signal(&self) -> OneInput {
+        one_input(&self.chain().zero_signal())
+    }
+    fn plan(&self, x: &OneAxis, goal: &Goal, horizon: f64) -> OneInput {
+        one_input(&self.chain().plan(&chain_state(x), goal, horizon))
+    }
+    fn plan_peak(&self, x: &OneAxis, goal: &Goal, horizon: f64) -> f64 {
+        self.chain().plan_peak(&chain_state(x), goal, horizon)
+    }
+    fn peak_bound(&self, x: &OneAxis, goal: &Goal) -> Option<PeakBound> {
+        self.chain().peak_bound(&chain_state(x), goal)
+    }
+    fn clips(&self, u: &OneInput, tau: f64) -> bool {
+        self.chain().clips(&chain_signal(u), tau)
+    }
+    fn applied(&self, u: &OneInput, f: &Factors) -> OneInput {
+        one_input(&self.chain().applied(&chain_signal(u), f))
+    }
+    fn flow(&self, x: &OneAxis, u: &OneInput, tau: f64) -> OneAxis {
+        self.chain().flow(&chain_state(x), &chain_signal(u), tau)[0]
+    }
+    fn advance(
+        &self,
+        x: &mut OneAxis,
+        plan: &mut OneInput,
+        f: &Factors,
+        coasting: bool,
+        tau: f64,
+        s: &mut Spend,
+    ) {
+        let (mut cx, mut cu) = (chain_state(x), chain_signal(plan));
+        self.chain().advance(&mut cx, &mut cu, f, coasting, tau, s);
+        *x = cx[0];
+        *plan = one_input(&cu);
+    }
+    fn spend(&self, u: &OneInput, tau: f64, s: &mut Spend) {
+        self.chain().spend(&chain_signal(u), tau, s)
+    }
+    fn shift(&self, u: &OneInput, tau: f64) -> OneInput {
+        one_input(&self.chain().shift(&chain_signal(u), tau))
+    }
+    fn position(&self, x: &OneAxis, axis: usize) -> f64 {
+        self.chain().position(&chain_state(x), axis)
+    }
+    fn velocity(&self, x: &OneAxis, axis: usize) -> Option<f64> {
+        self.chain().velocity(&chain_state(x), axis)
+    }
+    fn input(&self, u: &OneInput, axis: usize, tau: f64) -> f64 {
+        self.chain().input(&chain_signal(u), axis, tau)
+    }
+    fn kinematics(&self, x: &OneAxis, u: &OneInput, axis: usize, tau: f64) -> [f64; 3] {
+        self.chain()
+            .kinematics(&chain_state(x), &chain_signal(u), axis, tau)
+    }
+    fn position_poly(&self, x: &OneAxis, u: &OneInput, axis: usize) -> Option<Poly> {
+        self.chain()
+            .position_poly(&chain_state(x), &chain_signal(u), axis)
+    }
+    fn sample_path(
+        &self,
+        x: &OneAxis,
+        u: &OneInput,
+        h: f64,
+        first: usize,
+        last: usize,
+        visit: &mut Visit,
+    ) {
+        self.chain()
+            .sample_path(&chain_state(x), &chain_signal(u), h, first, last, visit)
+    }
+    fn bisect_path(
+        &self,
+        x: &OneAxis,
+        u: &OneInput,
+        lo: f64,
+        hi: f64,
+        eps: f64,
+        sign: &mut Sign,
+    ) -> Option<(f64, f64)> {
+        self.chain()
+            .bisect_path(&chain_state(x), &chain_signal(u), lo, hi, eps, sign)
+    }
+}
+
+impl PlantModel for Integrators {
+    fn validate(&self, c: &Check, path: &str, _h: Horizons) -> Result<(), InputError> {
+        if !(1..=4).contains(&self.order) {
+            return Err(c.err(&format!("{path}.order"), "expected 1 to 4"));
+        }
+        Ok(())
+    }
+    fn state_at(&self, position: &[f64], velocity: Option<&[f64]>) -> OneAxis {
+        [position[0], velocity.map_or(0.0, |v| v[0]), 0.0, 0.0]
+    }
+    fn limited(&self, u_max: f64) -> Option<Self> {
+        let plant = std::sync::OnceLock::new();
+        let _ = plant.set(ChainPlant::new(self.order, 1).limited(u_max));
+        Some(Integrators {
+            order: self.order,
+            plant,
+        })
+    }
+}
+
+/// A single integrator p' = u on one axis, written out: the constant input
+/// (g − p)/T reaches the goal at T with the least energy. Takes no
+/// actuator limits.
+#[derive(Clone, Debug, serde::Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+struct Single {}
+
+impl Plant for Single {
+    type State = [f64; 1];
+    /// [u].
+    type Signal = [f64; 1];
+    fn axes(&self) -> usize {
+        1
+    }
+    fn inputs(&self) -> usize {
+        1
+    }
+    fn has_velocity(&self) -> bool {
+        false
+    }
+    fn zero_signal(&self) -> [f64; 1] {
+        [0.0]
+    }
+    fn plan(&self, x: &[f64; 1], goal: &Goal, horizon: f64) -> [f64; 1] {
+        [(goal.position[0] - x[0]) / horizon]
+    }
+    fn applied(&self, u: &[f64; 1], f: &Factors) -> [f64; 1] {
+        [u[0] * f[0]]
+    }
+    fn flow(&self, x: &[f64; 1], u: &[f64; 1], tau: f64) -> [f64; 1] {
+        [x[0] + u[0] * tau]
+    }
+    fn spend(&self, u: &[f64; 1], tau: f64, s: &mut Spend) {
+        s.energy += 0.5 * u[0] * u[0] * tau;
+        s.peak = s.peak.max(u[0].abs());
+    }
+    fn shift(&self, u: &[f64; 1], _tau: f64) -> [f64; 1] {
+        *u
+    }
+    fn position(&self, x: &[f64; 1], _axis: usize) -> f64 {
+        x[0]
+    }
+    fn velocity(&self, _x: &[f64; 1], _axis: usize) -> Option<f64> {
+        None
+    }
+    fn input(&self, u: &[f64; 1], _axis: usize, _tau: f64) -> f64 {
+        u[0]
+    }
+    fn kinematics(&self, x: &[f64; 1], u: &[f64; 1], _axis: usize, _tau: f64) -> [f64; 3] {
+        [x[0], u[0], 0.0]
+    }
+    fn position_poly(&self, x: &[f64; 1], u: &[f64; 1], _axis: usize) -> Option<Poly> {
+        Some(Poly::new(&[x[0], u[0]]))
+    }
+}
+
+impl PlantModel for Single {
+    fn state_at(&self, position: &[f64], _velocity: Option<&[f64]>) -> [f64; 1] {
+        [position[0]]
+    }
+}
+
 fn install() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
@@ -397,6 +614,8 @@ fn install() {
             .loss::<EveryKth>("every-kth")
             .medium::<Fifo>("fifo")
             .target::<Accelerating>("accelerating")
+            .plant::<Integrators>("integrators")
+            .plant::<Single>("single")
             .topology::<LeaderModel>("leader")
             .guidance::<Overshoot>("overshoot")
             .transport::<Deferred>("deferred")
@@ -521,6 +740,30 @@ fn a_registered_model_is_written_back_and_in_the_schema() {
                 && d["properties"]["every"].is_object()
                 && d["properties"]["count"].is_null()),
         "{losses:?}"
+    );
+    // A plant: beside chain and lti, its parameters and no skipped field.
+    let plants = schema["$defs"]["DynamicsModel"]["anyOf"]
+        .as_array()
+        .unwrap();
+    let own = plants
+        .iter()
+        .find(|d| d["properties"]["model"]["const"] == "integrators")
+        .expect("the registered plant");
+    assert!(own["properties"]["order"].is_object(), "{own}");
+    assert!(own["properties"]["plant"].is_null(), "{own}");
+    assert_eq!(plants.len(), 4, "chain, lti and the two registered plants");
+    doc.patch(
+        "dynamics",
+        parse_value(r#"{"model": "integrators", "order": 3}"#),
+        "test",
+    )
+    .unwrap();
+    doc.patch("protocol.estimator", parse_value(r#""held-input""#), "test")
+        .unwrap();
+    let resolved = doc.resolved(&doc.points().unwrap()).unwrap();
+    assert_eq!(
+        resolved["dynamics"],
+        serde_json::json!({"model": "integrators", "order": 3})
     );
 }
 
@@ -859,4 +1102,73 @@ fn a_registered_topology_runs_its_own_protocol_over_the_network() {
     assert_eq!(e.path, "network.decision", "{e}");
     let e = runs(&[("network.topology", r#"{"model": "leaderr"}"#)], 1).unwrap_err();
     assert!(e.to_string().contains("`leader`"), "{e}");
+}
+
+#[test]
+fn a_registered_plant_flies_the_runs_of_the_built_in_one_it_wraps() {
+    install();
+    // The seam packs and unpacks the state and the signal at every call:
+    // the built-in chain behind it gives the same runs bit for bit, plain
+    // and within actuator limits (T_feas scans call plan_peak and the peak
+    // bound through the seam).
+    let held = ("protocol.estimator", r#""held-input""#);
+    let limits = ("actuation", r#"{"u_max": 0.6}"#);
+    for extra in [vec![held], vec![held, limits]] {
+        let own = [
+            vec![("dynamics", r#"{"model": "integrators", "order": 3}"#)],
+            extra.clone(),
+        ]
+        .concat();
+        let builtin = [
+            vec![("dynamics", r#"{"order": 3, "axes": 1}"#)],
+            extra.clone(),
+        ]
+        .concat();
+        // A registered plant's plan may fail, so its runs count failures
+        // (none here); a chain's cannot.
+        let a: Vec<String> = runs(&own, 20)
+            .unwrap()
+            .iter()
+            .map(|r| r.replace("numerical_failures: Some(0)", "numerical_failures: None"))
+            .collect();
+        assert_eq!(a, runs(&builtin, 20).unwrap(), "{extra:?}");
+        if extra.len() == 2 {
+            assert_ne!(runs(&own, 20), runs(&[own[0], held], 20), "the limits bind");
+        }
+    }
+    // A plant written out (a single integrator) against the built-in chain
+    // of order 1: the same arithmetic up to rounding.
+    let single = typed_runs(&[("dynamics", r#"{"model": "single"}"#), held], 20);
+    let chain = typed_runs(&[("dynamics", r#"{"order": 1, "axes": 1}"#), held], 20);
+    for (s, c) in single.iter().zip(&chain) {
+        assert_eq!(s.success, c.success);
+        let (a, b) = (
+            s.arrival.energy_total.unwrap(),
+            c.arrival.energy_total.unwrap(),
+        );
+        assert!((a - b).abs() <= 1e-9 * b.abs(), "{a} vs {b}");
+    }
+    // Its parameters are checked at their path; a plant without limits
+    // refuses them; an agent's state has the plant's own length.
+    let e = runs(
+        &[("dynamics", r#"{"model": "integrators", "order": 7}"#)],
+        1,
+    )
+    .unwrap_err();
+    assert_eq!(e.path, "dynamics.order", "{e}");
+    let e = runs(&[("dynamics", r#"{"model": "integrators", "ordr": 3}"#)], 1).unwrap_err();
+    assert_eq!(e.path, "dynamics.ordr", "{e}");
+    let e = runs(&[("dynamics", r#"{"model": "single"}"#), held, limits], 1).unwrap_err();
+    assert_eq!(e.path, "actuation", "{e}");
+    assert!(e.to_string().contains("no actuator limits"), "{e}");
+    let e = runs(
+        &[
+            ("dynamics", r#"{"model": "single"}"#),
+            held,
+            ("agents", r#"[{"state": [1, 2]}, {"position": [3]}]"#),
+        ],
+        1,
+    )
+    .unwrap_err();
+    assert_eq!(e.path, "agents.0.state", "{e}");
 }

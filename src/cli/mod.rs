@@ -13,7 +13,7 @@ mod run;
 
 use crate::app::{self, Patch};
 use crate::experiment::{Document, InputError, parse_value};
-use crate::plant::{AnyPlant, Plant};
+
 use crate::registry::Registry;
 use anyhow::Result;
 use args::{Cli, Command};
@@ -107,14 +107,8 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             let plant = match sc.order {
                 Some(n) => format!("chains of order n = {n}"),
                 None => {
-                    let mut kinds: Vec<String> = (0..sc.agents())
-                        .map(|i| match sc.plant(i) {
-                            AnyPlant::Chain(c) => format!("chain n = {}", c.chain().order()),
-                            AnyPlant::Lti(p) => {
-                                format!("LTI m = {}, k = {}", p.states(), p.inputs())
-                            }
-                        })
-                        .collect();
+                    let mut kinds: Vec<String> =
+                        (0..sc.agents()).map(|i| sc.plant(i).describe()).collect();
                     kinds.dedup();
                     kinds.join(" / ")
                 }

@@ -1,22 +1,15 @@
 //! Dynamics models into plants (protocol.md "Agents", §13): each plant model's own
 //! rules, and the agents' initial states.
 
-use super::model::{AgentInit, DynamicsModel, PlantKind};
+use super::model::AgentInit;
 use crate::input::Check;
 use crate::input::InputError;
 use crate::plant::chain::{ChainPlant, MAX_ORDER};
 use crate::plant::lti::{LtiPlant, MAX_STATES, RCOND_MIN};
-use crate::plant::{AnyPlant, AnyState, MAX_AXES, MAX_INPUTS, Plant};
+use crate::plant::model::{ChainModel, DynamicsModel, LtiModel};
+use crate::plant::program::ProgramPlant;
+use crate::plant::{AnyPlant, AnyState, Horizons, MAX_AXES, MAX_INPUTS, Plant};
 use nalgebra::DMatrix;
-
-/// The horizons a plan must be well-conditioned at (protocol.md "Agents").
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Horizons {
-    /// T_min.
-    pub t_min: f64,
-    /// t_max − t0.
-    pub span: f64,
-}
 
 /// The plant of the dynamics model at `path`.
 pub(crate) fn plant(
@@ -25,39 +18,22 @@ pub(crate) fn plant(
     path: &str,
     h: Horizons,
 ) -> Result<AnyPlant, InputError> {
-    match dm.model {
-        PlantKind::Chain => chain(dm, c, path),
-        PlantKind::Lti => lti(dm, c, path, h),
+    match dm {
+        DynamicsModel::Chain(m) => chain(m, c, path),
+        DynamicsModel::Lti(m) => lti(m, c, path, h),
+        DynamicsModel::Registered(r) => program(r, c, path, h),
     }
 }
 
-fn chain(dm: &DynamicsModel, c: &Check, path: &str) -> Result<AnyPlant, InputError> {
-    for (field, given) in [
-        ("A", dm.a.is_some()),
-        ("B", dm.b.is_some()),
-        ("position", dm.position.is_some()),
-        ("velocity", dm.velocity.is_some()),
-        ("goal_rest", dm.goal_rest.is_some()),
-    ] {
-        if given {
-            return Err(c.err(
-                &format!("{path}.{field}"),
-                "only for `\"model\": \"lti\"` (a chain has order and axes)",
-            ));
-        }
-    }
-    let Some(n) = dm.order else {
-        return Err(c.err(&format!("{path}.order"), "missing: the chain length n"));
-    };
+fn chain(dm: &ChainModel, c: &Check, path: &str) -> Result<AnyPlant, InputError> {
+    let n = dm.order;
     if !(1..=MAX_ORDER).contains(&n) {
         return Err(c.err(
             &format!("{path}.order"),
             format!("expected a chain length from 1 to {MAX_ORDER}, got {n}"),
         ));
     }
-    let Some(d) = dm.axes else {
-        return Err(c.err(&format!("{path}.axes"), "missing: the number of axes D"));
-    };
+    let d = dm.axes;
     if !(1..=MAX_AXES).contains(&d) {
         return Err(c.err(
             &format!("{path}.axes"),
@@ -65,6 +41,32 @@ fn chain(dm: &DynamicsModel, c: &Check, path: &str) -> Result<AnyPlant, InputErr
         ));
     }
     Ok(AnyPlant::Chain(ChainPlant::new(n, d)))
+}
+
+/// A registered plant: its own checks, then what every plant must be (1 to
+/// D axes, at most [`MAX_INPUTS`] inputs).
+fn program(
+    r: &crate::input::Registered<dyn crate::plant::program::DynPlant>,
+    c: &Check,
+    path: &str,
+    h: Horizons,
+) -> Result<AnyPlant, InputError> {
+    let p = r.member();
+    p.validate(c, path, h)?;
+    let (d, k) = (p.axes(), p.inputs());
+    if !(1..=MAX_AXES).contains(&d) || !(1..=MAX_INPUTS).contains(&k) {
+        return Err(c.err(
+            path,
+            format!(
+                "plant `{}` has {d} axes and {k} inputs: a plant needs 1 to {MAX_AXES} axes and 1 to {MAX_INPUTS} inputs",
+                r.name
+            ),
+        ));
+    }
+    Ok(AnyPlant::Program(ProgramPlant {
+        name: r.name.clone(),
+        plant: r.model.clone(),
+    }))
 }
 
 /// A matrix given by rows: every row of one length, every entry finite.
@@ -108,29 +110,9 @@ fn indices(c: &Check, path: &str, v: &[usize], m: usize) -> Result<(), InputErro
     Ok(())
 }
 
-fn lti(dm: &DynamicsModel, c: &Check, path: &str, h: Horizons) -> Result<AnyPlant, InputError> {
-    for (field, given) in [("order", dm.order.is_some()), ("axes", dm.axes.is_some())] {
-        if given {
-            return Err(c.err(
-                &format!("{path}.{field}"),
-                "only for `\"model\": \"chain\"` (an LTI plant's axes are its `position` indices)",
-            ));
-        }
-    }
-    let (Some(a), Some(b), Some(position)) = (&dm.a, &dm.b, &dm.position) else {
-        let missing = if dm.a.is_none() {
-            "A"
-        } else if dm.b.is_none() {
-            "B"
-        } else {
-            "position"
-        };
-        return Err(c.err(
-            &format!("{path}.{missing}"),
-            "missing: an LTI plant needs A (m×m), B (m×k) and position (D state indices)",
-        ));
-    };
-    let (a, b) = lti_matrices(c, path, a, b)?;
+fn lti(dm: &LtiModel, c: &Check, path: &str, h: Horizons) -> Result<AnyPlant, InputError> {
+    let position = &dm.position;
+    let (a, b) = lti_matrices(c, path, &dm.a, &dm.b)?;
     let m = a.nrows();
     lti_indices(dm, c, path, position, m)?;
     let p = LtiPlant::new(
@@ -193,7 +175,7 @@ fn lti_matrices(
 /// The position and velocity state indices (one per axis, distinct) and
 /// the goal of the other states (m values).
 fn lti_indices(
-    dm: &DynamicsModel,
+    dm: &LtiModel,
     c: &Check,
     path: &str,
     position: &[usize],
@@ -272,74 +254,116 @@ pub(crate) fn initial_state(
 ) -> Result<AnyState, InputError> {
     let here = format!("agents.{i}");
     match plant {
-        AnyPlant::Chain(ch) => {
-            let n = ch.chain().order();
-            if a.state.is_some() {
-                return Err(c.err(
-                    &format!("{here}.state"),
-                    "only for LTI plants: give a chain agent position, velocity and acceleration",
-                ));
-            }
-            let mut s = [[0.0; MAX_ORDER]; MAX_AXES];
-            c.vector(&format!("{here}.position"), &a.position, d)?;
-            for (k, comp) in [(1, &a.velocity), (2, &a.acceleration)] {
-                if let Some(v) = comp {
-                    let name = if k == 1 { "velocity" } else { "acceleration" };
-                    let path = format!("{here}.{name}");
-                    if n <= k {
-                        return Err(c.err(&path, format!("a chain of order {n} has no {name}")));
-                    }
-                    c.vector(&path, v, d)?;
-                    for (axis, value) in s.iter_mut().zip(v) {
-                        axis[k] = *value;
-                    }
-                }
-            }
-            for (axis, value) in s.iter_mut().zip(&a.position) {
-                axis[0] = *value;
-            }
-            Ok(AnyState::Chain(s))
-        }
-        AnyPlant::Lti(p) => {
-            let m = p.states();
-            if a.acceleration.is_some() {
-                return Err(c.err(
-                    &format!("{here}.acceleration"),
-                    "an LTI agent takes `state` (m values) or position/velocity",
-                ));
-            }
-            if let Some(x) = &a.state {
-                if !a.position.is_empty() || a.velocity.is_some() {
-                    return Err(c.err(
-                        &format!("{here}.state"),
-                        "give either `state` or position/velocity, not both",
-                    ));
-                }
-                if x.len() != m {
-                    return Err(c.err(
-                        &format!("{here}.state"),
-                        format!("expected {m} values (one per state), got {}", x.len()),
-                    ));
-                }
+        AnyPlant::Chain(ch) => chain_state(c, &here, a, ch.chain().order(), d),
+        AnyPlant::Lti(p) => full_state(c, &here, a, p.states(), p.has_velocity(), d, |x| match x {
+            Given::State(x) => {
                 let mut s = [0.0; MAX_STATES];
-                for (j, (o, v)) in s.iter_mut().zip(x).enumerate() {
-                    *o = c.finite(&format!("{here}.state.{j}"), *v)?;
-                }
-                return Ok(AnyState::Lti(s));
+                s[..x.len()].copy_from_slice(x);
+                AnyState::Lti(s)
             }
-            c.vector(&format!("{here}.position"), &a.position, d)?;
-            if let Some(v) = &a.velocity {
-                if !p.has_velocity() {
-                    return Err(c.err(
-                        &format!("{here}.velocity"),
-                        "the plant has no `velocity` indices: give the full `state`",
-                    ));
-                }
-                c.vector(&format!("{here}.velocity"), v, d)?;
-            }
-            Ok(AnyState::Lti(
-                p.state_from(&a.position, a.velocity.as_deref()),
-            ))
+            Given::At(p0, v0) => AnyState::Lti(p.state_from(p0, v0)),
+        }),
+        AnyPlant::Program(p) => {
+            let m = p.plant.state_len();
+            full_state(c, &here, a, m, p.has_velocity(), d, |x| {
+                AnyState::Program(match x {
+                    Given::State(x) => p.plant.state_from(x),
+                    Given::At(p0, v0) => p.plant.state_at(p0, v0),
+                })
+            })
         }
     }
+}
+
+/// A chain agent: position, velocity and acceleration per axis (n ≥ 2,
+/// n ≥ 3 for the latter two).
+fn chain_state(
+    c: &Check,
+    here: &str,
+    a: &AgentInit,
+    n: usize,
+    d: usize,
+) -> Result<AnyState, InputError> {
+    if a.state.is_some() {
+        return Err(c.err(
+            &format!("{here}.state"),
+            "only for LTI plants: give a chain agent position, velocity and acceleration",
+        ));
+    }
+    let mut s = [[0.0; MAX_ORDER]; MAX_AXES];
+    c.vector(&format!("{here}.position"), &a.position, d)?;
+    for (k, comp) in [(1, &a.velocity), (2, &a.acceleration)] {
+        if let Some(v) = comp {
+            let name = if k == 1 { "velocity" } else { "acceleration" };
+            let path = format!("{here}.{name}");
+            if n <= k {
+                return Err(c.err(&path, format!("a chain of order {n} has no {name}")));
+            }
+            c.vector(&path, v, d)?;
+            for (axis, value) in s.iter_mut().zip(v) {
+                axis[k] = *value;
+            }
+        }
+    }
+    for (axis, value) in s.iter_mut().zip(&a.position) {
+        axis[0] = *value;
+    }
+    Ok(AnyState::Chain(s))
+}
+
+/// How an agent of a plant with a full state vector gave its start.
+enum Given<'a> {
+    /// Every one of the m state components.
+    State(&'a [f64]),
+    /// Position (D values) and, optionally, velocity.
+    At(&'a [f64], Option<&'a [f64]>),
+}
+
+/// An agent of a plant of `m` states (LTI, registered): its `state`, or its
+/// position and velocity (when the plant `has_velocity`), checked, then
+/// made into the plant's state by `make`.
+fn full_state(
+    c: &Check,
+    here: &str,
+    a: &AgentInit,
+    m: usize,
+    has_velocity: bool,
+    d: usize,
+    make: impl FnOnce(Given) -> AnyState,
+) -> Result<AnyState, InputError> {
+    if a.acceleration.is_some() {
+        return Err(c.err(
+            &format!("{here}.acceleration"),
+            "an LTI agent takes `state` (m values) or position/velocity",
+        ));
+    }
+    if let Some(x) = &a.state {
+        if !a.position.is_empty() || a.velocity.is_some() {
+            return Err(c.err(
+                &format!("{here}.state"),
+                "give either `state` or position/velocity, not both",
+            ));
+        }
+        if x.len() != m {
+            return Err(c.err(
+                &format!("{here}.state"),
+                format!("expected {m} values (one per state), got {}", x.len()),
+            ));
+        }
+        for (j, v) in x.iter().enumerate() {
+            c.finite(&format!("{here}.state.{j}"), *v)?;
+        }
+        return Ok(make(Given::State(x)));
+    }
+    c.vector(&format!("{here}.position"), &a.position, d)?;
+    if let Some(v) = &a.velocity {
+        if !has_velocity {
+            return Err(c.err(
+                &format!("{here}.velocity"),
+                "the plant has no `velocity` indices: give the full `state`",
+            ));
+        }
+        c.vector(&format!("{here}.velocity"), v, d)?;
+    }
+    Ok(make(Given::At(&a.position, a.velocity.as_deref())))
 }

@@ -27,70 +27,7 @@ pub enum Seeds {
     Independent,
 }
 
-/// Which plant model (protocol.md "Agents"); the registry is [`crate::plant::AnyPlant`].
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, schemars::JsonSchema,
-)]
-#[serde(rename_all = "kebab-case")]
-pub enum PlantKind {
-    /// D independent chains of n integrators.
-    #[default]
-    Chain,
-    /// A general linear time-invariant plant x' = Ax + Bu.
-    Lti,
-}
-
-/// The dynamics model.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct DynamicsModel {
-    /// Free text.
-    #[serde(default, skip_serializing_if = "String::is_empty")]
-    pub description: String,
-    /// Plant model, default `chain`.
-    #[serde(default)]
-    pub model: PlantKind,
-    /// `chain`: chain length n (1 = single integrator … 4), per axis.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub order: Option<usize>,
-    /// `chain`: number of independent axes D (1…3).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub axes: Option<usize>,
-    /// `lti`: the m×m state matrix A, by rows.
-    #[serde(rename = "A", default, skip_serializing_if = "Option::is_none")]
-    pub a: Option<Vec<Vec<f64>>>,
-    /// `lti`: the m×k input matrix B, by rows.
-    #[serde(rename = "B", default, skip_serializing_if = "Option::is_none")]
-    pub b: Option<Vec<Vec<f64>>>,
-    /// `lti`: the state index of the position on each axis (D indices).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub position: Option<Vec<usize>>,
-    /// `lti`: the state index of the velocity on each axis (optional).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub velocity: Option<Vec<usize>>,
-    /// `lti`: the goal value of every other state component (m values,
-    /// default 0).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub goal_rest: Option<Vec<f64>>,
-}
-
-impl DynamicsModel {
-    /// `axes` chains of `order` integrators.
-    pub fn chain(order: usize, axes: usize) -> DynamicsModel {
-        DynamicsModel {
-            description: String::new(),
-            model: PlantKind::Chain,
-            order: Some(order),
-            axes: Some(axes),
-            a: None,
-            b: None,
-            position: None,
-            velocity: None,
-            goal_rest: None,
-        }
-    }
-}
-
+pub use crate::plant::model::{ChainModel, DynamicsModel, LtiModel};
 pub use crate::target::{ConstantVelocityModel, TargetModel};
 
 /// Fusion settings.

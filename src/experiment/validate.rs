@@ -3,7 +3,7 @@
 //! (`validate` of the delay, loss, disturbance, topology and estimator
 //! traits), called from here with the model's JSON path.
 
-use super::dynamics::{self, Horizons};
+use super::dynamics;
 use super::model::{ExperimentDoc, ProtocolCfg};
 use super::scenario::{Batch, Scenario};
 use super::{Document, InputError, defaults};
@@ -13,8 +13,7 @@ use crate::input::{Check, Choice, Registered};
 use crate::network::delay::{DelayModel, LinkShape};
 use crate::network::fusion::Rule;
 use crate::network::loss::LossModel;
-use crate::plant::chain::MAX_ORDER;
-use crate::plant::{AnyPlant, AnyState, MAX_AXES, Plant};
+use crate::plant::{AnyPlant, AnyState, Horizons, MAX_AXES, Plant};
 use crate::time::Clock;
 use crate::topology::NetworkModel;
 use crate::topology::TopologyKind;
@@ -91,7 +90,7 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
     let offsets = offsets(e, &c, d)?;
     let separation = separation(&c, !offsets.is_empty(), min_separation, count)?;
     if let Some(lim) = limits {
-        plants = plants.into_iter().map(|p| p.limited(lim.u_max)).collect();
+        plants = limited(plants, lim.u_max, &c)?;
     }
     let trace_dt = trace_step(e, &c, &tm)?;
     Ok(Scenario {
@@ -276,6 +275,23 @@ fn fleet_plants(e: &ExperimentDoc, c: &Check, tm: &Timing) -> Result<Fleet, Inpu
         d,
         order,
     })
+}
+
+/// Every plant within actuator limits ±`u_max`; a registered plant that
+/// takes none is refused.
+fn limited(plants: Vec<AnyPlant>, u_max: f64, c: &Check) -> Result<Vec<AnyPlant>, InputError> {
+    plants
+        .into_iter()
+        .map(|p| {
+            let what = p.describe();
+            p.limited(u_max).ok_or_else(|| {
+                c.err(
+                    "actuation",
+                    format!("plant {what} takes no actuator limits (its `PlantModel::limited` is `None`)"),
+                )
+            })
+        })
+        .collect()
 }
 
 /// The communication period as a multiple m of Δu (`None`: a topology
@@ -595,16 +611,7 @@ fn agents(
                         };
                         *p = from + a * (to - from);
                     }
-                    match &plants[0] {
-                        AnyPlant::Chain(_) => {
-                            let mut s = [[0.0; MAX_ORDER]; MAX_AXES];
-                            for (axis, v) in s.iter_mut().zip(p) {
-                                axis[0] = v;
-                            }
-                            AnyState::Chain(s)
-                        }
-                        AnyPlant::Lti(l) => AnyState::Lti(l.state_from(&p[..d], None)),
-                    }
+                    plants[0].state_at(&p[..d])
                 })
                 .collect())
         }

@@ -292,3 +292,16 @@ pub(crate) fn split_path(msg: &str) -> (String, String) {
     }
     (String::new(), msg.to_string())
 }
+
+/// `schema` with a `model` key fixed to `name`, `required` or optional.
+pub(crate) fn named(mut schema: schemars::Schema, name: &str, required: bool) -> schemars::Schema {
+    if let Some(o) = schema.as_object_mut() {
+        if let Some(props) = o.get_mut("properties").and_then(|p| p.as_object_mut()) {
+            props.insert("model".into(), serde_json::json!({"const": name}));
+        }
+        if required && let Some(r) = o.get_mut("required").and_then(|r| r.as_array_mut()) {
+            r.insert(0, "model".into());
+        }
+    }
+    schema
+}

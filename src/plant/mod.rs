@@ -5,6 +5,7 @@
 //! |---|---|
 //! | `chain` — D independent chains of n integrators, closed form (the fast path) | [`chain`] |
 //! | `lti` — any controllable x' = Ax + Bu, Van Loan Gramian, exact block-exponential flow | [`lti`] |
+//! | a plant a program registered (`Registry::plant`) | [`program`] |
 //!
 //! A plant implements [`Plant`] over the whole agent (every axis at once),
 //! with its own state and input-signal types. The kernel, the network and
@@ -18,6 +19,17 @@ use std::fmt::Debug;
 
 pub(crate) mod clip;
 pub(crate) mod expm;
+pub mod model;
+
+/// The horizons a plan must be well-conditioned at (protocol.md "Agents"):
+/// what a plant's parameters are checked against.
+#[derive(Clone, Copy, Debug)]
+pub struct Horizons {
+    /// T_min: the shortest horizon a run plans over (s).
+    pub t_min: f64,
+    /// t_max − t0: the longest (s).
+    pub span: f64,
+}
 
 /// Largest number of axes D.
 pub const MAX_AXES: usize = 3;
@@ -448,6 +460,7 @@ macro_rules! plants {
 plants! {
     Chain(chain::ChainPlant),
     Lti(lti::LtiPlant),
+    Program(program::ProgramPlant),
 }
 
 impl AnyPlant {
@@ -461,11 +474,36 @@ impl AnyPlant {
     }
 
     /// This plant within actuator limits ±`u_max` (protocol.md "Actuator
-    /// limits").
-    pub fn limited(self, u_max: f64) -> AnyPlant {
-        match self {
+    /// limits"); `None` for a registered plant that takes none.
+    pub fn limited(self, u_max: f64) -> Option<AnyPlant> {
+        Some(match self {
             AnyPlant::Chain(p) => AnyPlant::Chain(p.limited(u_max)),
             AnyPlant::Lti(p) => AnyPlant::Lti(p.limited(u_max)),
+            AnyPlant::Program(p) => AnyPlant::Program(p.limited(u_max)?),
+        })
+    }
+
+    /// What the plant is, in words (`rendezvous validate`).
+    pub fn describe(&self) -> String {
+        match self {
+            AnyPlant::Chain(c) => format!("chain n = {}", c.chain().order()),
+            AnyPlant::Lti(p) => format!("LTI m = {}, k = {}", p.states(), p.inputs()),
+            AnyPlant::Program(p) => format!("`{}`, k = {}", p.name, p.inputs()),
+        }
+    }
+
+    /// The state of an agent at `position` (D values) at rest otherwise.
+    pub fn state_at(&self, position: &[f64]) -> AnyState {
+        match self {
+            AnyPlant::Chain(_) => {
+                let mut s = [[0.0; chain::MAX_ORDER]; MAX_AXES];
+                for (axis, v) in s.iter_mut().zip(position) {
+                    axis[0] = *v;
+                }
+                AnyState::Chain(s)
+            }
+            AnyPlant::Lti(l) => AnyState::Lti(l.state_from(position, None)),
+            AnyPlant::Program(p) => AnyState::Program(p.plant.state_at(position, None)),
         }
     }
 }
@@ -500,12 +538,12 @@ metric_group! {
 }
 
 impl PlantMetrics {
-    /// Defined when some plant is a general LTI plant (a chain's plan
-    /// cannot fail), from each agent's count of failed plans.
+    /// Defined when some plant is not a chain (a chain's plan cannot
+    /// fail), from each agent's count of failed plans.
     pub fn of(plants: &[AnyPlant], failures: impl Iterator<Item = u64>) -> Self {
-        let lti = plants.iter().any(|p| matches!(p, AnyPlant::Lti(_)));
+        let fallible = plants.iter().any(|p| !matches!(p, AnyPlant::Chain(_)));
         PlantMetrics {
-            numerical_failures: lti.then(|| failures.sum()),
+            numerical_failures: fallible.then(|| failures.sum()),
         }
     }
 }
