@@ -308,3 +308,38 @@ fn random_polynomials_give_the_reference_roots() {
     }
     assert!(compared > 150_000, "{compared}");
 }
+
+/// A polynomial thesis-2.3's history-fit produced (scaled to H = 30): a
+/// double root at τ = 2 split into two real roots 2.7e-7 apart. nalgebra's
+/// Schur form leaves them in one 2×2 block, whose eigenvalue formula
+/// assumes a complex pair and gives NaN; the reference path reads such a
+/// block itself, so it keeps all three roots, and the root rule's
+/// decision is the specialised path's.
+#[test]
+fn the_reference_root_step_keeps_a_double_root_split_into_two_real_ones() {
+    use rendezvous::poly::roots::complex_roots_reference;
+    let c = [
+        1.5604363698221115,
+        -1.4404398578535709,
+        0.27011258048698716,
+        0.02999912799213519,
+    ];
+    let scaled: Vec<f64> = c
+        .iter()
+        .enumerate()
+        .map(|(k, v)| v * 30f64.powi(k as i32))
+        .collect();
+    let mut roots = Vec::new();
+    complex_roots_reference(&scaled, &mut roots);
+    assert_eq!(roots.len(), 3, "{roots:?}");
+    let near: Vec<_> = roots
+        .iter()
+        .filter(|z| (z.re - 2.0 / 30.0).abs() < 1e-6 && z.im.abs() < 1e-6)
+        .collect();
+    assert_eq!(near.len(), 2, "{roots:?}");
+    let mut s = RootScratch::default();
+    let reference = largest_real_cluster_reference(&c, 30.0, c[0], &mut s);
+    let fast = largest_real_cluster_near(&c, 30.0, c[0], 2.0, &mut s);
+    assert!(same(reference, fast, 1e-9), "{reference:?} vs {fast:?}");
+    assert!(same(reference, AxisRoot::At(2.0), 1e-9), "{reference:?}");
+}

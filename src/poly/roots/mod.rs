@@ -203,7 +203,10 @@ fn roots_of_companion(c: &[f64], out: &mut Vec<Complex<f64>>, balanced: bool, so
                         m[(i, $deg - 1)] = last[i];
                     }
                     if let Some(s) = Schur::try_new(m, f64::EPSILON, SCHUR_MAX_ITER) {
-                        out.extend(s.complex_eigenvalues().iter().copied());
+                        schur_eigenvalues(s.complex_eigenvalues().iter().copied(), || {
+                            let (_, t) = s.unpack();
+                            move |i, j| t[(i, j)]
+                        }, d, out);
                     }
                 })*
                 _ => {
@@ -215,7 +218,10 @@ fn roots_of_companion(c: &[f64], out: &mut Vec<Complex<f64>>, balanced: bool, so
                         m[(i, d - 1)] = last[i];
                     }
                     if let Some(s) = Schur::try_new(m, f64::EPSILON, SCHUR_MAX_ITER) {
-                        out.extend(s.complex_eigenvalues().iter().copied());
+                        schur_eigenvalues(s.complex_eigenvalues().iter().copied(), || {
+                            let (_, t) = s.unpack();
+                            move |i, j| t[(i, j)]
+                        }, d, out);
                     }
                 }
             }
@@ -224,6 +230,48 @@ fn roots_of_companion(c: &[f64], out: &mut Vec<Complex<f64>>, balanced: bool, so
     companion!(2 3 4 5 6 7 8);
     // Eigenvalues of a finite matrix are finite unless the iteration failed.
     out.retain(|z| z.re.is_finite() && z.im.is_finite());
+}
+
+/// The eigenvalues nalgebra reads off a real Schur form (`eigenvalues`),
+/// unless one is not finite: its 2×2-block formula assumes every block has
+/// complex eigenvalues, and a block left with two nearly equal real ones
+/// (a split double root) gives NaN, which would drop both roots. Then every
+/// eigenvalue is read again from the quasi-triangular factor (`t(i, j)`,
+/// `d`×`d`), each 2×2 block solved whatever the sign of its discriminant.
+fn schur_eigenvalues<F: Fn(usize, usize) -> f64>(
+    eigenvalues: impl Iterator<Item = Complex<f64>> + Clone,
+    factor: impl FnOnce() -> F,
+    d: usize,
+    out: &mut Vec<Complex<f64>>,
+) {
+    if eigenvalues
+        .clone()
+        .all(|z| z.re.is_finite() && z.im.is_finite())
+    {
+        out.extend(eigenvalues);
+        return;
+    }
+    let t = factor();
+    let mut m = 0;
+    while m < d {
+        if m + 1 < d && t(m + 1, m) != 0.0 {
+            let (a, b, c, e) = (t(m, m), t(m, m + 1), t(m + 1, m), t(m + 1, m + 1));
+            let half = 0.5 * (a + e);
+            let val = 0.5 * (a - e);
+            let disc = b * c + val * val;
+            let root = if disc >= 0.0 {
+                Complex::new(disc.sqrt(), 0.0)
+            } else {
+                Complex::new(0.0, (-disc).sqrt())
+            };
+            out.push(Complex::new(half, 0.0) + root);
+            out.push(Complex::new(half, 0.0) - root);
+            m += 2;
+        } else {
+            out.push(Complex::new(t(m, m), 0.0));
+            m += 1;
+        }
+    }
 }
 
 /// After a cluster block was split off early (its coupling to the other
