@@ -67,6 +67,7 @@ impl ScenarioBuilder {
                 agents: Some(Vec::new()),
                 fleet: None,
                 success: SuccessCfg::default(),
+                avoidance: None,
                 trace: TraceCfg::default(),
                 seeds: Default::default(),
                 plot: Default::default(),

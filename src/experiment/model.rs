@@ -229,6 +229,10 @@ pub struct ExperimentDoc {
     /// Success tolerances.
     #[serde(default)]
     pub success: SuccessCfg,
+    /// Agent size and static obstacles: collisions and obstacle hits are
+    /// counted (protocol.md "Collisions and obstacles").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub avoidance: Option<crate::protocol::avoidance::AvoidanceCfg>,
     /// Trace settings.
     #[serde(default)]
     pub trace: TraceCfg,

@@ -14,6 +14,7 @@ use crate::network::delay::{DelayModel, LinkShape};
 use crate::network::fusion::Rule;
 use crate::network::loss::LossModel;
 use crate::plant::{AnyPlant, AnyState, Horizons, MAX_AXES, Plant};
+use crate::protocol::avoidance::Avoidance;
 use crate::time::Clock;
 use crate::topology::NetworkModel;
 use crate::topology::TopologyKind;
@@ -88,7 +89,17 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
     };
     let (max_spread, max_miss, min_separation) = success(e, &c)?;
     let offsets = offsets(e, &c, d)?;
-    let separation = separation(&c, !offsets.is_empty(), min_separation, count)?;
+    let avoidance = match &e.avoidance {
+        Some(cfg) => Some(Avoidance::validate(cfg, &c, d)?),
+        None => None,
+    };
+    let separation = separation(
+        &c,
+        !offsets.is_empty(),
+        min_separation,
+        avoidance.is_some(),
+        count,
+    )?;
     if let Some(lim) = limits {
         plants = limited(plants, lim.u_max, &c)?;
     }
@@ -100,6 +111,7 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
         offsets,
         separation,
         min_separation,
+        avoidance,
         initial,
         target,
         clock: Clock {
@@ -421,19 +433,26 @@ fn convex_consensus(
     Ok(())
 }
 
-/// Whether min_separation is computed (some formation offset, or
-/// `success.min_separation` given), for a fleet small enough to compare
-/// every pair.
+/// Whether min_separation is computed (some formation offset,
+/// `success.min_separation` or `avoidance` given), for a fleet small enough
+/// to compare every pair.
 fn separation(
     c: &Check,
     offsets: bool,
     min_separation: Option<f64>,
+    avoidance: bool,
     count: usize,
 ) -> Result<bool, InputError> {
-    let separation = offsets || min_separation.is_some();
+    let separation = offsets || min_separation.is_some() || avoidance;
     if separation && count > MAX_SEPARATION_AGENTS {
         return Err(c.err(
-            if min_separation.is_some() { "success.min_separation" } else { "agents" },
+            if min_separation.is_some() {
+                "success.min_separation"
+            } else if avoidance {
+                "avoidance"
+            } else {
+                "agents"
+            },
             format!("min_separation compares every pair of agents: at most {MAX_SEPARATION_AGENTS} agents (this fleet has {count})"),
         ));
     }

@@ -15,6 +15,7 @@ use crate::network::MessageMetrics;
 use crate::plant::PlantMetrics;
 use crate::protocol::Scenario;
 use crate::protocol::agent::Agent;
+use crate::protocol::avoidance::AvoidanceMetrics;
 use crate::protocol::separation::SeparationMetrics;
 use crate::topology::central_unit::CentralUnitMetrics;
 use crate::topology::delayed::DelayedMetrics;
@@ -142,11 +143,14 @@ run_metrics! {
     relay: RelayMetrics,
     /// The tail: how late the fleet finished.
     tail: TailMetrics,
+    /// Collisions and obstacle hits.
+    avoidance: AvoidanceMetrics,
 }
 
 metric_group! {
-    /// How far a run's end strayed from its first plan (columns after every
-    /// model's, so that existing files keep their column order).
+    /// How far a run's end strayed from its first plan (a group added after
+    /// the others: new columns go last, so that existing files keep their
+    /// column order).
     pub struct TailMetrics {
         /// Last arrival − tf0 (s; an agent that never arrived counts the
         /// run's end t_max; negative: the fleet finished early).
@@ -185,7 +189,7 @@ impl RunMetrics {
         first_arrival: Option<f64>,
         c: &Counters,
         events: u64,
-        separation: SeparationMetrics,
+        (separation, avoidance): (SeparationMetrics, AvoidanceMetrics),
         graph: GraphMetrics,
     ) -> RunMetrics {
         let all_arrived = agents.iter().all(|a| a.arrived);
@@ -232,6 +236,7 @@ impl RunMetrics {
             graph,
             relay: RelayMetrics::of(&sc.network, c),
             tail: TailMetrics::of(sc, agents),
+            avoidance,
         };
         let mut finite = true;
         m.finite(&mut finite);
@@ -301,6 +306,10 @@ mod tests {
             tail: TailMetrics {
                 lateness: Some(-0.25),
             },
+            avoidance: AvoidanceMetrics {
+                collisions: Some(2),
+                obstacle_hits: None,
+            },
         }
     }
 
@@ -331,7 +340,7 @@ mod tests {
             clamped_updates max_terminal_error max_terminal_speed_error downlinks_stale \
             downlinks_lost messages_late_applied numerical_failures min_separation \
             infeasible_updates saturated_time graph_components messages_relayed max_hops \
-            lateness";
+            lateness collisions obstacle_hits";
         assert_eq!(
             RunMetrics::NAMES.join(" "),
             expect.split_whitespace().collect::<Vec<_>>().join(" ")

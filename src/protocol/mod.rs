@@ -14,6 +14,7 @@
 //!   data, through the same topology calls the runner makes.
 
 pub mod agent;
+pub mod avoidance;
 pub mod fleet;
 pub mod fuse;
 pub mod metrics;

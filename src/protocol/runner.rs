@@ -397,7 +397,7 @@ impl<'a> Runner<'a> {
             self.first_arrival,
             &self.net.counters,
             events,
-            self.sep.metrics(),
+            (self.sep.metrics(), self.sep.avoidance_metrics(sc)),
             GraphMetrics {
                 graph_components: self.topology.components(),
             },

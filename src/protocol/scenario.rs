@@ -33,6 +33,9 @@ pub struct Scenario {
     pub separation: bool,
     /// Success: smallest distance between two agents.
     pub min_separation: Option<f64>,
+    /// Agent size and obstacles: collisions and hits are counted (protocol.md
+    /// "Collisions and obstacles").
+    pub avoidance: Option<super::avoidance::Avoidance>,
     /// The target.
     pub target: AnyTarget,
     /// Time grid.

@@ -12,6 +12,7 @@
 
 use super::Scenario;
 use super::agent::Agent;
+use super::avoidance::{Avoidance, AvoidanceMetrics};
 use crate::metric::metric_group;
 use crate::plant::{AnySignal, AnyState, MAX_AXES, Plant};
 use crate::poly::Poly;
@@ -76,7 +77,28 @@ pub fn min_sq_distance(e: &[Poly], t: f64, roots: &mut Vec<Complex<f64>>) -> f64
     best.max(0.0)
 }
 
-/// The running minimum of one run.
+/// [`min_sq_distance`] of the difference `e` over [0, t] when it could be
+/// below `below`; `None` when it cannot: |e(τ) − e(0)| ≤ Σ_{k≥1} |c_k| τ^k
+/// per axis ([`reach`]) is a rigorous bound, so what it rules out changes
+/// no result and needs no roots.
+fn min_below(e: &[Poly], t: f64, below: f64, roots: &mut Vec<Complex<f64>>) -> Option<f64> {
+    let (mut start, mut moved) = (0.0, 0.0);
+    for p in e {
+        let c = p.coeffs();
+        let c0 = c.first().copied().unwrap_or(0.0);
+        start += c0 * c0;
+        let m = reach(c, t);
+        moved += m * m;
+    }
+    let lower = start.sqrt() - moved.sqrt() * (1.0 + 1e-12);
+    if lower > 0.0 && lower * lower > below {
+        return None;
+    }
+    Some(min_sq_distance(e, t, roots))
+}
+
+/// The running minimum of one run, and its collisions and obstacle hits
+/// (with `avoidance`, protocol.md "Collisions and obstacles").
 #[derive(Debug, Default)]
 pub(crate) struct Separation {
     on: bool,
@@ -88,6 +110,12 @@ pub(crate) struct Separation {
     polys: Vec<Option<[Poly; MAX_AXES]>>,
     min_d2: f64,
     roots: Vec<Complex<f64>>,
+    /// Per pair i < k (row by row): whether it has collided.
+    collided: Vec<bool>,
+    /// Per agent and obstacle: whether it has hit it.
+    hit: Vec<bool>,
+    collisions: u64,
+    obstacle_hits: u64,
 }
 
 impl Separation {
@@ -95,6 +123,15 @@ impl Separation {
     pub(crate) fn reset(&mut self, on: bool, t0: f64, agents: &[Agent], sc: &Scenario) {
         self.on = on;
         self.min_d2 = f64::INFINITY;
+        self.collisions = 0;
+        self.obstacle_hits = 0;
+        if let Some(a) = &sc.avoidance {
+            let n = agents.len();
+            self.collided.clear();
+            self.collided.resize(n * n.saturating_sub(1) / 2, false);
+            self.hit.clear();
+            self.hit.resize(n * a.obstacles.len(), false);
+        }
         if on {
             self.open(t0, agents, sc);
         }
@@ -179,8 +216,19 @@ impl Separation {
             (None, Some(p)) => p[ax].eval(tau * j as f64 / (SAMPLES + 1) as f64),
             (None, None) => 0.0,
         };
+        let avoidance = sc.avoidance.as_ref();
+        let collision_sq = avoidance.map_or(f64::NEG_INFINITY, Avoidance::collision_sq);
         for i in 0..n {
             for k in i + 1..n {
+                let pair = i * (2 * n - i - 1) / 2 + (k - i - 1);
+                let watch = avoidance.is_some() && !self.collided[pair];
+                // The pair matters below the minimum so far, or below the
+                // collision distance until it has collided.
+                let matters = if watch {
+                    self.min_d2.max(collision_sq)
+                } else {
+                    self.min_d2
+                };
                 let m = match (&self.polys[i], &self.polys[k]) {
                     (Some(p), Some(q)) => {
                         let e: [Poly; MAX_AXES] = std::array::from_fn(|ax| {
@@ -190,23 +238,12 @@ impl Separation {
                                 Poly::zero()
                             }
                         });
-                        // |e(τ) − e(0)| ≤ Σ_{k≥1} |c_k| τ^k per axis: a pair
-                        // that cannot come closer than the minimum so far
-                        // needs no roots (a rigorous bound, so the result
-                        // is the same).
-                        let (mut start, mut moved) = (0.0, 0.0);
-                        for p in &e[..d] {
-                            let c = p.coeffs();
-                            let c0 = c.first().copied().unwrap_or(0.0);
-                            start += c0 * c0;
-                            let m = reach(c, tau);
-                            moved += m * m;
+                        // A pair that cannot come closer than what matters
+                        // needs no roots.
+                        match min_below(&e[..d], tau, matters, &mut self.roots) {
+                            Some(m) => m,
+                            None => continue,
                         }
-                        let lower = start.sqrt() - moved.sqrt() * (1.0 + 1e-12);
-                        if lower > 0.0 && lower * lower > self.min_d2 {
-                            continue;
-                        }
-                        min_sq_distance(&e[..d], tau, &mut self.roots)
                     }
                     _ => (0..SAMPLES + 2)
                         .map(|j| {
@@ -217,9 +254,60 @@ impl Separation {
                         .fold(f64::INFINITY, f64::min),
                 };
                 self.min_d2 = self.min_d2.min(m);
+                if watch && m < collision_sq {
+                    self.collided[pair] = true;
+                    self.collisions += 1;
+                }
             }
         }
+        if let Some(a) = avoidance {
+            self.obstacles(a, tau, d, &sampled);
+        }
         self.t_a = t;
+    }
+
+    /// Folds the open interval of length `tau` into the obstacle hits:
+    /// each agent's distance to each obstacle it has not hit yet, exact for
+    /// polynomial motion, else at the `sampled` positions.
+    fn obstacles(
+        &mut self,
+        a: &Avoidance,
+        tau: f64,
+        d: usize,
+        sampled: &[Option<Vec<[f64; MAX_AXES]>>],
+    ) {
+        let no = a.obstacles.len();
+        for (i, samples) in sampled.iter().enumerate() {
+            for (j, o) in a.obstacles.iter().enumerate() {
+                if self.hit[i * no + j] {
+                    continue;
+                }
+                let hit_sq = a.hit_sq(o);
+                let m = match &self.polys[i] {
+                    Some(p) => {
+                        let e: [Poly; MAX_AXES] = std::array::from_fn(|ax| {
+                            if ax < d {
+                                p[ax].sub(&Poly::new(&[o.center[ax]]))
+                            } else {
+                                Poly::zero()
+                            }
+                        });
+                        match min_below(&e[..d], tau, hit_sq, &mut self.roots) {
+                            Some(m) => m,
+                            None => continue,
+                        }
+                    }
+                    None => samples.iter().flatten().fold(f64::INFINITY, |m, p| {
+                        let d2 = (0..d).map(|ax| (p[ax] - o.center[ax]).powi(2)).sum::<f64>();
+                        m.min(d2)
+                    }),
+                };
+                if m < hit_sq {
+                    self.hit[i * no + j] = true;
+                    self.obstacle_hits += 1;
+                }
+            }
+        }
     }
 
     /// The run's separation metrics: min_separation is undefined when off
@@ -227,6 +315,15 @@ impl Separation {
     pub(crate) fn metrics(&self) -> SeparationMetrics {
         SeparationMetrics {
             min_separation: (self.on && self.min_d2.is_finite()).then(|| self.min_d2.sqrt()),
+        }
+    }
+
+    /// The run's collisions and obstacle hits (defined with `avoidance`).
+    pub(crate) fn avoidance_metrics(&self, sc: &Scenario) -> AvoidanceMetrics {
+        let on = sc.avoidance.is_some();
+        AvoidanceMetrics {
+            collisions: on.then_some(self.collisions),
+            obstacle_hits: on.then_some(self.obstacle_hits),
         }
     }
 }

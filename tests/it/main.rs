@@ -1,6 +1,7 @@
 //! Integration tests: one binary, one file per behaviour area.
 
 mod actuation;
+mod avoidance;
 mod cli;
 mod cluster;
 mod common;
