@@ -541,3 +541,23 @@ fn min_separation_refuses_a_fleet_too_large_to_compare_pairwise() {
     let ok = rendezvous::experiment::Document::from_value(doc, "inline", &root());
     assert!(ok.and_then(|d| d.points()).is_ok());
 }
+
+/// README's thesis-2.3 rows (issue 31 item 4): over 2000 runs the thesis's
+/// history-fit ETAs leave a tail of late runs (t_f moved seconds late by
+/// an ETA jump, the worst by 16 s) that held-input ETAs, following the
+/// agents' actual drift, do not (lateness ≤ 0.5 s), at the same success.
+#[test]
+fn held_input_etas_leave_thesis_2_3_without_a_late_tail() {
+    let pts = points("experiments/thesis-2.3-robust-eta.json", &[]);
+    let latest = |m: &[rendezvous::metrics::RunMetrics]| {
+        m.iter()
+            .map(|m| m.get("lateness").unwrap())
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    let fit = run(&pts[0], 2000);
+    let held = run(&pts[1], 2000);
+    assert!(latest(&fit) > 2.0, "{}", latest(&fit));
+    assert!(latest(&held) <= 0.5, "{}", latest(&held));
+    let successes = |m: &[rendezvous::metrics::RunMetrics]| m.iter().filter(|m| m.success).count();
+    assert!(successes(&held) >= successes(&fit));
+}
