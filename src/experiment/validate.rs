@@ -89,17 +89,8 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
     };
     let (max_spread, max_miss, min_separation) = success(e, &c)?;
     let offsets = offsets(e, &c, d)?;
-    let avoidance = match &e.avoidance {
-        Some(cfg) => Some(Avoidance::validate(cfg, &c, d)?),
-        None => None,
-    };
-    let separation = separation(
-        &c,
-        !offsets.is_empty(),
-        min_separation,
-        avoidance.is_some(),
-        count,
-    )?;
+    let (separation, avoidance) =
+        separation(e, &c, !offsets.is_empty(), min_separation, (d, count))?;
     if let Some(lim) = limits {
         plants = limited(plants, lim.u_max, &c)?;
     }
@@ -435,20 +426,24 @@ fn convex_consensus(
 
 /// Whether min_separation is computed (some formation offset,
 /// `success.min_separation` or `avoidance` given), for a fleet small enough
-/// to compare every pair.
+/// to compare every pair, and the checked `avoidance`.
 fn separation(
+    e: &ExperimentDoc,
     c: &Check,
     offsets: bool,
     min_separation: Option<f64>,
-    avoidance: bool,
-    count: usize,
-) -> Result<bool, InputError> {
-    let separation = offsets || min_separation.is_some() || avoidance;
+    (d, count): (usize, usize),
+) -> Result<(bool, Option<Avoidance>), InputError> {
+    let avoidance = match &e.avoidance {
+        Some(cfg) => Some(Avoidance::validate(cfg, c, d)?),
+        None => None,
+    };
+    let separation = offsets || min_separation.is_some() || avoidance.is_some();
     if separation && count > MAX_SEPARATION_AGENTS {
         return Err(c.err(
             if min_separation.is_some() {
                 "success.min_separation"
-            } else if avoidance {
+            } else if avoidance.is_some() {
                 "avoidance"
             } else {
                 "agents"
@@ -456,7 +451,7 @@ fn separation(
             format!("min_separation compares every pair of agents: at most {MAX_SEPARATION_AGENTS} agents (this fleet has {count})"),
         ));
     }
-    Ok(separation)
+    Ok((separation, avoidance))
 }
 
 /// The network's topology, checked: a built-in one checks its own settings;

@@ -537,6 +537,12 @@ fn min_separation_refuses_a_fleet_too_large_to_compare_pairwise() {
     doc["success"] = serde_json::json!({"min_separation": 0.01});
     let err = inline_error(doc.clone());
     assert_eq!(err.path, "success.min_separation", "{err}");
+    // `avoidance` turns it on too, and is named when it alone does.
+    let mut sized = doc.clone();
+    sized.as_object_mut().unwrap().remove("success");
+    sized["avoidance"] = serde_json::json!({"radius": 0.1});
+    let err = inline_error(sized);
+    assert_eq!(err.path, "avoidance", "{err}");
     doc["fleet"]["count"] = serde_json::json!(1000);
     let ok = rendezvous::experiment::Document::from_value(doc, "inline", &root());
     assert!(ok.and_then(|d| d.points()).is_ok());
