@@ -443,17 +443,11 @@ impl Serialize for TargetModel {
 
 impl<'de> Deserialize<'de> for TargetModel {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        use serde::de::Error as _;
-        let map = <serde_json::Map<String, serde_json::Value>>::deserialize(d)?;
-        if !map.contains_key("model") {
-            return tagged::params(serde_json::Value::Object(map))
-                .map(TargetModel::ConstantVelocity)
-                .map_err(D::Error::custom);
-        }
-        tagged::tagged(
-            serde_json::Value::Object(map),
+        tagged::tagged_or(
+            d,
+            "constant-velocity",
             Self::NAMES,
-            Some(Self::FAMILY),
+            Self::FAMILY,
             |tag, rest| match tag {
                 "constant-velocity" => {
                     Some(tagged::params(rest).map(TargetModel::ConstantVelocity))
@@ -463,7 +457,6 @@ impl<'de> Deserialize<'de> for TargetModel {
                     .map(|r| r.map(TargetModel::Registered)),
             },
         )
-        .map_err(|e| D::Error::custom(e.to_string()))
     }
 }
 

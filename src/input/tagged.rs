@@ -305,3 +305,23 @@ pub(crate) fn named(mut schema: schemars::Schema, name: &str, required: bool) ->
     }
     schema
 }
+
+/// [`tagged`] for a family whose `model` key may be left out: an object
+/// without one is member `default`.
+pub(crate) fn tagged_or<'de, D, T>(
+    d: D,
+    default: &str,
+    names: &[&str],
+    family: &'static str,
+    pick: impl FnOnce(&str, Value) -> Option<Result<T, String>>,
+) -> Result<T, D::Error>
+where
+    D: serde::Deserializer<'de>,
+{
+    let mut map = <serde_json::Map<String, Value> as serde::Deserialize>::deserialize(d)?;
+    if !map.contains_key("model") {
+        map.insert("model".into(), Value::String(default.into()));
+    }
+    tagged(Value::Object(map), names, Some(family), pick)
+        .map_err(|e| D::Error::custom(e.to_string()))
+}

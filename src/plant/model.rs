@@ -128,15 +128,11 @@ impl Serialize for DynamicsModel {
 
 impl<'de> Deserialize<'de> for DynamicsModel {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        use serde::de::Error as _;
-        let mut map = Map::<String, Value>::deserialize(d)?;
-        if !map.contains_key("model") {
-            map.insert("model".into(), Value::String("chain".into()));
-        }
-        tagged::tagged(
-            Value::Object(map),
+        tagged::tagged_or(
+            d,
+            "chain",
             Self::NAMES,
-            Some(Self::FAMILY),
+            Self::FAMILY,
             |tag, rest| match tag {
                 "chain" => Some(builtin(tag, rest).map(DynamicsModel::Chain)),
                 "lti" => Some(builtin(tag, rest).map(DynamicsModel::Lti)),
@@ -144,7 +140,6 @@ impl<'de> Deserialize<'de> for DynamicsModel {
                     .map(|r| r.map(DynamicsModel::Registered)),
             },
         )
-        .map_err(|e| D::Error::custom(e.to_string()))
     }
 }
 
