@@ -149,6 +149,10 @@ def test_other_inputs_raise_input_error(tmp_path):
 
 
 def test_ctrl_c_stops_a_long_run_within_two_seconds(root):
+    # A shell starting pytest in the background (`cmd &`) hands it SIGINT
+    # ignored, and Python then installs no KeyboardInterrupt handler: put
+    # the interactive default in place, as a user's terminal session has it.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     main = threading.main_thread().ident
     sent = []
 
@@ -166,5 +170,6 @@ def test_ctrl_c_stops_a_long_run_within_two_seconds(root):
         back = time.monotonic()
     finally:
         timer.cancel()
+        signal.signal(signal.SIGINT, previous)
     assert sent, "the interrupt was never sent"
     assert back - sent[0] < 2.0, back - sent[0]
