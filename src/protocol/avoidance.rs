@@ -78,7 +78,7 @@ impl Avoidance {
         Ok(Avoidance { radius, obstacles })
     }
 
-    /// The squared distance under which agents `i` and `k` collide: (2r)².
+    /// The squared distance under which two agents collide: (2r)².
     pub fn collision_sq(&self) -> f64 {
         4.0 * self.radius * self.radius
     }
