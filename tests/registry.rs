@@ -12,9 +12,11 @@ use rendezvous::network::medium::{Medium, Senders};
 use rendezvous::network::transport::{Packet, Transport, Wire};
 use rendezvous::network::{Msg, Net, NodeId, Out};
 use rendezvous::output::{Context, Exporter, Finished};
-use rendezvous::plant::chain::{ChainPlant, ChainSignal, ChainState, PeakBound};
+use rendezvous::plant::chain::{ChainPlant, ChainSignal, ChainState};
 use rendezvous::plant::program::PlantModel;
-use rendezvous::plant::{Factors, Goal, Horizons, Plant, Sign, Spend, Visit};
+use rendezvous::plant::{
+    Factors, Goal, HorizonGrid, Horizons, Plant, ScanBound, Sign, Spend, Visit,
+};
 use rendezvous::poly::Poly;
 use rendezvous::protocol::metrics::RunMetrics;
 use rendezvous::protocol::observe::trace::Trace;
@@ -448,8 +450,8 @@ impl Plant for Integrators {
     fn plan_peak(&self, x: &OneAxis, goal: &Goal, horizon: f64) -> f64 {
         self.chain().plan_peak(&chain_state(x), goal, horizon)
     }
-    fn peak_bound(&self, x: &OneAxis, goal: &Goal) -> Option<PeakBound> {
-        self.chain().peak_bound(&chain_state(x), goal)
+    fn scan_bound(&self, x: &OneAxis, goal: &Goal, grid: &HorizonGrid) -> Option<ScanBound<'_>> {
+        self.chain().scan_bound(&chain_state(x), goal, grid)
     }
     fn clips(&self, u: &OneInput, tau: f64) -> bool {
         self.chain().clips(&chain_signal(u), tau)

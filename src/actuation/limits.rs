@@ -10,6 +10,7 @@
 use crate::input::Check;
 use crate::input::InputError;
 use crate::metric::metric_group;
+use crate::plant::HorizonGrid;
 use serde::{Deserialize, Serialize};
 
 /// `actuation` as written.
@@ -65,37 +66,29 @@ impl Limits {
 }
 
 /// T_feas of protocol.md "Actuator limits": inf{T ≥ t_min : peak(T') ≤ bound for every T' in
-/// [T, span]}, from a downward scan of span − j·step (j = 0, 1, …; each
-/// instant from its index) and a bisection of the first violation's step
-/// to `eps`; `span` itself when peak(span) > bound (no feasible horizon),
-/// or when span < t_min.
+/// [T, span]}, from a downward scan of the `grid` (each instant from its
+/// index) and a bisection of the first violation's step to `eps`; `span`
+/// itself when peak(span) > bound (no feasible horizon), or when span <
+/// t_min.
 ///
-/// `sup(ta, tb)` is an upper bound of peak over [ta, tb] (∞ when none is
-/// known): grid points in a block it proves feasible (with a margin of
-/// 10⁻⁶ for rounding) are not evaluated, which changes nothing of the
-/// result — they would have passed — and saves most of the scan.
+/// `sup(first, last)` is an upper bound of peak at the grid points `first`
+/// to `last` (∞ when none is known): points in a block it proves feasible
+/// (with a margin of 10⁻⁶ for rounding) are not evaluated, which changes
+/// nothing of the result — they would have passed — and saves most of the
+/// scan.
 pub fn feasible_horizon(
     mut peak: impl FnMut(f64) -> f64,
-    sup: impl Fn(f64, f64) -> f64,
+    mut sup: impl FnMut(u64, u64) -> f64,
     bound: f64,
-    t_min: f64,
-    span: f64,
-    step: f64,
+    grid: &HorizonGrid,
     eps: f64,
 ) -> f64 {
     let ok = |p: f64| p <= bound;
+    let (span, t_min, last) = (grid.span, grid.t_min, grid.last);
     if !(span >= t_min) || !ok(peak(span)) {
         return span;
     }
-    let at = |j: u64| span - j as f64 * step;
-    // The last grid index above t_min.
-    let mut last = ((span - t_min) / step).max(0.0) as u64;
-    while at(last + 1) > t_min {
-        last += 1;
-    }
-    while last > 0 && !(at(last) > t_min) {
-        last -= 1;
-    }
+    let at = |j: u64| grid.at(j);
     let certain = bound * (1.0 - 1e-6);
     let mut good = span;
     let mut j: u64 = 1;
@@ -111,7 +104,7 @@ pub fn feasible_horizon(
         }
         if width > 1 {
             let end = (j + width - 1).min(last);
-            if sup(at(end), at(j)) <= certain {
+            if sup(j, end) <= certain {
                 good = at(end);
                 j = end + 1;
                 width *= 2;
@@ -172,7 +165,11 @@ mod tests {
     use super::*;
 
     /// No bound known.
-    const NONE: fn(f64, f64) -> f64 = |_, _| f64::INFINITY;
+    const NONE: fn(u64, u64) -> f64 = |_, _| f64::INFINITY;
+
+    fn grid(t_min: f64, span: f64, step: f64) -> HorizonGrid {
+        HorizonGrid::new(span, step, t_min)
+    }
 
     /// A rest-to-rest double integrator over distance d: peak(T) = 6d/T²,
     /// monotone; T_feas solves 6d/T² = bound.
@@ -180,7 +177,13 @@ mod tests {
     fn monotone_peak_gives_the_crossing() {
         let d = 10.0;
         let bound = 0.95 * 2.0;
-        let t = feasible_horizon(|t| 6.0 * d / (t * t), NONE, bound, 0.1, 50.0, 0.0125, 1e-9);
+        let t = feasible_horizon(
+            |t| 6.0 * d / (t * t),
+            NONE,
+            bound,
+            &grid(0.1, 50.0, 0.0125),
+            1e-9,
+        );
         let exact = (6.0 * d / bound).sqrt();
         assert!(t >= exact && t - exact < 1e-9, "{t} vs {exact}");
     }
@@ -197,23 +200,23 @@ mod tests {
                 3.0
             }
         };
-        let t = feasible_horizon(peak, NONE, 2.0, 0.5, 50.0, 0.0125, 1e-9);
+        let t = feasible_horizon(peak, NONE, 2.0, &grid(0.5, 50.0, 0.0125), 1e-9);
         assert!((t - 5.0).abs() < 1e-9, "{t}");
     }
 
     #[test]
     fn infeasible_everywhere_and_feasible_at_t_min() {
         assert_eq!(
-            feasible_horizon(|_| 9.0, NONE, 1.0, 0.1, 30.0, 0.0125, 1e-9),
+            feasible_horizon(|_| 9.0, NONE, 1.0, &grid(0.1, 30.0, 0.0125), 1e-9),
             30.0
         );
         assert_eq!(
-            feasible_horizon(|_| 0.5, NONE, 1.0, 0.1, 30.0, 0.0125, 1e-9),
+            feasible_horizon(|_| 0.5, NONE, 1.0, &grid(0.1, 30.0, 0.0125), 1e-9),
             0.1
         );
         // Too little time left for T_min: the whole remaining span.
         assert_eq!(
-            feasible_horizon(|_| 0.5, NONE, 1.0, 0.1, 0.05, 0.0125, 1e-9),
+            feasible_horizon(|_| 0.5, NONE, 1.0, &grid(0.1, 0.05, 0.0125), 1e-9),
             0.05
         );
         // The boundary below the last scanned point, above t_min.
@@ -221,9 +224,7 @@ mod tests {
             |t| if t < 0.104 { 3.0 } else { 0.5 },
             NONE,
             1.0,
-            0.1,
-            0.2,
-            0.0125,
+            &grid(0.1, 0.2, 0.0125),
             1e-12,
         );
         assert!((t - 0.104).abs() < 1e-11, "{t}");

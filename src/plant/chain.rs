@@ -9,7 +9,7 @@
 //! S = diag(T^(n−i−1/2)), and W(1)⁻¹ is computed once per [`Chain`].
 
 use super::clip;
-use super::{Factors, Goal, MAX_AXES, Plant, Spend};
+use super::{Factors, Goal, HorizonGrid, MAX_AXES, Plant, ScanBound, Spend};
 use crate::poly::{CAP, Poly, RECIPROCALS, integral_of_square_of};
 use nalgebra::DMatrix;
 
@@ -588,8 +588,8 @@ impl Plant for ChainPlant {
         self.limit < f64::INFINITY
             && u.iter().take(self.d).any(|p| p.max_abs_on(tau) > self.limit)
     }
-    fn peak_bound(&self, x: &ChainState, goal: &Goal) -> Option<PeakBound> {
-        Some(self.bound_of(x, goal))
+    fn scan_bound(&self, x: &ChainState, goal: &Goal, grid: &HorizonGrid) -> Option<ScanBound<'_>> {
+        Some(ScanBound::Chain(self.bound_of(x, goal), *grid))
     }
     fn plan_peak(&self, x: &ChainState, goal: &Goal, horizon: f64) -> f64 {
         let u = self.plan(x, goal, horizon);

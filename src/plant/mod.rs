@@ -44,6 +44,73 @@ pub struct Goal {
     pub velocity: [f64; MAX_AXES],
 }
 
+/// The horizons a T_feas scan visits (protocol.md "Actuator limits"):
+/// `span − j·step` for j = 0…`last`, each computed from its index, `last`
+/// the largest index whose horizon lies above `t_min` (0 when `span` is
+/// below `t_min`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HorizonGrid {
+    /// The longest horizon, t_max − t (s).
+    pub span: f64,
+    /// The grid step (s).
+    pub step: f64,
+    /// The shortest horizon allowed, T_min (s).
+    pub t_min: f64,
+    /// The last index above `t_min`.
+    pub last: u64,
+}
+
+impl HorizonGrid {
+    /// The grid from `span` down to `t_min` in steps of `step`.
+    pub fn new(span: f64, step: f64, t_min: f64) -> HorizonGrid {
+        let mut grid = HorizonGrid {
+            span,
+            step,
+            t_min,
+            last: 0,
+        };
+        if !(span >= t_min) {
+            return grid;
+        }
+        let mut last = ((span - t_min) / step).max(0.0) as u64;
+        while grid.at(last + 1) > t_min {
+            last += 1;
+        }
+        while last > 0 && !(grid.at(last) > t_min) {
+            last -= 1;
+        }
+        grid.last = last;
+        grid
+    }
+
+    /// Horizon j: span − j·step.
+    #[inline]
+    pub fn at(&self, j: u64) -> f64 {
+        self.span - j as f64 * self.step
+    }
+}
+
+/// A plant's upper bound of peak(T) over blocks of a [`HorizonGrid`]
+/// ([`Plant::scan_bound`]).
+#[derive(Debug)]
+pub enum ScanBound<'p> {
+    /// A chain's bound over intervals of T.
+    Chain(chain::PeakBound, HorizonGrid),
+    /// An LTI plant's bound over blocks of grid points.
+    Lti(lti::GridBound<'p>),
+}
+
+impl ScanBound<'_> {
+    /// An upper bound of peak(T) at every grid horizon `grid.at(j)`,
+    /// `first ≤ j ≤ last` (∞ when none is known).
+    pub fn over(&mut self, first: u64, last: u64) -> f64 {
+        match self {
+            ScanBound::Chain(b, grid) => b.over(grid.at(last), grid.at(first)),
+            ScanBound::Lti(b) => b.over(first, last),
+        }
+    }
+}
+
 /// Largest number of input components k.
 pub const MAX_INPUTS: usize = 4;
 
@@ -102,10 +169,16 @@ pub trait Plant: Clone + Debug {
         self.spend(&u, horizon, &mut s);
         s.peak
     }
-    /// An upper bound of peak(T) over intervals of T from `x` towards a
-    /// goal now at `goal.position` moving at `goal.velocity` (speeds up the
-    /// T_feas scan; `None`: no bound known).
-    fn peak_bound(&self, _x: &Self::State, _goal: &Goal) -> Option<chain::PeakBound> {
+    /// An upper bound of peak(T) over blocks of the T_feas scan's `grid`
+    /// from `x` towards a goal now at `goal.position` moving at
+    /// `goal.velocity` (speeds up the scan, changing none of its results;
+    /// `None`: no bound known).
+    fn scan_bound(
+        &self,
+        _x: &Self::State,
+        _goal: &Goal,
+        _grid: &HorizonGrid,
+    ) -> Option<ScanBound<'_>> {
         None
     }
     /// Whether the applied input `u` is clipped somewhere in [0, tau]
@@ -326,10 +399,10 @@ macro_rules! plants {
                     _ => f64::INFINITY,
                 }
             }
-            fn peak_bound(&self, x: &AnyState, goal: &Goal) -> Option<chain::PeakBound> {
+            fn scan_bound(&self, x: &AnyState, goal: &Goal, grid: &HorizonGrid) -> Option<ScanBound<'_>> {
                 #[allow(unreachable_patterns)]
                 match (self, x) {
-                    $((Self::$name(p), AnyState::$name(x)) => p.peak_bound(x, goal),)*
+                    $((Self::$name(p), AnyState::$name(x)) => p.scan_bound(x, goal, grid),)*
                     _ => None,
                 }
             }

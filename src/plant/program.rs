@@ -9,7 +9,7 @@
 //! unpacked through [`Slots`] at every call, so a registered plant costs a
 //! copy per call that a built-in one does not.
 
-use super::{Factors, Goal, Horizons, Plant, Sign, Spend, Visit, chain::PeakBound, MAX_AXES};
+use super::{Factors, Goal, HorizonGrid, Horizons, Plant, ScanBound, Sign, Spend, Visit, MAX_AXES};
 use crate::input::{Check, InputError};
 use crate::poly::Poly;
 use std::fmt::Debug;
@@ -102,7 +102,7 @@ pub trait DynPlant: Debug + Send + Sync {
     fn zero_signal(&self) -> ProgramSignal;
     fn plan(&self, x: &ProgramState, goal: &Goal, horizon: f64) -> ProgramSignal;
     fn plan_peak(&self, x: &ProgramState, goal: &Goal, horizon: f64) -> f64;
-    fn peak_bound(&self, x: &ProgramState, goal: &Goal) -> Option<PeakBound>;
+    fn scan_bound(&self, x: &ProgramState, goal: &Goal, grid: &HorizonGrid) -> Option<ScanBound<'_>>;
     fn clips(&self, u: &ProgramSignal, tau: f64) -> bool;
     fn failed(&self, u: &ProgramSignal) -> bool;
     fn applied(&self, u: &ProgramSignal, factors: &Factors) -> ProgramSignal;
@@ -206,8 +206,8 @@ impl<P: PlantModel> DynPlant for P {
     fn plan_peak(&self, x: &ProgramState, goal: &Goal, horizon: f64) -> f64 {
         Plant::plan_peak(self, &st::<P>(x), goal, horizon)
     }
-    fn peak_bound(&self, x: &ProgramState, goal: &Goal) -> Option<PeakBound> {
-        Plant::peak_bound(self, &st::<P>(x), goal)
+    fn scan_bound(&self, x: &ProgramState, goal: &Goal, grid: &HorizonGrid) -> Option<ScanBound<'_>> {
+        Plant::scan_bound(self, &st::<P>(x), goal, grid)
     }
     fn clips(&self, u: &ProgramSignal, tau: f64) -> bool {
         Plant::clips(self, &sg::<P>(u), tau)
@@ -329,8 +329,8 @@ impl Plant for ProgramPlant {
     fn plan_peak(&self, x: &ProgramState, goal: &Goal, horizon: f64) -> f64 {
         self.plant.plan_peak(x, goal, horizon)
     }
-    fn peak_bound(&self, x: &ProgramState, goal: &Goal) -> Option<PeakBound> {
-        self.plant.peak_bound(x, goal)
+    fn scan_bound(&self, x: &ProgramState, goal: &Goal, grid: &HorizonGrid) -> Option<ScanBound<'_>> {
+        self.plant.scan_bound(x, goal, grid)
     }
     fn clips(&self, u: &ProgramSignal, tau: f64) -> bool {
         self.plant.clips(u, tau)

@@ -12,7 +12,7 @@ use crate::estimate::{AgentView, AnyEstimator};
 use crate::guidance::GuidanceView;
 use crate::kernel::{Key, Queue, Slot};
 use crate::network::Net;
-use crate::plant::{Factors, Goal, MAX_AXES, Plant};
+use crate::plant::{Factors, Goal, HorizonGrid, MAX_AXES, Plant};
 use crate::protocol::observe::Observer;
 use crate::rng::Stream;
 use crate::target::{AnyTarget, Target};
@@ -323,18 +323,21 @@ impl<O: Observer> Fleet for FleetView<'_, O> {
         let x = a.x;
         // The plants' bound assumes a goal at constant velocity; another
         // target's horizons are all scanned.
-        let bound = if sc.target.is_linear() {
-            plant.peak_bound(&x, &goal(sc, i, t.0))
+        let grid = HorizonGrid::new(sc.t_max - t.0, sc.clock.du / 8.0, sc.t_min);
+        let mut bound = if sc.target.is_linear() {
+            plant.scan_bound(&x, &goal(sc, i, t.0), &grid)
         } else {
             None
         };
         let horizon = feasible_horizon(
             |h| plant.plan_peak(&x, &goal(sc, i, t.0 + h), h),
-            |ta, tb| bound.map_or(f64::INFINITY, |b| b.over(ta, tb)),
+            |first, last| {
+                bound
+                    .as_mut()
+                    .map_or(f64::INFINITY, |b| b.over(first, last))
+            },
             limits.bound(),
-            sc.t_min,
-            sc.t_max - t.0,
-            sc.clock.du / 8.0,
+            &grid,
             0.5 * tf_tolerance(a.tf),
         );
         // An earliest arrival of t + T_min adds nothing to every agent's

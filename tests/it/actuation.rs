@@ -7,7 +7,7 @@ use rendezvous::actuation::limits::feasible_horizon;
 use rendezvous::metrics::RunMetrics;
 use rendezvous::plant::chain::ChainPlant;
 use rendezvous::plant::lti::LtiPlant;
-use rendezvous::plant::{Goal, Plant, Spend};
+use rendezvous::plant::{Goal, HorizonGrid, Plant, Spend};
 use serde_json::json;
 
 const SWEEP: &str = "experiments/thesis-3.1.1-actuation-sweep.json";
@@ -200,16 +200,15 @@ fn two_feasible_intervals_from_a_moving_state_give_the_upper_ones_start() {
     assert_eq!(intervals, 2, "two feasible intervals");
     let last_bad = feasible.iter().rposition(|f| !f).unwrap();
     let (lo, hi) = (grid[last_bad], grid[last_bad + 1]);
-    let t = feasible_horizon(peak, |_, _| f64::INFINITY, bound, t_min, span, 0.0125, 1e-9);
+    let scan = HorizonGrid::new(span, 0.0125, t_min);
+    let t = feasible_horizon(peak, |_, _| f64::INFINITY, bound, &scan, 1e-9);
     // The peak bound skips grid points and changes nothing.
     let b = plant.bound_of(&x, &goal);
     let fast = feasible_horizon(
         peak,
-        |ta, tb| b.over(ta, tb),
+        |first, last| b.over(scan.at(last), scan.at(first)),
         bound,
-        t_min,
-        span,
-        0.0125,
+        &scan,
         1e-9,
     );
     assert_eq!(fast.to_bits(), t.to_bits());
@@ -252,7 +251,8 @@ fn the_peak_bound_changes_no_feasible_horizon() {
         let span = 20.0 + 40.0 * next().abs();
         let h0 = span * next().abs().max(0.01);
         let bound = plant.plan_peak(&x, &at(h0), h0);
-        let b = plant.bound_of(&x, &goal);
+        let scan = HorizonGrid::new(span, 0.025, 0.1);
+        let mut b = plant.scan_bound(&x, &goal, &scan).unwrap();
         let mut count = 0u64;
         let plain = feasible_horizon(
             |h| {
@@ -261,9 +261,7 @@ fn the_peak_bound_changes_no_feasible_horizon() {
             },
             |_, _| f64::INFINITY,
             bound,
-            0.1,
-            span,
-            0.025,
+            &scan,
             1e-8,
         );
         plain_evals += count;
@@ -273,11 +271,9 @@ fn the_peak_bound_changes_no_feasible_horizon() {
                 count += 1;
                 plant.plan_peak(&x, &at(h), h)
             },
-            |ta, tb| b.over(ta, tb),
+            |first, last| b.over(first, last),
             bound,
-            0.1,
-            span,
-            0.025,
+            &scan,
             1e-8,
         );
         fast_evals += count;
@@ -292,6 +288,92 @@ fn the_peak_bound_changes_no_feasible_horizon() {
         "{fast_evals} vs {plain_evals}"
     );
     eprintln!("peak evaluations: {fast_evals} with the bound, {plain_evals} without");
+}
+
+/// The LTI plant's hull bound only skips work too: over random damped
+/// two-axis plants (4 states, 2 inputs, weakly coupled axes), random states,
+/// goals moving at random velocities and limits placed at the peak of a
+/// random horizon (or far above every peak), T_feas with the bound equals
+/// T_feas without it bit for bit, and the bound spares most evaluations.
+#[test]
+fn the_lti_hull_bound_changes_no_feasible_horizon() {
+    let mut seed = 33u64;
+    let mut next = move || 2.0 * lcg(&mut seed) - 1.0;
+    let (mut plain_evals, mut fast_evals) = (0u64, 0u64);
+    for case in 0..40 {
+        let mut a = DMatrix::zeros(4, 4);
+        for axis in 0..2 {
+            let (p, v) = (2 * axis, 2 * axis + 1);
+            a[(p, v)] = 1.0;
+            a[(v, p)] = -0.3 * next().abs();
+            a[(v, v)] = -0.5 * next().abs();
+        }
+        a[(1, 2)] = 0.05 * next();
+        a[(3, 0)] = 0.05 * next();
+        let mut b = DMatrix::zeros(4, 2);
+        b[(1, 0)] = 1.0;
+        b[(3, 1)] = 1.0 + 0.5 * next().abs();
+        let plant = LtiPlant::new(a, b, &[0, 2], Some(&[1, 3]), None);
+        let mut x = [0.0; 12];
+        for xi in x.iter_mut().take(4) {
+            *xi = 5.0 * next();
+        }
+        let mut goal = Goal::default();
+        for ax in 0..2 {
+            goal.position[ax] = 5.0 * next();
+            goal.velocity[ax] = 0.5 * next();
+        }
+        let at = |h: f64| {
+            let mut g = goal;
+            for ax in 0..2 {
+                g.position[ax] += goal.velocity[ax] * h;
+            }
+            g
+        };
+        let span = 8.0 + 8.0 * next().abs();
+        let h0 = span * next().abs().max(0.05);
+        let bound = if case % 5 == 4 {
+            1e6
+        } else {
+            plant.plan_peak(&x, &at(h0), h0)
+        };
+        let scan = HorizonGrid::new(span, 0.025, 0.1);
+        let mut count = 0u64;
+        let plain = feasible_horizon(
+            |h| {
+                count += 1;
+                plant.plan_peak(&x, &at(h), h)
+            },
+            |_, _| f64::INFINITY,
+            bound,
+            &scan,
+            1e-8,
+        );
+        plain_evals += count;
+        count = 0;
+        let mut sup = plant.scan_bound(&x, &goal, &scan).unwrap();
+        let fast = feasible_horizon(
+            |h| {
+                count += 1;
+                plant.plan_peak(&x, &at(h), h)
+            },
+            |first, last| sup.over(first, last),
+            bound,
+            &scan,
+            1e-8,
+        );
+        fast_evals += count;
+        assert_eq!(
+            fast.to_bits(),
+            plain.to_bits(),
+            "case {case}: {fast} vs {plain}"
+        );
+    }
+    assert!(
+        fast_evals * 3 < plain_evals,
+        "{fast_evals} vs {plain_evals}"
+    );
+    eprintln!("LTI peak evaluations: {fast_evals} with the bound, {plain_evals} without");
 }
 
 /// Through a central unit with lossy uplinks the unit may miss the slowest

@@ -64,11 +64,11 @@ pub(super) struct Horizon {
 }
 
 /// A map of one cache generation.
-pub(super) type Map<T> = HashMap<(u64, u64), Rc<T>, BuildHasherDefault<KeyHasher>>;
+pub(super) type Map<T, K> = HashMap<K, Rc<T>, BuildHasherDefault<KeyHasher>>;
 
 /// A per-thread cache keyed by (plant id, bits of a time), in two
 /// generations (young, old): see [`cached`].
-pub(super) type Cache<T> = RefCell<(Map<T>, Map<T>)>;
+pub(super) type Cache<T, K = (u64, u64)> = RefCell<(Map<T, K>, Map<T, K>)>;
 
 /// The caches' hasher: their keys are two integers, and the default
 /// SipHash was a tenth of a limited run's profile (a scan looks up about
@@ -104,9 +104,9 @@ thread_local! {
     pub(super) static PEAKS: Cache<PeakRows> = RefCell::new(Default::default());
 }
 
-pub(super) fn cached<T>(
-    map: &'static std::thread::LocalKey<Cache<T>>,
-    key: (u64, u64),
+pub(super) fn cached<T, K: std::hash::Hash + Eq + Copy>(
+    map: &'static std::thread::LocalKey<Cache<T, K>>,
+    key: K,
     limit: usize,
     make: impl FnOnce() -> T,
 ) -> Rc<T> {

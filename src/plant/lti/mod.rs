@@ -31,7 +31,7 @@
 //! fresh one, so results do not depend on thread count or run order.
 
 use super::expm::{self, Sq};
-use super::{Factors, Goal, MAX_AXES, MAX_INPUTS, Plant, Sign, Spend, Visit, halve};
+use super::{Factors, Goal, HorizonGrid, MAX_AXES, MAX_INPUTS, Plant, ScanBound, Sign, Spend, Visit, halve};
 use crate::poly::Poly;
 use nalgebra::{DMatrix, SymmetricEigen};
 use std::cell::RefCell;
@@ -41,11 +41,13 @@ use std::rc::Rc;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
+mod bound;
 mod cache;
 mod clip;
 mod dense;
 mod plant;
 
+pub use bound::GridBound;
 use cache::{Horizon, PeakRows, Step, cached, FREE, HORIZONS, PEAKS, STEPS, POINTS};
 use dense::{Dense, expm, to_dmatrix};
 

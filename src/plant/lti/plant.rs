@@ -103,6 +103,9 @@ impl Plant for LtiPlant {
         }
         peak
     }
+    fn scan_bound(&self, x: &LtiState, goal: &Goal, grid: &HorizonGrid) -> Option<ScanBound<'_>> {
+        Some(ScanBound::Lti(self.grid_bound(x, goal, grid)))
+    }
     fn advance(
         &self,
         x: &mut LtiState,

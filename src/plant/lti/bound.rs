@@ -1,0 +1,265 @@
+//! An upper bound of the LTI plan's sampled peak over blocks of the T_feas
+//! scan's horizons (protocol.md "Actuator limits"), so that the scan
+//! evaluates only the horizons it cannot prove feasible.
+//!
+//! At horizon T the plan's sampled inputs are linear in the scan's data:
+//! with the goal state g(T) = a + T·b (a target at constant velocity: `a`
+//! the goal state now, `b` its rate) and λ(T) = W(T)⁻¹ (g(T) − e^{AT} x),
+//! sample r of the peak is v_r(T) = R_r(T)·λ(T) = M_r(T)·z with
+//! z = [a; b; x] and M_r(T) = [G_r, T·G_r, −e^{AᵀT} G_r], G_r = W(T)⁻¹ R_r(T)
+//! (R_r the sample's row of [`PeakRows`]). M depends on the plant and T
+//! only, so over a block of grid horizons its element-wise hull (centre
+//! C, radius Δ) is a property of the plant and the grid, cached across
+//! runs, and |v_r(T)| ≤ |C_r·z| + Δ_r·|z| at every horizon of the block.
+//!
+//! Hulls are built over aligned blocks of 2^[`BASE`] grid points and
+//! combined pairwise upwards (a segment tree over the grid); a block the
+//! scan asks about is covered by the fewest aligned blocks. The bound
+//! adds a rounding allowance of (10⁻⁹ + 10³·ε·κ)·Σ(|C| + Δ)|z|, κ an
+//! estimate of the scaled Gramians' condition number in the block, on
+//! top of the scan's own relative margin.
+
+use super::cache::Cache;
+use super::*;
+use crate::plant::HorizonGrid;
+
+/// log₂ of the grid points of the smallest hull.
+const BASE: u32 = 4;
+
+/// A hull of M over a block of grid horizons.
+#[derive(Debug)]
+pub(super) enum Hull {
+    /// The block holds no grid point.
+    Empty,
+    /// Some horizon of the block has no factorised Gramian (or a
+    /// non-finite entry): no bound.
+    Unbounded,
+    /// Centre and radius of every entry, row-major (rows = k·POINTS,
+    /// 3m columns), and the largest condition estimate κ of its horizons.
+    Box {
+        centre: Vec<f64>,
+        radius: Vec<f64>,
+        kappa: f64,
+    },
+}
+
+/// Cache key of a hull: (plant, span, step, t_min as bits, level, index).
+pub(super) type HullKey = (u64, u64, u64, u64, u64, u64);
+
+thread_local! {
+    pub(super) static HULLS: Cache<Hull, HullKey> = RefCell::new(Default::default());
+}
+
+/// The LTI plant's [`crate::plant::ScanBound`]: the scan's data z and the
+/// hulls it has evaluated in this scan.
+#[derive(Debug)]
+pub struct GridBound<'p> {
+    plant: &'p LtiPlant,
+    grid: HorizonGrid,
+    /// z = [a; b; x], each of m entries.
+    z: [f64; 3 * MAX_STATES],
+    /// (level, index, bound) of the hulls evaluated for this z.
+    seen: Vec<(u32, u64, f64)>,
+}
+
+impl LtiPlant {
+    /// The scan bound from `x` towards a goal now at `goal` (moving at
+    /// `goal.velocity`) over `grid`.
+    pub(super) fn grid_bound(&self, x: &LtiState, goal: &Goal, grid: &HorizonGrid) -> GridBound<'_> {
+        let p = &self.inner;
+        let m = p.m;
+        let a = self.goal_state(goal);
+        let mut z = [0.0; 3 * MAX_STATES];
+        z[..m].copy_from_slice(&a[..m]);
+        // The position moves at the goal's velocity; the velocity and
+        // every other component are constant.
+        for ax in 0..p.d {
+            z[m + p.position[ax]] = goal.velocity[ax];
+        }
+        z[2 * m..3 * m].copy_from_slice(&x[..m]);
+        GridBound {
+            plant: self,
+            grid: *grid,
+            z,
+            seen: Vec::new(),
+        }
+    }
+
+    /// Rows of M: one per input and sample point.
+    fn hull_rows(&self) -> usize {
+        self.inner.k * POINTS
+    }
+
+    /// Adds M(t) to the running minimum and maximum `lo`, `hi`; the
+    /// scaled Gramian's condition estimate, or `None` without a bound.
+    fn hull_leaf(&self, t: f64, lo: &mut [f64], hi: &mut [f64]) -> Option<f64> {
+        let p = &self.inner;
+        let (m, k) = (p.m, p.k);
+        let h = self.horizon(t);
+        let l = h.chol.as_ref()?;
+        let rows = self.plan_peak_rows(t);
+        let cols = 3 * m;
+        let (mut dmin, mut dmax) = (f64::INFINITY, 0.0f64);
+        for i in 0..m {
+            let d = l.v[i * m + i].abs();
+            dmin = dmin.min(d);
+            dmax = dmax.max(d);
+        }
+        for c in 0..k {
+            for s in 0..POINTS {
+                // G_r = D⁻¹ (L Lᵀ)⁻¹ D⁻¹ R_r, as the plan solves for λ.
+                let mut y = [0.0; MAX_STATES];
+                for i in 0..m {
+                    let row = &l.v[i * m..i * m + m];
+                    let acc: f64 = (0..i).map(|j| row[j] * y[j]).sum();
+                    y[i] = (rows.v[c * m + i][s] * h.dinv[i] - acc) / row[i];
+                }
+                let mut g = [0.0; MAX_STATES];
+                for i in (0..m).rev() {
+                    let acc: f64 = (i + 1..m).map(|j| l.v[j * m + i] * g[j]).sum();
+                    g[i] = (y[i] - acc) / l.v[i * m + i];
+                }
+                for (gi, d) in g.iter_mut().zip(&h.dinv) {
+                    *gi *= d;
+                }
+                let back = h.phi.mul_t(&g);
+                let r = c * POINTS + s;
+                let (lo, hi) = (&mut lo[r * cols..][..cols], &mut hi[r * cols..][..cols]);
+                for i in 0..m {
+                    for (col, v) in [(i, g[i]), (m + i, t * g[i]), (2 * m + i, -back[i])] {
+                        if !v.is_finite() {
+                            return None;
+                        }
+                        lo[col] = lo[col].min(v);
+                        hi[col] = hi[col].max(v);
+                    }
+                }
+            }
+        }
+        let kappa = (dmax / dmin).powi(2);
+        kappa.is_finite().then_some(kappa)
+    }
+
+    /// The hull of level `level` (2^level grid points), index `q`: grid
+    /// points q·2^level + 1 … (q + 1)·2^level that exist.
+    fn hull(&self, grid: &HorizonGrid, level: u32, q: u64) -> Rc<Hull> {
+        let key = (
+            self.inner.id,
+            grid.span.to_bits(),
+            grid.step.to_bits(),
+            grid.t_min.to_bits(),
+            u64::from(level),
+            q,
+        );
+        let cols = 3 * self.inner.m;
+        let len = self.hull_rows() * cols;
+        let limit = (CACHE_BYTES / (16 * len + 256)).max(CACHE_MIN);
+        cached(&HULLS, key, limit, || {
+            let first = q << level;
+            if first >= grid.last {
+                return Hull::Empty;
+            }
+            let mut lo = vec![f64::INFINITY; len];
+            let mut hi = vec![f64::NEG_INFINITY; len];
+            let mut kappa: f64 = 1.0;
+            if level == BASE {
+                let end = ((q + 1) << level).min(grid.last);
+                for j in first + 1..=end {
+                    match self.hull_leaf(grid.at(j), &mut lo, &mut hi) {
+                        Some(c) => kappa = kappa.max(c),
+                        None => return Hull::Unbounded,
+                    }
+                }
+            } else {
+                for child in [2 * q, 2 * q + 1] {
+                    match &*self.hull(grid, level - 1, child) {
+                        Hull::Empty => {}
+                        Hull::Unbounded => return Hull::Unbounded,
+                        Hull::Box {
+                            centre,
+                            radius,
+                            kappa: child_kappa,
+                        } => {
+                            for (((l, h), c), r) in lo.iter_mut().zip(&mut hi).zip(centre).zip(radius) {
+                                *l = l.min(c - r);
+                                *h = h.max(c + r);
+                            }
+                            kappa = kappa.max(*child_kappa);
+                        }
+                    }
+                }
+            }
+            let centre: Vec<f64> = lo.iter().zip(&hi).map(|(l, h)| 0.5 * (l + h)).collect();
+            let radius = lo
+                .iter()
+                .zip(&hi)
+                .zip(&centre)
+                .map(|((l, h), c)| (h - c).max(c - l))
+                .collect();
+            Hull::Box {
+                centre,
+                radius,
+                kappa,
+            }
+        })
+    }
+}
+
+impl GridBound<'_> {
+    /// An upper bound of peak(T) at the grid points `first` … `last`
+    /// (1 ≤ first ≤ last ≤ grid.last): the largest bound of the aligned
+    /// blocks covering them.
+    pub fn over(&mut self, first: u64, last: u64) -> f64 {
+        if first == 0 || last < first || last > self.grid.last {
+            return f64::INFINITY;
+        }
+        let (mut g, end) = ((first - 1) >> BASE, (last - 1) >> BASE);
+        let mut best: f64 = 0.0;
+        while g <= end {
+            let mut up = 0;
+            while up < 40 && g % (2 << up) == 0 && g + (2 << up) - 1 <= end {
+                up += 1;
+            }
+            best = best.max(self.block(BASE + up, g >> up));
+            if best == f64::INFINITY {
+                break;
+            }
+            g += 1 << up;
+        }
+        best
+    }
+
+    /// The bound of hull (level, q) for this scan's z.
+    fn block(&mut self, level: u32, q: u64) -> f64 {
+        if let Some(&(_, _, b)) = self.seen.iter().find(|(l, i, _)| *l == level && *i == q) {
+            return b;
+        }
+        let hull = self.plant.hull(&self.grid, level, q);
+        let b = match &*hull {
+            Hull::Empty => 0.0,
+            Hull::Unbounded => f64::INFINITY,
+            Hull::Box {
+                centre,
+                radius,
+                kappa,
+            } => {
+                let cols = 3 * self.plant.inner.m;
+                let z = &self.z[..cols];
+                let slack = 1e-9 + 1e3 * f64::EPSILON * kappa;
+                let mut best: f64 = 0.0;
+                for (c, r) in centre.chunks_exact(cols).zip(radius.chunks_exact(cols)) {
+                    let (mut cz, mut rz, mut az) = (0.0, 0.0, 0.0);
+                    for ((ci, ri), zi) in c.iter().zip(r).zip(z) {
+                        cz += ci * zi;
+                        rz += ri * zi.abs();
+                        az += (ci.abs() + ri) * zi.abs();
+                    }
+                    best = best.max(cz.abs() + rz + slack * az);
+                }
+                if best.is_finite() { best } else { f64::INFINITY }
+            }
+        };
+        self.seen.push((level, q, b));
+        b
+    }
+}
