@@ -71,14 +71,14 @@ impl Limits {
 /// itself when peak(span) > bound (no feasible horizon), or when span <
 /// t_min.
 ///
-/// `sup(first, last)` is an upper bound of peak at the grid points `first`
-/// to `last` (∞ when none is known): points in a block it proves feasible
-/// (with a margin of 10⁻⁶ for rounding) are not evaluated, which changes
-/// nothing of the result — they would have passed — and saves most of the
-/// scan.
+/// `proven(first, last, target)` says whether peak ≤ target is proven at
+/// every grid point `first` to `last` (false when nothing is known): points
+/// in a block proven feasible (with a margin of 10⁻⁶ for rounding) are not
+/// evaluated, which changes nothing of the result — they would have passed
+/// — and saves most of the scan.
 pub fn feasible_horizon(
     mut peak: impl FnMut(f64) -> f64,
-    mut sup: impl FnMut(u64, u64) -> f64,
+    mut proven: impl FnMut(u64, u64, f64) -> bool,
     bound: f64,
     grid: &HorizonGrid,
     eps: f64,
@@ -104,7 +104,7 @@ pub fn feasible_horizon(
         }
         if width > 1 {
             let end = (j + width - 1).min(last);
-            if sup(j, end) <= certain {
+            if proven(j, end, certain) {
                 good = at(end);
                 j = end + 1;
                 width *= 2;
@@ -165,7 +165,7 @@ mod tests {
     use super::*;
 
     /// No bound known.
-    const NONE: fn(u64, u64) -> f64 = |_, _| f64::INFINITY;
+    const NONE: fn(u64, u64, f64) -> bool = |_, _, _| false;
 
     fn grid(t_min: f64, span: f64, step: f64) -> HorizonGrid {
         HorizonGrid::new(span, step, t_min)

@@ -101,12 +101,12 @@ pub enum ScanBound<'p> {
 }
 
 impl ScanBound<'_> {
-    /// An upper bound of peak(T) at every grid horizon `grid.at(j)`,
-    /// `first ≤ j ≤ last` (∞ when none is known).
-    pub fn over(&mut self, first: u64, last: u64) -> f64 {
+    /// Whether peak(T) ≤ `target` is proven at every grid horizon
+    /// `grid.at(j)`, `first ≤ j ≤ last`.
+    pub fn proves(&mut self, first: u64, last: u64, target: f64) -> bool {
         match self {
-            ScanBound::Chain(b, grid) => b.over(grid.at(last), grid.at(first)),
-            ScanBound::Lti(b) => b.over(first, last),
+            ScanBound::Chain(b, grid) => b.over(grid.at(last), grid.at(first)) <= target,
+            ScanBound::Lti(b) => b.proves(first, last, target),
         }
     }
 }

@@ -331,10 +331,10 @@ impl<O: Observer> Fleet for FleetView<'_, O> {
         };
         let horizon = feasible_horizon(
             |h| plant.plan_peak(&x, &goal(sc, i, t.0 + h), h),
-            |first, last| {
+            |first, last, target| {
                 bound
                     .as_mut()
-                    .map_or(f64::INFINITY, |b| b.over(first, last))
+                    .is_some_and(|b| b.proves(first, last, target))
             },
             limits.bound(),
             &grid,

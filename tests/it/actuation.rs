@@ -201,12 +201,12 @@ fn two_feasible_intervals_from_a_moving_state_give_the_upper_ones_start() {
     let last_bad = feasible.iter().rposition(|f| !f).unwrap();
     let (lo, hi) = (grid[last_bad], grid[last_bad + 1]);
     let scan = HorizonGrid::new(span, 0.0125, t_min);
-    let t = feasible_horizon(peak, |_, _| f64::INFINITY, bound, &scan, 1e-9);
+    let t = feasible_horizon(peak, |_, _, _| false, bound, &scan, 1e-9);
     // The peak bound skips grid points and changes nothing.
     let b = plant.bound_of(&x, &goal);
     let fast = feasible_horizon(
         peak,
-        |first, last| b.over(scan.at(last), scan.at(first)),
+        |first, last, target| b.over(scan.at(last), scan.at(first)) <= target,
         bound,
         &scan,
         1e-9,
@@ -259,7 +259,7 @@ fn the_peak_bound_changes_no_feasible_horizon() {
                 count += 1;
                 plant.plan_peak(&x, &at(h), h)
             },
-            |_, _| f64::INFINITY,
+            |_, _, _| false,
             bound,
             &scan,
             1e-8,
@@ -271,7 +271,7 @@ fn the_peak_bound_changes_no_feasible_horizon() {
                 count += 1;
                 plant.plan_peak(&x, &at(h), h)
             },
-            |first, last| b.over(first, last),
+            |first, last, target| b.proves(first, last, target),
             bound,
             &scan,
             1e-8,
@@ -344,7 +344,7 @@ fn the_lti_hull_bound_changes_no_feasible_horizon() {
                 count += 1;
                 plant.plan_peak(&x, &at(h), h)
             },
-            |_, _| f64::INFINITY,
+            |_, _, _| false,
             bound,
             &scan,
             1e-8,
@@ -357,7 +357,7 @@ fn the_lti_hull_bound_changes_no_feasible_horizon() {
                 count += 1;
                 plant.plan_peak(&x, &at(h), h)
             },
-            |first, last| sup.over(first, last),
+            |first, last, target| sup.proves(first, last, target),
             bound,
             &scan,
             1e-8,

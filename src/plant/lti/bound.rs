@@ -7,7 +7,7 @@
 //! the goal state now, `b` its rate) and λ(T) = W(T)⁻¹ (g(T) − e^{AT} x),
 //! sample r of the peak is v_r(T) = R_r(T)·λ(T) = M_r(T)·z with
 //! z = [a; b; x] and M_r(T) = [G_r, T·G_r, −e^{AᵀT} G_r], G_r = W(T)⁻¹ R_r(T)
-//! (R_r the sample's row of [`PeakRows`]). M depends on the plant and T
+//! (R_r = b_cᵀ E^s the sample's row, E the sample step). M depends on the plant and T
 //! only, so over a block of grid horizons its element-wise hull (centre
 //! C, radius Δ) is a property of the plant and the grid, cached across
 //! runs, and |v_r(T)| ≤ |C_r·z| + Δ_r·|z| at every horizon of the block.
@@ -39,6 +39,8 @@ pub(super) enum Hull {
     Box {
         centre: Vec<f64>,
         radius: Vec<f64>,
+        /// max over rows of |C| + Δ, per column (a cruder bound's, O(3m)).
+        colmax: Vec<f64>,
         kappa: f64,
     },
 }
@@ -58,8 +60,10 @@ pub struct GridBound<'p> {
     grid: HorizonGrid,
     /// z = [a; b; x], each of m entries.
     z: [f64; 3 * MAX_STATES],
-    /// (level, index, bound) of the hulls evaluated for this z.
-    seen: Vec<(u32, u64, f64)>,
+    /// (level, index, crude bound, row-by-row bound once computed) of the
+    /// hulls asked about for this z, and the hulls themselves.
+    seen: Vec<(u32, u64, f64, Option<f64>)>,
+    hulls: Vec<Rc<Hull>>,
 }
 
 impl LtiPlant {
@@ -82,6 +86,7 @@ impl LtiPlant {
             grid: *grid,
             z,
             seen: Vec::new(),
+            hulls: Vec::new(),
         }
     }
 
@@ -97,7 +102,7 @@ impl LtiPlant {
         let (m, k) = (p.m, p.k);
         let h = self.horizon(t);
         let l = h.chol.as_ref()?;
-        let rows = self.plan_peak_rows(t);
+        let rows = self.scan_rows(t);
         let cols = 3 * m;
         let (mut dmin, mut dmax) = (f64::INFINITY, 0.0f64);
         for i in 0..m {
@@ -107,12 +112,15 @@ impl LtiPlant {
         }
         for c in 0..k {
             for s in 0..POINTS {
+                // R_r = b_cᵀ E^s (the samples from the plan's end).
+                let r = c * POINTS + s;
+                let rows = &rows[r * m..(r + 1) * m];
                 // G_r = D⁻¹ (L Lᵀ)⁻¹ D⁻¹ R_r, as the plan solves for λ.
                 let mut y = [0.0; MAX_STATES];
                 for i in 0..m {
                     let row = &l.v[i * m..i * m + m];
                     let acc: f64 = (0..i).map(|j| row[j] * y[j]).sum();
-                    y[i] = (rows.v[c * m + i][s] * h.dinv[i] - acc) / row[i];
+                    y[i] = (rows[i] * h.dinv[i] - acc) / row[i];
                 }
                 let mut g = [0.0; MAX_STATES];
                 for i in (0..m).rev() {
@@ -123,7 +131,6 @@ impl LtiPlant {
                     *gi *= d;
                 }
                 let back = h.phi.mul_t(&g);
-                let r = c * POINTS + s;
                 let (lo, hi) = (&mut lo[r * cols..][..cols], &mut hi[r * cols..][..cols]);
                 for i in 0..m {
                     for (col, v) in [(i, g[i]), (m + i, t * g[i]), (2 * m + i, -back[i])] {
@@ -179,6 +186,7 @@ impl LtiPlant {
                             centre,
                             radius,
                             kappa: child_kappa,
+                            ..
                         } => {
                             for (((l, h), c), r) in lo.iter_mut().zip(&mut hi).zip(centre).zip(radius) {
                                 *l = l.min(c - r);
@@ -190,15 +198,22 @@ impl LtiPlant {
                 }
             }
             let centre: Vec<f64> = lo.iter().zip(&hi).map(|(l, h)| 0.5 * (l + h)).collect();
-            let radius = lo
+            let radius: Vec<f64> = lo
                 .iter()
                 .zip(&hi)
                 .zip(&centre)
                 .map(|((l, h), c)| (h - c).max(c - l))
                 .collect();
+            let mut colmax = vec![0.0f64; cols];
+            for (c, r) in centre.chunks_exact(cols).zip(radius.chunks_exact(cols)) {
+                for ((m, ci), ri) in colmax.iter_mut().zip(c).zip(r) {
+                    *m = m.max(ci.abs() + ri);
+                }
+            }
             Hull::Box {
                 centre,
                 radius,
+                colmax,
                 kappa,
             }
         })
@@ -206,60 +221,92 @@ impl LtiPlant {
 }
 
 impl GridBound<'_> {
-    /// An upper bound of peak(T) at the grid points `first` … `last`
-    /// (1 ≤ first ≤ last ≤ grid.last): the largest bound of the aligned
-    /// blocks covering them.
-    pub fn over(&mut self, first: u64, last: u64) -> f64 {
+    /// Whether peak(T) ≤ `target` is proven at the grid points `first` …
+    /// `last` (1 ≤ first ≤ last ≤ grid.last): by every aligned block
+    /// covering them.
+    pub fn proves(&mut self, first: u64, last: u64, target: f64) -> bool {
         if first == 0 || last < first || last > self.grid.last {
-            return f64::INFINITY;
+            return false;
         }
         let (mut g, end) = ((first - 1) >> BASE, (last - 1) >> BASE);
-        let mut best: f64 = 0.0;
         while g <= end {
             let mut up = 0;
             while up < 40 && g % (2 << up) == 0 && g + (2 << up) - 1 <= end {
                 up += 1;
             }
-            best = best.max(self.block(BASE + up, g >> up));
-            if best == f64::INFINITY {
-                break;
+            if !self.block_proves(BASE + up, g >> up, target) {
+                return false;
             }
             g += 1 << up;
         }
-        best
+        true
     }
 
-    /// The bound of hull (level, q) for this scan's z.
-    fn block(&mut self, level: u32, q: u64) -> f64 {
-        if let Some(&(_, _, b)) = self.seen.iter().find(|(l, i, _)| *l == level && *i == q) {
-            return b;
-        }
-        let hull = self.plant.hull(&self.grid, level, q);
-        let b = match &*hull {
-            Hull::Empty => 0.0,
-            Hull::Unbounded => f64::INFINITY,
-            Hull::Box {
-                centre,
-                radius,
-                kappa,
-            } => {
-                let cols = 3 * self.plant.inner.m;
-                let z = &self.z[..cols];
-                let slack = 1e-9 + 1e3 * f64::EPSILON * kappa;
-                let mut best: f64 = 0.0;
-                for (c, r) in centre.chunks_exact(cols).zip(radius.chunks_exact(cols)) {
-                    let (mut cz, mut rz, mut az) = (0.0, 0.0, 0.0);
-                    for ((ci, ri), zi) in c.iter().zip(r).zip(z) {
-                        cz += ci * zi;
-                        rz += ri * zi.abs();
-                        az += (ci.abs() + ri) * zi.abs();
+    /// Whether hull (level, q) proves peak ≤ `target` for this scan's z:
+    /// first by the column maxima, then row by row.
+    fn block_proves(&mut self, level: u32, q: u64, target: f64) -> bool {
+        let at = match self.seen.iter().position(|(l, i, _, _)| *l == level && *i == q) {
+            Some(at) => at,
+            None => {
+                let hull = self.plant.hull(&self.grid, level, q);
+                let crude = match &*hull {
+                    Hull::Empty => 0.0,
+                    Hull::Unbounded => f64::INFINITY,
+                    Hull::Box { colmax, kappa, .. } => {
+                        let z = &self.z[..colmax.len()];
+                        let sum: f64 = colmax.iter().zip(z).map(|(m, zi)| m * zi.abs()).sum();
+                        sum * (1.0 + slack(*kappa))
                     }
-                    best = best.max(cz.abs() + rz + slack * az);
-                }
-                if best.is_finite() { best } else { f64::INFINITY }
+                };
+                self.seen.push((level, q, crude, None));
+                self.hulls.push(hull);
+                self.seen.len() - 1
             }
         };
-        self.seen.push((level, q, b));
-        b
+        let (_, _, crude, fine) = self.seen[at];
+        if crude <= target {
+            return true;
+        }
+        let fine = match fine {
+            Some(f) => f,
+            None => {
+                let f = self.fine(&self.hulls[at]);
+                self.seen[at].3 = Some(f);
+                f
+            }
+        };
+        fine <= target
     }
+
+    /// max_r |C_r·z| + Δ_r·|z| + slack·Σ(|C_r| + Δ_r)|z| over the hull's rows.
+    fn fine(&self, hull: &Hull) -> f64 {
+        let Hull::Box {
+            centre,
+            radius,
+            kappa,
+            ..
+        } = hull
+        else {
+            return if matches!(hull, Hull::Empty) { 0.0 } else { f64::INFINITY };
+        };
+        let cols = 3 * self.plant.inner.m;
+        let z = &self.z[..cols];
+        let slack = slack(*kappa);
+        let mut best: f64 = 0.0;
+        for (c, r) in centre.chunks_exact(cols).zip(radius.chunks_exact(cols)) {
+            let (mut cz, mut rz, mut az) = (0.0, 0.0, 0.0);
+            for ((ci, ri), zi) in c.iter().zip(r).zip(z) {
+                cz += ci * zi;
+                rz += ri * zi.abs();
+                az += (ci.abs() + ri) * zi.abs();
+            }
+            best = best.max(cz.abs() + rz + slack * az);
+        }
+        if best.is_finite() { best } else { f64::INFINITY }
+    }
+}
+
+/// The rounding allowance's relative factor for condition estimate κ.
+fn slack(kappa: f64) -> f64 {
+    1e-9 + 1e3 * f64::EPSILON * kappa
 }

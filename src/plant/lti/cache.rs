@@ -101,7 +101,7 @@ thread_local! {
     pub(super) static STEPS: Cache<Step> = RefCell::new(Default::default());
     pub(super) static FREE: Cache<Dense> = RefCell::new(Default::default());
     pub(super) static HORIZONS: Cache<Horizon> = RefCell::new(Default::default());
-    pub(super) static PEAKS: Cache<PeakRows> = RefCell::new(Default::default());
+    pub(super) static SCAN_ROWS: Cache<Vec<f64>> = RefCell::new(Default::default());
 }
 
 pub(super) fn cached<T, K: std::hash::Hash + Eq + Copy>(

@@ -48,7 +48,7 @@ mod dense;
 mod plant;
 
 pub use bound::GridBound;
-use cache::{Horizon, PeakRows, Step, cached, FREE, HORIZONS, PEAKS, STEPS, POINTS};
+use cache::{Horizon, PeakRows, Step, cached, FREE, HORIZONS, SCAN_ROWS, STEPS, POINTS};
 use dense::{Dense, expm, to_dmatrix};
 
 /// Largest state dimension m.
@@ -366,12 +366,31 @@ impl LtiPlant {
         PeakRows { m, v }
     }
 
-    /// The peak's sample rows over a whole plan of horizon T, for the
-    /// T_feas scan: cached apart from [`Self::step`], whose per-column
-    /// Gramians (for the energy) the scan does not need.
-    fn plan_peak_rows(&self, horizon: f64) -> Rc<PeakRows> {
-        cached(&PEAKS, (self.inner.id, horizon.to_bits()), self.cache_limit(), || {
-            self.make_peak_rows(horizon)
+    /// The rows b_cᵀ E^s (s = 0…SAMPLES+1, E = e^{Aᵀ T/(SAMPLES+1)}) of the
+    /// peak samples of a whole plan of horizon T, for the T_feas scan
+    /// (cached): sample s from the plan's end is u_c = f_c·row·λ. Built by
+    /// repeated vector products — a fresh horizon (the scan's bisection)
+    /// costs one small exponential and k·(SAMPLES + 1) matrix-vector
+    /// products, not the matrix powers of [`Step::peak`].
+    fn scan_rows(&self, horizon: f64) -> Rc<Vec<f64>> {
+        cached(&SCAN_ROWS, (self.inner.id, horizon.to_bits()), self.cache_limit(), || {
+            let p = &self.inner;
+            let (m, k) = (p.m, p.k);
+            let e = Dense::from(&expm(&(p.a.transpose() * (horizon / (SAMPLES + 1) as f64))));
+            let mut out = Vec::with_capacity(k * POINTS * m);
+            for c in 0..k {
+                let mut row = [0.0; MAX_STATES];
+                for (i, r) in row.iter_mut().enumerate().take(m) {
+                    *r = p.b[(i, c)];
+                }
+                for s in 0..POINTS {
+                    if s > 0 {
+                        row = e.mul_t(&row);
+                    }
+                    out.extend_from_slice(&row[..m]);
+                }
+            }
+            out
         })
     }
 

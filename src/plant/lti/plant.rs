@@ -92,13 +92,15 @@ impl Plant for LtiPlant {
         if u.is_zero() {
             return 0.0;
         }
-        // The peak of spend_with, without its energy.
+        // The samples of spend_with over the whole plan, from its end.
+        let rows = self.scan_rows(horizon);
         let mu = self.mu_at(&u, horizon);
-        let rows = self.plan_peak_rows(horizon);
+        let m = self.inner.m;
         let mut peak: f64 = 0.0;
         for (c, fc) in u.f[..self.inner.k].iter().enumerate() {
-            for v in rows.input(c, &mu, *fc) {
-                peak = peak.max(v.abs());
+            for row in rows[c * POINTS * m..(c + 1) * POINTS * m].chunks_exact(m) {
+                let v: f64 = row.iter().zip(&mu).map(|(r, x)| r * x).sum();
+                peak = peak.max((fc * v).abs());
             }
         }
         peak
