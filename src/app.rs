@@ -176,6 +176,14 @@ pub fn prepare(doc: Document, request: Request) -> Result<Invocation, Error> {
             ),
         ));
     }
+    if batch.stop.is_some() && request.shard.count > 1 {
+        return Err(InputError::new(
+            doc.file_of("runs"),
+            "runs",
+            "`runs.until` stops a point from all of its runs, which no shard sees: run it without --shard, or shard a fixed count (--runs N)",
+        )
+        .into());
+    }
     let (lo, hi) = request.shard.range(batch.runs);
     let invocation = (hi - lo).saturating_mul(points.len() as u64);
     if invocation > MAX_TOTAL_RUNS {

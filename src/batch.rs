@@ -121,6 +121,9 @@ pub struct PointAgg {
     pub successes: u64,
     /// Defined values of each metric, in run order.
     pub values: Vec<Vec<f64>>,
+    /// Whether the batch's stopping rule (`runs.until`) ended the point
+    /// before its most runs.
+    pub stopped: bool,
 }
 
 impl PointAgg {
@@ -130,6 +133,7 @@ impl PointAgg {
             runs: 0,
             successes: 0,
             values: vec![Vec::new(); RunMetrics::NAMES.len()],
+            stopped: false,
         }
     }
 
@@ -201,7 +205,7 @@ pub fn execute<E: Send>(
     let mut chunk = threads;
     'points: for (pi, point) in points.iter().enumerate() {
         let sc = &point.scenario;
-        let (lo, hi) = opts.shard.range(batch.runs);
+        let (lo, mut hi) = opts.shard.range(batch.runs);
         let seed = point.seed;
         let traced = opts.tracing.runs(points, pi, (lo, hi));
         let mut agg = PointAgg::new();
@@ -212,7 +216,13 @@ pub fn execute<E: Send>(
         let mut sunk_to = lo;
         let mut at = lo;
         loop {
-            let next = (!stopped() && at < hi).then(|| (at, (at + chunk).min(hi)));
+            // With a stopping rule a chunk ends at the next block boundary
+            // at most, so that every boundary is checked.
+            let end = |at: u64| match &batch.stop {
+                Some(rule) => (at + chunk).min(hi).min((at / rule.block + 1) * rule.block),
+                None => (at + chunk).min(hi),
+            };
+            let next = (!stopped() && at < hi).then(|| (at, end(at)));
             // The pending chunk is sunk while the next one is computed, both
             // as tasks of the pool: whichever worker finishes its part
             // helps with the rest of the other. Only its leading finished
@@ -260,6 +270,23 @@ pub fn execute<E: Send>(
             };
             let n = sunk?;
             sunk_to += n;
+            // The rule sees whole blocks of runs in run order only: the
+            // point stops at the first boundary where it holds (the chunk
+            // computed meanwhile is dropped), whatever the threads.
+            if let Some(rule) = &batch.stop
+                && n > 0
+                && sunk_to % rule.block == 0
+                && sunk_to < hi
+                && rule.met(agg.runs, agg.successes, &agg.values)
+            {
+                hi = sunk_to;
+                agg.stopped = true;
+                done += n;
+                if let Some(p) = opts.progress {
+                    p(done);
+                }
+                break;
+            }
             if n > 0 {
                 done += n;
                 if let Some(p) = opts.progress {

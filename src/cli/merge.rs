@@ -127,6 +127,12 @@ pub(crate) fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<ExitCod
     };
     let doc = Document::from_value(document.clone(), "experiment.json (merged)", Path::new("."))?;
     let batch = doc.batch()?;
+    if batch.stop.is_some() {
+        return Err(Usage(format!(
+            "{CLI}: merge: `runs.until` batches are never sharded (each point stops from all of its runs): there is nothing to merge"
+        ))
+        .into());
+    }
     let points = doc.points()?;
     rows.sort_by_key(|(p, r, _)| (*p, *r));
     // Every (point, run) exactly once.

@@ -42,7 +42,7 @@ impl ScenarioBuilder {
                 name: name.into(),
                 description: String::new(),
                 seed: 0,
-                runs: 1,
+                runs: super::runs::Runs::Fixed(1),
                 dynamics: DynamicsModel::chain(2, 1),
                 target: TargetModel::default(),
                 network: NetworkModel {
@@ -156,7 +156,7 @@ impl ScenarioBuilder {
     /// Seed and runs per point (≥ 1).
     pub fn batch(mut self, seed: u64, runs: u64) -> Self {
         self.doc.seed = seed;
-        self.doc.runs = runs;
+        self.doc.runs = super::runs::Runs::Fixed(runs);
         self
     }
 

@@ -22,6 +22,7 @@ pub mod defaults;
 mod duplicates;
 mod dynamics;
 pub mod model;
+pub mod runs;
 pub mod scenario;
 pub mod schema;
 pub mod sweep;

@@ -201,9 +201,11 @@ pub struct ExperimentDoc {
     /// Experiment seed, default 0.
     #[serde(default)]
     pub seed: u64,
-    /// Runs per point, default 1.
-    #[serde(default = "defaults::runs")]
-    pub runs: u64,
+    /// Runs per point, default 1: a count, or
+    /// `{"until": {…}, "max": N, "block": B}` (runs until a precision is
+    /// reached).
+    #[serde(default)]
+    pub runs: super::runs::Runs,
     /// Dynamics model.
     pub dynamics: DynamicsModel,
     /// Target model (default: fixed at the origin).

@@ -9,8 +9,10 @@ pub struct Batch {
     pub name: String,
     /// Experiment seed.
     pub seed: u64,
-    /// Runs per point.
+    /// Runs per point (with `stop`, the most).
     pub runs: u64,
+    /// When a point may stop before `runs` (`runs.until`).
+    pub stop: Option<super::runs::StopRule>,
     /// The x parameter of the sweep figures (`plot.x`; default the first
     /// sweep path).
     pub plot_x: Option<String>,

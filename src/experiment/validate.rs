@@ -37,13 +37,12 @@ pub fn batch(e: &ExperimentDoc, doc: &Document) -> Result<Batch, InputError> {
             "expected a non-empty name without path separators (it names the output folder)",
         ));
     }
-    if e.runs == 0 {
-        return Err(c.err("runs", "expected at least 1 run"));
-    }
+    let (runs, stop) = super::runs::StopRule::validate(&e.runs, &c)?;
     Ok(Batch {
         name: e.name.clone(),
         seed: e.seed,
-        runs: e.runs,
+        runs,
+        stop,
         plot_x: e.plot.x.clone(),
     })
 }

@@ -25,6 +25,11 @@ pub struct PointSummary {
     pub success_ci95: Option<[f64; 2]>,
     /// Per metric, in output order.
     pub metrics: IndexMap<String, Summary>,
+    /// With `runs.until`: `"until"` when the precision was reached before
+    /// the most runs, `"max"` when the point ran them all (absent without
+    /// a stopping rule, and for a point an interrupt cut short).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stopped_by: Option<String>,
 }
 
 /// Throughput of the invocation.
@@ -67,8 +72,11 @@ pub struct SummaryDoc {
     pub experiment: String,
     /// Experiment seed.
     pub seed: u64,
-    /// Runs per point.
+    /// Runs per point (with `runs.until`, the most).
     pub runs: u64,
+    /// The stopping rule, as validated (absent for a fixed count).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub until: Option<Value>,
     /// False when interrupted.
     pub complete: bool,
     /// The RNG stream derivation (protocol.md "Randomness").
@@ -93,7 +101,8 @@ impl SummaryDoc {
     ) -> SummaryDoc {
         let points = reports
             .iter()
-            .map(|r| PointSummary {
+            .zip(&result.points)
+            .map(|(r, agg)| PointSummary {
                 params: r.params.iter().cloned().collect(),
                 runs: r.runs,
                 success_rate: r.success_rate(),
@@ -103,6 +112,15 @@ impl SummaryDoc {
                     .zip(&r.metrics)
                     .map(|(n, s)| (n.to_string(), *s))
                     .collect(),
+                stopped_by: batch.stop.as_ref().and_then(|_| {
+                    if agg.stopped {
+                        Some("until".into())
+                    } else if r.runs >= batch.runs {
+                        Some("max".into())
+                    } else {
+                        None
+                    }
+                }),
             })
             .collect();
         let total_runs: u64 = reports.iter().map(|r| r.runs).sum();
@@ -111,6 +129,7 @@ impl SummaryDoc {
             experiment: batch.name.clone(),
             seed: batch.seed,
             runs: batch.runs,
+            until: batch.stop.as_ref().map(|s| s.describe()),
             complete: result.complete,
             rng: crate::rng::DERIVATION.into(),
             tool: Tool::default(),

@@ -63,6 +63,53 @@ enum Case {
 fn cases() -> Vec<(Case, &'static str)> {
     use Case::*;
     vec![
+        // Adaptive runs (the README's "Runs until the answer is known").
+        (Set("runs", json!(0)), "`runs`"),
+        (Set("runs", json!(2.5)), "`runs`"),
+        (Set("runs", json!({"max": 10})), "`runs`"),
+        (Set("runs", json!({"until": {}, "max": 10})), "`runs.until`"),
+        (
+            Set(
+                "runs",
+                json!({"until": {"success_ci95_halfwidth": 0}, "max": 10}),
+            ),
+            "`runs.until.success_ci95_halfwidth`",
+        ),
+        (
+            Set(
+                "runs",
+                json!({"until": {"succes_ci95_halfwidth": 0.1}, "max": 10}),
+            ),
+            "`runs.until.succes_ci95_halfwidth`",
+        ),
+        (
+            Set(
+                "runs",
+                json!({"until": {"median_ci95_rel": {"energi": 0.1}}, "max": 10}),
+            ),
+            "`runs.until.median_ci95_rel.energi`",
+        ),
+        (
+            Set(
+                "runs",
+                json!({"until": {"median_ci95_rel": {"energy": -1}}, "max": 10}),
+            ),
+            "`runs.until.median_ci95_rel.energy`",
+        ),
+        (
+            Set(
+                "runs",
+                json!({"until": {"success_ci95_halfwidth": 0.1}, "max": 0}),
+            ),
+            "`runs.max`",
+        ),
+        (
+            Set(
+                "runs",
+                json!({"until": {"success_ci95_halfwidth": 0.1}, "max": 10, "block": 0}),
+            ),
+            "`runs.block`",
+        ),
         (Set("protocol.tf0", json!(-1)), "`protocol.tf0`"),
         (Set("protocol.tf0", json!("20")), "`protocol.tf0`"),
         (Set("protocol.tf0", json!(1e308)), "`protocol.t_max`"),

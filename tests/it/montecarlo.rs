@@ -60,6 +60,86 @@ fn thread_count_does_not_change_results() {
     assert_same_results(&tmp.path().join("1"), &tmp.path().join("2"));
 }
 
+/// Adaptive runs (the README's "Runs until the answer is known"): thesis-3.3.2-adaptive stops
+/// each point at the first block boundary where the success rate's 95 %
+/// Wilson half-width is ≤ 0.01 — checked here from metrics.csv at the stop
+/// and at the boundary before — whatever the thread count, with fewer runs
+/// in total than a fixed 10 000 a point; summary.json says why each point
+/// stopped, and shards are refused.
+#[test]
+fn adaptive_runs_stop_where_the_success_rate_is_known() {
+    let tmp = tempfile::tempdir().unwrap();
+    let exp = "experiments/thesis-3.3.2-adaptive.json";
+    for t in ["1", "2"] {
+        bin()
+            .args(["run", exp, "--threads", t, "--out"])
+            .arg(tmp.path().join(t))
+            .assert()
+            .success();
+    }
+    assert_same_results(&tmp.path().join("1"), &tmp.path().join("2"));
+    let summary: Value =
+        serde_json::from_str(&read(&tmp.path().join("1"), "summary.json")).unwrap();
+    assert_eq!(summary["until"]["block"], 500);
+    let mut successes: Vec<Vec<bool>> = vec![Vec::new(); 8];
+    let metrics = read(&tmp.path().join("1"), "metrics.csv");
+    let mut lines = metrics.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| head.iter().position(|h| *h == name).unwrap();
+    let (pc, sc) = (col("point"), col("success"));
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        let p: usize = f[pc].parse().unwrap();
+        successes[p].push(f[sc] == "1" || f[sc] == "true");
+    }
+    let halfwidth = |s: &[bool]| {
+        let k = s.iter().filter(|x| **x).count() as u64;
+        let [lo, hi] = rendezvous::stats::wilson(k, s.len() as u64).unwrap();
+        0.5 * (hi - lo)
+    };
+    let mut total = 0;
+    for (p, s) in successes.iter().enumerate() {
+        let n = s.len();
+        total += n;
+        assert_eq!(summary["points"][p]["runs"], n as u64);
+        assert_eq!(n % 500, 0, "point {p}: {n} runs");
+        assert!(n < 20_000, "point {p} ran to the most runs");
+        assert_eq!(summary["points"][p]["stopped_by"], "until");
+        assert!(halfwidth(s) <= 0.01, "point {p}");
+        if n > 500 {
+            assert!(
+                halfwidth(&s[..n - 500]) > 0.01,
+                "point {p} ran a block too many"
+            );
+        }
+    }
+    assert!(total < 80_000, "{total} runs");
+    // A rule no point can meet in 1 000 runs: every point runs them all.
+    bin()
+        .args(["run", exp, "--set", "runs.max=1000", "--out"])
+        .arg(tmp.path().join("max"))
+        .assert()
+        .success();
+    let capped: Value =
+        serde_json::from_str(&read(&tmp.path().join("max"), "summary.json")).unwrap();
+    for p in capped["points"].as_array().unwrap() {
+        assert_eq!(p["runs"], 1000);
+        assert_eq!(p["stopped_by"], "max");
+    }
+    // Shards would each see part of a point.
+    let out = bin()
+        .args(["run", exp, "--shard", "1/2", "--out"])
+        .arg(tmp.path().join("shard"))
+        .assert()
+        .code(2);
+    let stderr = String::from_utf8_lossy(&out.get_output().stderr).to_string();
+    assert!(
+        stderr.contains("`runs`") && stderr.contains("--shard"),
+        "{stderr}"
+    );
+    assert!(!tmp.path().join("shard").exists());
+}
+
 /// Two shards merged equal the unsharded run (a sweep, so points interleave).
 #[test]
 fn merged_shards_equal_the_unsharded_run() {
