@@ -7,7 +7,7 @@ use rendezvous::actuation::limits::feasible_horizon;
 use rendezvous::metrics::RunMetrics;
 use rendezvous::plant::chain::ChainPlant;
 use rendezvous::plant::lti::LtiPlant;
-use rendezvous::plant::{Goal, HorizonGrid, Plant, Spend};
+use rendezvous::plant::{Goal, HorizonGrid, Plant, ScanBound, Spend};
 use serde_json::json;
 
 const SWEEP: &str = "experiments/thesis-3.1.1-actuation-sweep.json";
@@ -252,35 +252,14 @@ fn the_peak_bound_changes_no_feasible_horizon() {
         let h0 = span * next().abs().max(0.01);
         let bound = plant.plan_peak(&x, &at(h0), h0);
         let scan = HorizonGrid::new(span, 0.025, 0.1);
-        let mut b = plant.scan_bound(&x, &goal, &scan).unwrap();
-        let mut count = 0u64;
-        let plain = feasible_horizon(
-            |h| {
-                count += 1;
-                plant.plan_peak(&x, &at(h), h)
-            },
-            |_, _, _| false,
-            bound,
-            &scan,
-            1e-8,
-        );
-        plain_evals += count;
-        count = 0;
-        let fast = feasible_horizon(
-            |h| {
-                count += 1;
-                plant.plan_peak(&x, &at(h), h)
-            },
-            |first, last, target| b.proves(first, last, target),
-            bound,
-            &scan,
-            1e-8,
-        );
-        fast_evals += count;
+        let b = plant.scan_bound(&x, &goal, &scan).unwrap();
+        let (plain, fast) = both_scans(|h| plant.plan_peak(&x, &at(h), h), b, bound, &scan);
+        plain_evals += plain.1;
+        fast_evals += fast.1;
         assert_eq!(
-            fast.to_bits(),
-            plain.to_bits(),
-            "case {case}: {fast} vs {plain}"
+            fast.0.to_bits(),
+            plain.0.to_bits(),
+            "case {case}: {fast:?} vs {plain:?}"
         );
     }
     assert!(
@@ -288,6 +267,35 @@ fn the_peak_bound_changes_no_feasible_horizon() {
         "{fast_evals} vs {plain_evals}"
     );
     eprintln!("peak evaluations: {fast_evals} with the bound, {plain_evals} without");
+}
+
+/// T_feas by the plain scan and by the scan with bound `b`, each with its
+/// count of peak evaluations.
+fn both_scans(
+    mut peak: impl FnMut(f64) -> f64,
+    mut b: ScanBound<'_>,
+    bound: f64,
+    scan: &HorizonGrid,
+) -> ((f64, u64), (f64, u64)) {
+    let mut count = 0u64;
+    let mut counted = |h: f64| {
+        count += 1;
+        peak(h)
+    };
+    let plain = feasible_horizon(&mut counted, |_, _, _| false, bound, scan, 1e-8);
+    let plain_count = std::mem::take(&mut count);
+    let mut counted = |h: f64| {
+        count += 1;
+        peak(h)
+    };
+    let fast = feasible_horizon(
+        &mut counted,
+        |first, last, target| b.proves(first, last, target),
+        bound,
+        scan,
+        1e-8,
+    );
+    ((plain, plain_count), (fast, count))
 }
 
 /// The LTI plant's hull bound only skips work too: over random damped
@@ -338,35 +346,14 @@ fn the_lti_hull_bound_changes_no_feasible_horizon() {
             plant.plan_peak(&x, &at(h0), h0)
         };
         let scan = HorizonGrid::new(span, 0.025, 0.1);
-        let mut count = 0u64;
-        let plain = feasible_horizon(
-            |h| {
-                count += 1;
-                plant.plan_peak(&x, &at(h), h)
-            },
-            |_, _, _| false,
-            bound,
-            &scan,
-            1e-8,
-        );
-        plain_evals += count;
-        count = 0;
-        let mut sup = plant.scan_bound(&x, &goal, &scan).unwrap();
-        let fast = feasible_horizon(
-            |h| {
-                count += 1;
-                plant.plan_peak(&x, &at(h), h)
-            },
-            |first, last, target| sup.proves(first, last, target),
-            bound,
-            &scan,
-            1e-8,
-        );
-        fast_evals += count;
+        let b = plant.scan_bound(&x, &goal, &scan).unwrap();
+        let (plain, fast) = both_scans(|h| plant.plan_peak(&x, &at(h), h), b, bound, &scan);
+        plain_evals += plain.1;
+        fast_evals += fast.1;
         assert_eq!(
-            fast.to_bits(),
-            plain.to_bits(),
-            "case {case}: {fast} vs {plain}"
+            fast.0.to_bits(),
+            plain.0.to_bits(),
+            "case {case}: {fast:?} vs {plain:?}"
         );
     }
     assert!(
