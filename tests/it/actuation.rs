@@ -7,7 +7,7 @@ use rendezvous::actuation::limits::feasible_horizon;
 use rendezvous::metrics::RunMetrics;
 use rendezvous::plant::chain::ChainPlant;
 use rendezvous::plant::lti::LtiPlant;
-use rendezvous::plant::{Goal, HorizonGrid, Plant, ScanBound, Spend};
+use rendezvous::plant::{Goal, HorizonGrid, Plant, Spend};
 use serde_json::json;
 
 const SWEEP: &str = "experiments/thesis-3.1.1-actuation-sweep.json";
@@ -227,7 +227,7 @@ fn two_feasible_intervals_from_a_moving_state_give_the_upper_ones_start() {
 fn the_peak_bound_changes_no_feasible_horizon() {
     let mut seed = 21u64;
     let mut next = move || 2.0 * lcg(&mut seed) - 1.0;
-    let (mut plain_evals, mut fast_evals) = (0u64, 0u64);
+    let mut evals = (0u64, 0u64);
     for case in 0..300 {
         let n = 1 + case % 4;
         let d = 1 + case % 3;
@@ -251,17 +251,9 @@ fn the_peak_bound_changes_no_feasible_horizon() {
         let span = 20.0 + 40.0 * next().abs();
         let h0 = span * next().abs().max(0.01);
         let bound = plant.plan_peak(&x, &at(h0), h0);
-        let scan = HorizonGrid::new(span, 0.025, 0.1);
-        let b = plant.scan_bound(&x, &goal, &scan).unwrap();
-        let (plain, fast) = both_scans(|h| plant.plan_peak(&x, &at(h), h), b, bound, &scan);
-        plain_evals += plain.1;
-        fast_evals += fast.1;
-        assert_eq!(
-            fast.0.to_bits(),
-            plain.0.to_bits(),
-            "case {case}: {fast:?} vs {plain:?}"
-        );
+        compare_scans(&plant, &x, &goal, at, bound, span, &mut evals, case);
     }
+    let (plain_evals, fast_evals) = evals;
     assert!(
         fast_evals * 3 < plain_evals,
         "{fast_evals} vs {plain_evals}"
@@ -269,33 +261,42 @@ fn the_peak_bound_changes_no_feasible_horizon() {
     eprintln!("peak evaluations: {fast_evals} with the bound, {plain_evals} without");
 }
 
-/// T_feas by the plain scan and by the scan with bound `b`, each with its
-/// count of peak evaluations.
-fn both_scans(
-    mut peak: impl FnMut(f64) -> f64,
-    mut b: ScanBound<'_>,
+/// T_feas of `plant` from `x` towards a goal now at `goal` (`at(h)`: the
+/// goal h later) by the plain scan and by the scan with the plant's bound:
+/// equal bit for bit; adds both counts of peak evaluations to `evals`.
+#[allow(clippy::too_many_arguments)]
+fn compare_scans<P: Plant>(
+    plant: &P,
+    x: &P::State,
+    goal: &Goal,
+    at: impl Fn(f64) -> Goal,
     bound: f64,
-    scan: &HorizonGrid,
-) -> ((f64, u64), (f64, u64)) {
-    let mut count = 0u64;
-    let mut counted = |h: f64| {
-        count += 1;
-        peak(h)
+    span: f64,
+    evals: &mut (u64, u64),
+    case: usize,
+) {
+    let scan = HorizonGrid::new(span, 0.025, 0.1);
+    let mut b = plant.scan_bound(x, goal, &scan).unwrap();
+    let count = std::cell::Cell::new(0u64);
+    let peak = |h: f64| {
+        count.set(count.get() + 1);
+        plant.plan_peak(x, &at(h), h)
     };
-    let plain = feasible_horizon(&mut counted, |_, _, _| false, bound, scan, 1e-8);
-    let plain_count = std::mem::take(&mut count);
-    let mut counted = |h: f64| {
-        count += 1;
-        peak(h)
-    };
+    let plain = feasible_horizon(peak, |_, _, _| false, bound, &scan, 1e-8);
+    evals.0 += count.replace(0);
     let fast = feasible_horizon(
-        &mut counted,
+        peak,
         |first, last, target| b.proves(first, last, target),
         bound,
-        scan,
+        &scan,
         1e-8,
     );
-    ((plain, plain_count), (fast, count))
+    evals.1 += count.get();
+    assert_eq!(
+        fast.to_bits(),
+        plain.to_bits(),
+        "case {case}: {fast} vs {plain}"
+    );
 }
 
 /// The LTI plant's hull bound only skips work too: over random damped
@@ -307,7 +308,7 @@ fn both_scans(
 fn the_lti_hull_bound_changes_no_feasible_horizon() {
     let mut seed = 33u64;
     let mut next = move || 2.0 * lcg(&mut seed) - 1.0;
-    let (mut plain_evals, mut fast_evals) = (0u64, 0u64);
+    let mut evals = (0u64, 0u64);
     for case in 0..40 {
         let mut a = DMatrix::zeros(4, 4);
         for axis in 0..2 {
@@ -345,17 +346,9 @@ fn the_lti_hull_bound_changes_no_feasible_horizon() {
         } else {
             plant.plan_peak(&x, &at(h0), h0)
         };
-        let scan = HorizonGrid::new(span, 0.025, 0.1);
-        let b = plant.scan_bound(&x, &goal, &scan).unwrap();
-        let (plain, fast) = both_scans(|h| plant.plan_peak(&x, &at(h), h), b, bound, &scan);
-        plain_evals += plain.1;
-        fast_evals += fast.1;
-        assert_eq!(
-            fast.0.to_bits(),
-            plain.0.to_bits(),
-            "case {case}: {fast:?} vs {plain:?}"
-        );
+        compare_scans(&plant, &x, &goal, at, bound, span, &mut evals, case);
     }
+    let (plain_evals, fast_evals) = evals;
     assert!(
         fast_evals * 3 < plain_evals,
         "{fast_evals} vs {plain_evals}"
