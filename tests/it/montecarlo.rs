@@ -114,6 +114,57 @@ fn adaptive_runs_stop_where_the_success_rate_is_known() {
         }
     }
     assert!(total < 80_000, "{total} runs");
+    // The median criterion: rendezvous_time's median known to ±1 %,
+    // checked every 200 runs; the interval recomputed here from the order
+    // statistics j, k = ⌊n/2 − 0.98√n⌋, ⌈n/2 + 0.98√n⌉ (1-based).
+    bin()
+        .args(["run", exp, "--set"])
+        .arg(r#"runs={"until": {"median_ci95_rel": {"rendezvous_time": 0.01}}, "max": 20000, "block": 200}"#)
+        .arg("--out")
+        .arg(tmp.path().join("median"))
+        .assert()
+        .success();
+    let metrics = read(&tmp.path().join("median"), "metrics.csv");
+    let mut lines = metrics.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| head.iter().position(|h| *h == name).unwrap();
+    let (pc, tc) = (col("point"), col("rendezvous_time"));
+    let mut times: Vec<Vec<f64>> = vec![Vec::new(); 8];
+    let mut counts = [0usize; 8];
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        let p: usize = f[pc].parse().unwrap();
+        counts[p] += 1;
+        if let Ok(t) = f[tc].parse::<f64>() {
+            times[p].push(t);
+        }
+    }
+    let precise = |v: &[f64]| {
+        let mut s = v.to_vec();
+        s.sort_by(f64::total_cmp);
+        let n = s.len() as f64;
+        let j = ((n / 2.0 - 0.98 * n.sqrt()).floor().max(1.0) as usize).min(s.len()) - 1;
+        let k = ((n / 2.0 + 0.98 * n.sqrt()).ceil().max(1.0) as usize).min(s.len()) - 1;
+        let m = if s.len() % 2 == 1 {
+            s[s.len() / 2]
+        } else {
+            0.5 * (s[s.len() / 2 - 1] + s[s.len() / 2])
+        };
+        0.5 * (s[k] - s[j]) <= 0.01 * m.abs()
+    };
+    for (p, n) in counts.iter().enumerate() {
+        assert!(n % 200 == 0 && *n < 20_000, "point {p}: {n} runs");
+        // Every run meets here (a rendezvous time is defined when any
+        // agent arrives), so the values are the first n runs'.
+        assert_eq!(times[p].len(), *n);
+        assert!(precise(&times[p]), "point {p}");
+        if *n > 200 {
+            assert!(
+                !precise(&times[p][..n - 200]),
+                "point {p} ran a block too many"
+            );
+        }
+    }
     // A rule no point can meet in 1 000 runs: every point runs them all.
     bin()
         .args(["run", exp, "--set", "runs.max=1000", "--out"])
