@@ -93,6 +93,11 @@ pub fn feasible_horizon(
     let mut good = span;
     let mut j: u64 = 1;
     let mut width: u64 = 16;
+    // After the bound fails on a pair of points, the next `wait` points are
+    // evaluated without asking it (doubling while it keeps failing): near
+    // the boundary the bound is too loose to help, and asking costs about
+    // an evaluation. Which points are evaluated changes no result.
+    let (mut wait, mut backoff) = (0u64, 1u64);
     let bad = loop {
         if j > last {
             // Every scanned horizon down to t_min is feasible: so is t_min,
@@ -102,13 +107,18 @@ pub fn feasible_horizon(
             }
             break t_min;
         }
-        if width > 1 {
+        if width > 1 && wait == 0 {
             let end = (j + width - 1).min(last);
             if proven(j, end, certain) {
                 good = at(end);
                 j = end + 1;
                 width *= 2;
+                backoff = 1;
             } else {
+                if width == 2 {
+                    wait = backoff;
+                    backoff = (2 * backoff).min(64);
+                }
                 width /= 2;
             }
             continue;
@@ -120,6 +130,7 @@ pub fn feasible_horizon(
         good = t;
         j += 1;
         width = 2;
+        wait = wait.saturating_sub(1);
     };
     // peak(bad) > bound ≥ peak(good): halve to the feasible side.
     let (mut lo, mut hi) = (bad, good);
