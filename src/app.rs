@@ -184,6 +184,7 @@ pub fn prepare(doc: Document, request: Request) -> Result<Invocation, Error> {
         )
         .into());
     }
+    rule_fits(&doc, &batch, points.len())?;
     let (lo, hi) = request.shard.range(batch.runs);
     let invocation = (hi - lo).saturating_mul(points.len() as u64);
     if invocation > MAX_TOTAL_RUNS {
@@ -421,6 +422,23 @@ pub fn progress_line(done: u64, total: u64, elapsed: f64) -> String {
         "unknown".into()
     };
     format!("progress: {done}/{total} runs ({pct:.0} %), {rate:.1} runs/s, eta {eta}")
+}
+
+/// A stopping rule's most runs over all `points` fit one invocation: its
+/// points are never sharded (`runs.until`, the README's "Runs until the
+/// answer is known").
+pub fn rule_fits(doc: &Document, batch: &Batch, points: usize) -> Result<(), InputError> {
+    let most = batch.runs.saturating_mul(points as u64);
+    if batch.stop.is_some() && most > MAX_TOTAL_RUNS {
+        return Err(InputError::new(
+            doc.file_of("runs.max"),
+            "runs.max",
+            format!(
+                "up to {most} runs (points × runs.max) exceed the limit of {MAX_TOTAL_RUNS} runs of one invocation, and a stopping rule is never sharded: lower `runs.max`"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Runs of an invocation (points × runs of its shard).

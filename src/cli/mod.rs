@@ -97,6 +97,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             let doc = load(&experiment, &set, None, None)?;
             let batch = doc.batch()?;
             let points = doc.points()?;
+            app::rule_fits(&doc, &batch, points.len())?;
             for w in app::warnings(&points) {
                 eprintln!("{w}");
             }
@@ -114,9 +115,10 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
                 }
             };
             print_out(&format!(
-                "{}: valid — {} point(s) × {} run(s), {} agent(s), {plant}, D = {}",
+                "{}: valid — {} point(s) × {}{} run(s), {} agent(s), {plant}, D = {}",
                 experiment.display(),
                 points.len(),
+                if batch.stop.is_some() { "at most " } else { "" },
                 batch.runs,
                 sc.agents(),
                 sc.axes()

@@ -110,6 +110,13 @@ fn cases() -> Vec<(Case, &'static str)> {
             ),
             "`runs.block`",
         ),
+        (
+            Set(
+                "runs",
+                json!({"until": {"success_ci95_halfwidth": 0.1}, "max": 100_000_000u64}),
+            ),
+            "lower `runs.max`",
+        ),
         (Set("protocol.tf0", json!(-1)), "`protocol.tf0`"),
         (Set("protocol.tf0", json!("20")), "`protocol.tf0`"),
         (Set("protocol.tf0", json!(1e308)), "`protocol.t_max`"),
