@@ -213,18 +213,20 @@ pub fn median_ci95(v: &[f64]) -> Option<(f64, f64)> {
     if n < 2 {
         return None;
     }
+    // Order statistics by selection (linear time: the rule is checked at
+    // every block boundary of up to millions of runs).
     let mut s = v.to_vec();
-    s.sort_unstable_by(f64::total_cmp);
+    let mut at = |i: usize| *s.select_nth_unstable_by(i, f64::total_cmp).1;
     let nf = n as f64;
     let spread = 0.5 * 1.959_963_984_540_054 * nf.sqrt();
     let j = ((0.5 * nf - spread).floor().max(1.0) as usize).min(n) - 1;
     let k = ((0.5 * nf + spread).ceil().max(1.0) as usize).min(n) - 1;
     let median = if n % 2 == 1 {
-        s[n / 2]
+        at(n / 2)
     } else {
-        0.5 * (s[n / 2 - 1] + s[n / 2])
+        0.5 * (at(n / 2 - 1) + at(n / 2))
     };
-    Some((median, 0.5 * (s[k] - s[j])))
+    Some((median, 0.5 * (at(k) - at(j))))
 }
 
 #[cfg(test)]
