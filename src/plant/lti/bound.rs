@@ -60,10 +60,20 @@ pub struct GridBound<'p> {
     grid: HorizonGrid,
     /// z = [a; b; x], each of m entries.
     z: [f64; 3 * MAX_STATES],
-    /// (level, index, crude bound, row-by-row bound once computed) of the
-    /// hulls asked about for this z, and the hulls themselves.
-    seen: Vec<(u32, u64, f64, Option<f64>)>,
-    hulls: Vec<Rc<Hull>>,
+    /// The hulls asked about for this z.
+    seen: Vec<Seen>,
+}
+
+/// A hull asked about in one scan, with its bounds for the scan's z.
+#[derive(Debug)]
+struct Seen {
+    level: u32,
+    q: u64,
+    hull: Rc<Hull>,
+    /// The column-maxima bound.
+    crude: f64,
+    /// The row-by-row bound, once computed.
+    fine: Option<f64>,
 }
 
 impl LtiPlant {
@@ -86,7 +96,6 @@ impl LtiPlant {
             grid: *grid,
             z,
             seen: Vec::new(),
-            hulls: Vec::new(),
         }
     }
 
@@ -115,21 +124,8 @@ impl LtiPlant {
                 // R_r = b_cᵀ E^s (the samples from the plan's end).
                 let r = c * POINTS + s;
                 let rows = &rows[r * m..(r + 1) * m];
-                // G_r = D⁻¹ (L Lᵀ)⁻¹ D⁻¹ R_r, as the plan solves for λ.
-                let mut y = [0.0; MAX_STATES];
-                for i in 0..m {
-                    let row = &l.v[i * m..i * m + m];
-                    let acc: f64 = (0..i).map(|j| row[j] * y[j]).sum();
-                    y[i] = (rows[i] * h.dinv[i] - acc) / row[i];
-                }
-                let mut g = [0.0; MAX_STATES];
-                for i in (0..m).rev() {
-                    let acc: f64 = (i + 1..m).map(|j| l.v[j * m + i] * g[j]).sum();
-                    g[i] = (y[i] - acc) / l.v[i * m + i];
-                }
-                for (gi, d) in g.iter_mut().zip(&h.dinv) {
-                    *gi *= d;
-                }
+                // G_r = W⁻¹ R_r, as the plan solves for λ.
+                let g = h.solve(l, m, rows);
                 let back = h.phi.mul_t(&g);
                 let (lo, hi) = (&mut lo[r * cols..][..cols], &mut hi[r * cols..][..cols]);
                 for i in 0..m {
@@ -245,7 +241,7 @@ impl GridBound<'_> {
     /// Whether hull (level, q) proves peak ≤ `target` for this scan's z:
     /// first by the column maxima, then row by row.
     fn block_proves(&mut self, level: u32, q: u64, target: f64) -> bool {
-        let at = match self.seen.iter().position(|(l, i, _, _)| *l == level && *i == q) {
+        let at = match self.seen.iter().position(|s| s.level == level && s.q == q) {
             Some(at) => at,
             None => {
                 let hull = self.plant.hull(&self.grid, level, q);
@@ -258,20 +254,24 @@ impl GridBound<'_> {
                         sum * (1.0 + slack(*kappa))
                     }
                 };
-                self.seen.push((level, q, crude, None));
-                self.hulls.push(hull);
+                self.seen.push(Seen {
+                    level,
+                    q,
+                    hull,
+                    crude,
+                    fine: None,
+                });
                 self.seen.len() - 1
             }
         };
-        let (_, _, crude, fine) = self.seen[at];
-        if crude <= target {
+        if self.seen[at].crude <= target {
             return true;
         }
-        let fine = match fine {
+        let fine = match self.seen[at].fine {
             Some(f) => f,
             None => {
-                let f = self.fine(&self.hulls[at]);
-                self.seen[at].3 = Some(f);
+                let f = self.fine(&self.seen[at].hull);
+                self.seen[at].fine = Some(f);
                 f
             }
         };

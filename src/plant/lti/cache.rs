@@ -63,6 +63,30 @@ pub(super) struct Horizon {
     pub(super) chol: Option<Dense>,
 }
 
+impl Horizon {
+    /// W(T)⁻¹ r = D⁻¹ (L Lᵀ)⁻¹ D⁻¹ r by two triangular solves (the
+    /// first `m` entries; never an explicit inverse), given the factor `l`
+    /// of [`Horizon::chol`].
+    #[inline]
+    pub(super) fn solve(&self, l: &Dense, m: usize, r: &[f64]) -> [f64; MAX_STATES] {
+        let mut y = [0.0; MAX_STATES];
+        for i in 0..m {
+            let row = &l.v[i * m..i * m + m];
+            let s: f64 = (0..i).map(|j| row[j] * y[j]).sum();
+            y[i] = (r[i] * self.dinv[i] - s) / row[i];
+        }
+        let mut out = [0.0; MAX_STATES];
+        for i in (0..m).rev() {
+            let s: f64 = (i + 1..m).map(|j| l.v[j * m + i] * out[j]).sum();
+            out[i] = (y[i] - s) / l.v[i * m + i];
+        }
+        for (o, d) in out.iter_mut().zip(&self.dinv) {
+            *o *= d;
+        }
+        out
+    }
+}
+
 /// A map of one cache generation.
 pub(super) type Map<T, K> = HashMap<K, Rc<T>, BuildHasherDefault<KeyHasher>>;
 

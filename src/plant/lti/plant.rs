@@ -31,20 +31,11 @@ impl Plant for LtiPlant {
         // λ = D⁻¹ (L Lᵀ)⁻¹ D⁻¹ (x_g − e^{AT} x), by two triangular solves.
         let free = h.phi.mul(x);
         let g = self.goal_state(goal);
-        let mut y = [0.0; MAX_STATES];
-        for i in 0..m {
-            let row = &l.v[i * m..i * m + m];
-            let s: f64 = (0..i).map(|j| row[j] * y[j]).sum();
-            y[i] = ((g[i] - free[i]) * h.dinv[i] - s) / row[i];
+        let mut d = [0.0; MAX_STATES];
+        for ((di, gi), fi) in d.iter_mut().zip(&g).zip(&free).take(m) {
+            *di = gi - fi;
         }
-        let mut lambda = [0.0; MAX_STATES];
-        for i in (0..m).rev() {
-            let s: f64 = (i + 1..m).map(|j| l.v[j * m + i] * lambda[j]).sum();
-            lambda[i] = (y[i] - s) / l.v[i * m + i];
-        }
-        for (l, d) in lambda.iter_mut().zip(&h.dinv) {
-            *l *= d;
-        }
+        let lambda = h.solve(l, m, &d);
         if lambda.iter().any(|v| !v.is_finite()) {
             return failed;
         }
