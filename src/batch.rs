@@ -270,6 +270,12 @@ pub fn execute<E: Send>(
             };
             let n = sunk?;
             sunk_to += n;
+            if n > 0 {
+                done += n;
+                if let Some(p) = opts.progress {
+                    p(done);
+                }
+            }
             // The rule sees whole blocks of runs in run order only: the
             // point stops at the first boundary where it holds (the chunk
             // computed meanwhile is dropped), whatever the threads.
@@ -281,17 +287,7 @@ pub fn execute<E: Send>(
             {
                 hi = sunk_to;
                 agg.stopped = true;
-                done += n;
-                if let Some(p) = opts.progress {
-                    p(done);
-                }
                 break;
-            }
-            if n > 0 {
-                done += n;
-                if let Some(p) = opts.progress {
-                    p(done);
-                }
             }
             match (next, computed) {
                 (Some((a, e)), Some((results, took))) => {

@@ -105,6 +105,8 @@ impl schemars::JsonSchema for Runs {
 pub struct StopRule {
     /// B.
     pub block: u64,
+    /// The criteria as written (what summary.json reports).
+    pub until: Until,
     /// The success interval's largest half-width.
     pub success_halfwidth: Option<f64>,
     /// (metric index in [`RunMetrics::NAMES`], largest relative half-width).
@@ -163,6 +165,7 @@ impl StopRule {
             u.max,
             Some(StopRule {
                 block: u.block,
+                until: u.until.clone(),
                 success_halfwidth: u.until.success_ci95_halfwidth,
                 medians,
             }),
@@ -171,19 +174,7 @@ impl StopRule {
 
     /// The rule as summary.json reports it.
     pub fn describe(&self) -> serde_json::Value {
-        let medians: serde_json::Map<String, serde_json::Value> = self
-            .medians
-            .iter()
-            .map(|&(i, rel)| (RunMetrics::NAMES[i].to_string(), rel.into()))
-            .collect();
-        let mut until = serde_json::Map::new();
-        if let Some(h) = self.success_halfwidth {
-            until.insert("success_ci95_halfwidth".into(), h.into());
-        }
-        if !medians.is_empty() {
-            until.insert("median_ci95_rel".into(), medians.into());
-        }
-        serde_json::json!({"until": until, "block": self.block})
+        serde_json::json!({"until": self.until, "block": self.block})
     }
 
     /// Whether a point with `runs` runs, `successes` of them successful,
@@ -253,6 +244,7 @@ mod tests {
     fn the_success_criterion_uses_the_wilson_interval() {
         let rule = StopRule {
             block: 100,
+            until: Until::default(),
             success_halfwidth: Some(0.01),
             medians: vec![],
         };
