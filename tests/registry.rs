@@ -912,15 +912,13 @@ fn a_transport_that_delivers_later_gives_the_runs_of_the_built_in_one() {
         ),
     ]);
     for (run, (a, b)) in built_in.iter().zip(&deferred).enumerate() {
-        // The wake-ups are events of their own, and a message still in
-        // flight when the run ends is not counted as delivered (the
-        // built-in transport counts it when it is sent); everything else
-        // is equal.
+        // A message still in flight when the run ends is not counted as
+        // delivered (the built-in transport counts it when it is sent);
+        // everything else is equal, the event count too (wake-ups are not
+        // events of the run).
         let mut b2 = *b;
-        b2.agents.events = a.agents.events;
         b2.messages.messages_delivered = a.messages.messages_delivered;
         assert_eq!(*a, b2, "run {run}");
-        assert!(b.agents.events > a.agents.events, "run {run}");
         assert!(b.messages.messages_delivered <= a.messages.messages_delivered);
         assert!(b.messages.messages_delivered > 0);
     }

@@ -9,7 +9,8 @@
 //! `Ord` in exactly that field order (the time as its ordered bits), and
 //! [`Kind`]'s discriminants give the same-time order of protocol.md "The events of a run": message
 //! arrival, timer (central-unit deadline, commit and timeout instants),
-//! communication round, control instant, agent arrival, trace sample.
+//! communication round, control instant, agent arrival, trace sample,
+//! and last a transport's wake-up.
 //! `order` is the agent index the event ranks by (a message's receiver, the
 //! sender for an uplink to an infrastructure node, a timer's owner); `seq`
 //! is the scheduling order. An event scheduled at the current time takes
@@ -61,6 +62,9 @@ pub enum Kind {
     Arrival = 4,
     /// A trace sample (recording only; never counted as an event).
     Trace = 5,
+    /// A transport's wake-up: after everything else at its instant, so
+    /// that it sees every message handed over then.
+    Wake = 6,
 }
 
 /// The total order of events.
@@ -120,8 +124,8 @@ pub enum Slot {
     Arrival(u32),
     /// A stream of messages, keyed by its earliest message.
     Stream(u32),
-    /// A transport of a program's own asked to be woken (ranked as a
-    /// message to agent 0: what it delivers now comes after it).
+    /// A transport of a program's own asked to be woken (after every
+    /// other event of its instant; what it delivers now comes after it).
     Wake,
 }
 
@@ -130,7 +134,8 @@ impl Slot {
     #[inline]
     pub fn kind(self) -> Kind {
         match self {
-            Slot::Stream(_) | Slot::Wake => Kind::Message,
+            Slot::Stream(_) => Kind::Message,
+            Slot::Wake => Kind::Wake,
             Slot::Timer(_) => Kind::Timer,
             Slot::Round => Kind::Round,
             Slot::Control => Kind::Control,

@@ -318,6 +318,8 @@ pub struct Net<'a> {
     pub(crate) transport: Option<&'a mut TransportModel>,
     /// The wake-up that transport asked for.
     pub(crate) wake: &'a mut Wakes,
+    /// Whether the topology can send at a delivery's instant.
+    pub(crate) reactive: bool,
     /// The current instant.
     pub(crate) now: Time,
 }
@@ -412,22 +414,44 @@ impl Net<'_> {
     #[cold]
     #[inline(never)]
     fn carry(&mut self, p: Packet) {
-        self.with_transport(|tr, wire| tr.send(p, wire));
+        let now = self.now;
+        self.with_transport(now, |tr, wire| tr.send(p, wire));
     }
 
     /// A wake-up of a transport of a program's own at the current instant:
     /// it reports what arrived by now (and may ask for its next wake).
-    pub(crate) fn wake(&mut self) {
+    /// `horizon` is the run's next event (after this one).
+    pub(crate) fn wake(&mut self, horizon: Time) {
         *self.wake = Wakes::default();
-        self.with_transport(|tr, wire| tr.wake(wire));
+        self.with_transport(horizon, |tr, wire| tr.wake(wire));
+    }
+
+    /// Whether the transport wants the agents' motion after control instants.
+    pub(crate) fn follows_motion(&self) -> bool {
+        self.transport
+            .as_deref()
+            .is_some_and(|tr| tr.get().follows_motion())
+    }
+
+    /// The agents' motion after the control instant now, to the transport.
+    pub(crate) fn motion(&mut self, agents: &[transport::Motion]) {
+        let now = self.now;
+        self.with_transport(now, |tr, wire| tr.motion(now, agents, wire));
     }
 
     /// Calls `f` with the program's transport and the wire it reports
-    /// through now (nothing without one).
-    fn with_transport(&mut self, f: impl FnOnce(&mut dyn transport::Transport, &mut Wire)) {
+    /// through now (nothing without one); nothing is handed over before
+    /// `horizon`.
+    fn with_transport(
+        &mut self,
+        horizon: Time,
+        f: impl FnOnce(&mut dyn transport::Transport, &mut Wire),
+    ) {
         if let Some(tr) = self.transport.as_deref_mut() {
             let mut wire = Wire {
                 now: self.now,
+                horizon,
+                reactive: self.reactive,
                 counters: self.counters,
                 streams: self.streams,
                 wake: self.wake,

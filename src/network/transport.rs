@@ -68,9 +68,22 @@ impl Wakes {
     }
 }
 
+/// Where an agent is and how it moves, as a transport sees it after a
+/// control instant (zero beyond the plant's axes; a plant without a
+/// velocity in its state gives the position's rate).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Motion {
+    /// Position (length units).
+    pub position: [f64; 3],
+    /// Velocity (length units per second).
+    pub velocity: [f64; 3],
+}
+
 /// What a transport reports through, while it handles a send or a wake.
 pub struct Wire<'a> {
     pub(crate) now: Time,
+    pub(crate) horizon: Time,
+    pub(crate) reactive: bool,
     pub(crate) counters: &'a mut Counters,
     pub(crate) streams: &'a mut Streams<Msg>,
     pub(crate) wake: &'a mut Wakes,
@@ -81,6 +94,24 @@ impl Wire<'_> {
     /// The current instant.
     pub fn now(&self) -> Time {
         self.now
+    }
+
+    /// The instant of the run's next event: nothing is handed over before
+    /// it, so a transport may simulate its network up to it (exclusive)
+    /// and no further. Woken, the run's next event is later than now
+    /// (a wake comes after every other event of its instant); handling a
+    /// send, more sends may follow at once and the horizon is now.
+    pub fn horizon(&self) -> Time {
+        self.horizon
+    }
+
+    /// Whether a delivered message can make its receiver send at the
+    /// delivery's instant (a relaying topology): a transport that
+    /// simulates ahead then stops at every delivery and asks to be woken
+    /// there; otherwise it may deliver everything up to the horizon at
+    /// once.
+    pub fn reactive(&self) -> bool {
+        self.reactive
     }
 
     /// The run's network stream: a stochastic transport draws from it (and
@@ -173,7 +204,7 @@ pub(crate) fn arrive(
     });
 }
 
-/// A transport of a program's own (see the module docs). The type is
+/// A transport (see the module docs). The type is
 /// `Clone`: each worker clones the model as the file gave it, and
 /// [`Transport::reset`] prepares it for every run.
 pub trait Transport: CopyTransport + Send + Sync {
@@ -183,9 +214,19 @@ pub trait Transport: CopyTransport + Send + Sync {
     /// ([`Wire::deliver`], [`Wire::lose`]) or keep it and ask to be woken
     /// ([`Wire::wake_at`]).
     fn send(&mut self, p: Packet, wire: &mut Wire);
-    /// Woken at `wire.now()` (an instant asked for): report what happened
-    /// by now, and ask again for the next instant if messages remain.
+    /// Woken at `wire.now()` (an instant asked for), after every other
+    /// event of that instant: report what happened by now (or later, up
+    /// to [`Wire::horizon`]), and ask again for the next instant if
+    /// messages remain.
     fn wake(&mut self, wire: &mut Wire);
+    /// After every control instant at `t` (the run's first included): each
+    /// agent's motion, for a transport whose network depends on where the
+    /// agents are. Called only when [`Transport::follows_motion`] says so.
+    fn motion(&mut self, _t: Time, _agents: &[Motion], _wire: &mut Wire) {}
+    /// Whether [`Transport::motion`] is wanted (default: no).
+    fn follows_motion(&self) -> bool {
+        false
+    }
     /// Checks the parameters; `path` is the model's JSON path.
     fn validate(&self, c: &Check, path: &str) -> Result<(), InputError>;
 }
@@ -196,7 +237,7 @@ crate::input::registered::fresh_copies! {
 }
 
 tagged_models! {
-    /// A transport (`network.transport`): none is built in besides the
-    /// network model's own delay, loss, link and medium models.
+    /// A transport (`network.transport`) instead of the network model's
+    /// own delay, loss, link and medium models.
     pub open owned enum TransportModel: Transport {}
 }

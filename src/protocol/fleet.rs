@@ -179,7 +179,9 @@ pub(super) fn begin_event<O: Observer>(
     slot: Slot,
     t: Time,
 ) {
-    if slot == Slot::Trace {
+    // A trace sample and a transport's wake-up change no agent: neither is
+    // counted, nor does either split the separation monitor's interval.
+    if matches!(slot, Slot::Trace | Slot::Wake) {
         return;
     }
     if O::ACTIVE && t.0 > sc.clock.t0 && obs.is_new_time(t.0) {
@@ -191,7 +193,8 @@ pub(super) fn begin_event<O: Observer>(
 
 /// What every event ends with, after its handler and the network's settle:
 /// the separation monitor opens the next interval (not after a trace
-/// sample), and the observer samples the state after it.
+/// sample), and the observer samples the state after it (neither after a
+/// transport's wake-up).
 #[inline(always)]
 pub(super) fn end_event<O: Observer>(
     sc: &Scenario,
@@ -201,6 +204,9 @@ pub(super) fn end_event<O: Observer>(
     slot: Slot,
     t: Time,
 ) {
+    if slot == Slot::Wake {
+        return;
+    }
     if slot != Slot::Trace {
         sep.open(t.0, agents, sc);
     }

@@ -62,6 +62,8 @@ pub(crate) struct NetState {
     t0: f64,
     pub(crate) transport: Option<TransportModel>,
     pub(crate) wakes: Wakes,
+    /// Whether the topology can send at a delivery's instant.
+    pub(crate) reactive: bool,
 }
 
 impl NetState {
@@ -78,6 +80,7 @@ impl NetState {
             t0,
             transport: None,
             wakes: Wakes::default(),
+            reactive: true,
         }
     }
 
@@ -116,6 +119,7 @@ impl NetState {
             medium: &mut self.medium,
             transport: self.transport.as_mut(),
             wake: &mut self.wakes,
+            reactive: self.reactive,
             now,
         }
     }

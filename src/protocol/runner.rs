@@ -12,7 +12,8 @@ use super::separation::Separation;
 use super::{NetEvent, NetState, network_event};
 use crate::estimate::AnyEstimator;
 use crate::kernel::{Queue, Slot};
-use crate::plant::{Factors, MAX_INPUTS};
+use crate::network::transport::Motion;
+use crate::plant::{Factors, MAX_INPUTS, Plant};
 use crate::protocol::metrics::RunMetrics;
 use crate::protocol::observe::Observer;
 use crate::protocol::observe::trace::{Recorder, Trace};
@@ -44,8 +45,28 @@ pub struct Runner<'a> {
     first_arrival: Option<f64>,
     miss: Vec<f64>,
     sep: Separation,
+    /// The agents' motion for a transport that follows it.
+    motions: Vec<Motion>,
     /// Where the current run stands.
     at: Progress,
+}
+
+/// Each agent's position and velocity at `t` (at most three axes), into `out`.
+fn motions(sc: &Scenario, agents: &[Agent], t: f64, out: &mut Vec<Motion>) {
+    out.clear();
+    for (i, a) in agents.iter().enumerate() {
+        let plant = sc.plant(i);
+        let x = a.state_at(plant, t);
+        let applied = a.applied(plant);
+        let tau = (t - a.seg_start).max(0.0);
+        let mut m = Motion::default();
+        for ax in 0..sc.axes().min(3) {
+            let [p, v, _] = plant.kinematics(&x, &applied, ax, tau);
+            m.position[ax] = p;
+            m.velocity[ax] = v;
+        }
+        out.push(m);
+    }
 }
 
 /// Where a run stands between calls of [`Runner::step_until`]: the event
@@ -83,6 +104,7 @@ impl<'a> Runner<'a> {
             first_arrival: None,
             miss: Vec::new(),
             sep: Separation::default(),
+            motions: Vec::new(),
             at: Progress::default(),
         }
     }
@@ -220,6 +242,7 @@ impl<'a> Runner<'a> {
         self.queue.clear();
         self.topology.draw(n_agents, id.seed, id.run);
         self.topology.reset(n_agents, sc.tf0);
+        self.net.reactive = self.topology.sends_on_delivery();
         self.estimator.reset(n_agents);
         self.agents.clear();
         self.dist_rngs.clear();
@@ -312,7 +335,13 @@ impl<'a> Runner<'a> {
                     });
                     continue;
                 }
-                Slot::Wake => net.wake(),
+                Slot::Wake => {
+                    let horizon = fleet
+                        .queue
+                        .peek()
+                        .map_or(Time(f64::INFINITY), |(_, k)| k.time());
+                    net.wake(horizon);
+                }
                 Slot::Timer(id) => {
                     let event = NetEvent::Timer(id, t);
                     network_event(event, &mut self.topology, &mut fleet, &mut net);
@@ -332,6 +361,10 @@ impl<'a> Runner<'a> {
                         return None;
                     }
                     fleet.control(&mut self.dist_rngs, &mut self.factors, control_j, t);
+                    if net.follows_motion() {
+                        motions(sc, fleet.agents, t.0, &mut self.motions);
+                        net.motion(&self.motions);
+                    }
                     control_j += 1;
                     let next = clock.control(control_j);
                     if next <= t_max {

@@ -30,6 +30,10 @@ impl AllToAll {
 impl Topology for AllToAll {
     const PER_LINK_DELAYS: bool = true;
 
+    fn sends_on_delivery(&self) -> bool {
+        false
+    }
+
     fn validate(model: &NetworkModel, c: &Check, agents: usize) -> Result<(), InputError> {
         reject_foreign_settings(model, c)?;
         if agents > MAX_AGENTS {

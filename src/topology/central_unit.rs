@@ -145,6 +145,10 @@ impl CentralUnit {
 impl Topology for CentralUnit {
     const PER_LINK_DELAYS: bool = false;
 
+    fn sends_on_delivery(&self) -> bool {
+        false
+    }
+
     fn validate(model: &NetworkModel, c: &Check, agents: usize) -> Result<(), InputError> {
         reject_foreign_settings(model, c)?;
         if let Some(dl) = &model.downlink_delay {

@@ -457,6 +457,10 @@ impl Graph {
 impl Topology for Graph {
     const PER_LINK_DELAYS: bool = true;
 
+    fn sends_on_delivery(&self) -> bool {
+        self.relay.is_some()
+    }
+
     fn validate(model: &NetworkModel, c: &Check, agents: usize) -> Result<(), InputError> {
         reject_foreign_settings(model, c)?;
         match &model.graph {

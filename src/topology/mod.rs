@@ -125,6 +125,12 @@ pub trait Topology: Sized {
     fn components(&self) -> Option<u64> {
         None
     }
+    /// Whether delivering a message can make the topology send at that
+    /// very instant (relaying): a transport that simulates ahead must then
+    /// stop at every delivery (default yes, the safe answer).
+    fn sends_on_delivery(&self) -> bool {
+        true
+    }
     /// Communication round `k` at `t`.
     fn round<F: Fleet>(&mut self, k: u32, t: Time, fleet: &mut F, net: &mut Net);
     /// A delivered message reaches its receiver.
@@ -210,6 +216,10 @@ macro_rules! topologies {
             /// See [`Topology::reset`].
             pub fn reset(&mut self, n: usize, tf0: f64) {
                 match self { $(Self::$name(t) => t.reset(n, tf0),)* Self::Program(t) => t.reset(n, tf0) }
+            }
+            /// See [`Topology::sends_on_delivery`].
+            pub fn sends_on_delivery(&self) -> bool {
+                match self { $(Self::$name(t) => t.sends_on_delivery(),)* Self::Program(t) => t.sends_on_delivery() }
             }
             /// See [`Topology::components`].
             pub fn components(&self) -> Option<u64> {

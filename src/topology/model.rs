@@ -57,9 +57,9 @@ pub struct NetworkModel {
     /// The medium, default `ideal`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub medium: Option<medium::MediumModel>,
-    /// A transport of a program's own (`{"model": name, …}`,
-    /// protocol.md "Transports"), instead of the delay, loss, link and
-    /// medium models; default none.
+    /// A transport (`{"model": "ns3", …}` or a program's own
+    /// `{"model": name, …}`, protocol.md "Transports"), instead of the
+    /// delay, loss, link and medium models; default none.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub transport: Option<TransportModel>,
 }

@@ -15,6 +15,10 @@ pub struct NoNetwork;
 impl Topology for NoNetwork {
     const PER_LINK_DELAYS: bool = false;
     const HAS_ROUNDS: bool = false;
+    fn sends_on_delivery(&self) -> bool {
+        false
+    }
+
     fn validate(model: &NetworkModel, c: &Check, _agents: usize) -> Result<(), InputError> {
         reject_foreign_settings(model, c)
     }
