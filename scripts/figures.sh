@@ -31,3 +31,4 @@ sweep central-downlink-delay 1000 success
 sweep thesis-3.1.1-actuation-sweep 1000 rendezvous success
 sweep protocol-delay-comparison 2000 success
 sweep protocol-delay-comparison-central 2000 success
+sweep ns3-range-sweep 100 success

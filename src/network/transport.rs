@@ -2,8 +2,9 @@
 //!
 //! The built-in transport is the network model's delay, loss, link and
 //! medium models, which decide each message's fate the moment it is sent
-//! ([`super::Net::send`]). A program (or a packet-level simulator behind
-//! it) can carry the messages instead: it implements [`Transport`], is
+//! ([`super::Net::send`]). A transport can carry the messages instead —
+//! the built-in [`ns3`] (an ns-3 802.11 network), or a program's own (or
+//! a packet-level simulator behind it): it implements [`Transport`], is
 //! handed every agent message as a [`Packet`] when it is sent, and reports
 //! each one's fate through the [`Wire`] — at once, or at a later instant it
 //! asked to be woken at. A delivered message is then classified exactly as
@@ -239,5 +240,8 @@ crate::input::registered::fresh_copies! {
 tagged_models! {
     /// A transport (`network.transport`) instead of the network model's
     /// own delay, loss, link and medium models.
-    pub open owned enum TransportModel: Transport {}
+    pub open owned enum TransportModel: Transport {
+        /// An ns-3 802.11 ad hoc network.
+        Ns3(ns3::Ns3) = "ns3",
+    }
 }

@@ -24,12 +24,29 @@ pub fn shipped() -> Vec<PathBuf> {
         .collect()
 }
 
-/// Every shipped experiment file, sorted.
+/// Whether the tests that need ns-3 run: ns-3 is installed and its bridge
+/// builds. Without it they are skipped with a note, unless
+/// `RENDEZVOUS_REQUIRE_NS3` is set (`.ci/run` sets it after installing
+/// ns-3): then a missing ns-3 fails them.
+pub fn ns3() -> bool {
+    match rendezvous::network::transport::ns3::bridge_program() {
+        Ok(_) => true,
+        Err(e) if std::env::var_os("RENDEZVOUS_REQUIRE_NS3").is_some() => panic!("{e}"),
+        Err(e) => {
+            eprintln!("skipped: the ns-3 experiments and tests need ns-3 ({e})");
+            false
+        }
+    }
+}
+
+/// Every shipped experiment file, sorted (the `ns3-*` ones only with ns-3).
 pub fn all_shipped() -> Vec<PathBuf> {
+    let with_ns3 = ns3();
     let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("experiments"))
         .unwrap()
         .map(|e| e.unwrap().path())
         .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .filter(|p| with_ns3 || !p.file_name().unwrap().to_string_lossy().starts_with("ns3-"))
         .collect();
     v.sort();
     v

@@ -14,6 +14,7 @@ mod golden;
 mod lti;
 mod montecarlo;
 mod network;
+mod ns3;
 mod protocol;
 mod robustness;
 mod roots;
