@@ -32,3 +32,4 @@ sweep thesis-3.1.1-actuation-sweep 1000 rendezvous success
 sweep protocol-delay-comparison 2000 success
 sweep protocol-delay-comparison-central 2000 success
 sweep ns3-range-sweep 100 success
+sweep csma-density-sweep 200 success

@@ -15,6 +15,8 @@
 //! late or delivered when the transport reports it; one still in flight at
 //! the end of the run is none of the three.
 
+mod carrier;
+
 use super::{Counters, Msg, NodeId, Out};
 use crate::input::tagged::tagged_models;
 use crate::input::{Check, InputError};
@@ -243,5 +245,7 @@ tagged_models! {
     pub open owned enum TransportModel: Transport {
         /// An ns-3 802.11 ad hoc network.
         Ns3(ns3::Ns3) = "ns3",
+        /// An embedded 802.11 DCF contention channel.
+        Csma(csma::Csma) = "csma",
     }
 }

@@ -157,6 +157,35 @@ fn cases() -> Vec<(Case, &'static str)> {
         (Set("dynamics.order", json!(4)), "`protocol.estimator`"),
         (Set("dynamics.axes", json!(0)), "`dynamics.axes`"),
         (Set("dynamics.axes", json!(-1)), "`dynamics.axes`"),
+        // The csma transport (docs/reference/csma.md) replaces the delay model.
+        (
+            Set(
+                "network",
+                json!({"transport": {"model": "csma", "data_rate": 5}}),
+            ),
+            "`network.transport.data_rate`",
+        ),
+        (
+            Set(
+                "network",
+                json!({"transport": {"model": "csma", "cw_min": 64, "cw_max": 31}}),
+            ),
+            "`network.transport.cw_min`",
+        ),
+        (
+            Set(
+                "network",
+                json!({"transport": {"model": "csma", "jitter": -1}}),
+            ),
+            "`network.transport.jitter`",
+        ),
+        (
+            Set(
+                "network",
+                json!({"transport": {"model": "csma", "range": 0}}),
+            ),
+            "`network.transport.range`",
+        ),
         (Set("network.h_max", json!(5)), "`network.h_max`"),
         (Set("network.h_max", json!(0)), "`network.h_max`"),
         (Set("network.topology", json!("ring")), "`network.topology`"),

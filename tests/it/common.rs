@@ -39,14 +39,14 @@ pub fn ns3() -> bool {
     }
 }
 
-/// Every shipped experiment file, sorted (the `ns3-*` ones only with ns-3).
+/// Every shipped experiment file, sorted (those naming ns3 only with ns-3).
 pub fn all_shipped() -> Vec<PathBuf> {
     let with_ns3 = ns3();
     let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("experiments"))
         .unwrap()
         .map(|e| e.unwrap().path())
         .filter(|p| p.extension().is_some_and(|e| e == "json"))
-        .filter(|p| with_ns3 || !p.file_name().unwrap().to_string_lossy().starts_with("ns3-"))
+        .filter(|p| with_ns3 || !p.file_name().unwrap().to_string_lossy().contains("ns3"))
         .collect();
     v.sort();
     v

@@ -6,6 +6,7 @@ mod cli;
 mod cluster;
 mod common;
 mod core;
+mod csma;
 mod delayed;
 mod docs;
 mod extending;

@@ -10,7 +10,7 @@ use std::path::Path;
 const EXP: &str = "experiments/ns3-all-to-all-10.json";
 
 /// Per point of metrics.csv: (runs, successes, sent, delivered, lost).
-fn totals(dir: &Path) -> Vec<[f64; 5]> {
+pub fn totals(dir: &Path) -> Vec<[f64; 5]> {
     let mut r = csv::Reader::from_path(dir.join("metrics.csv")).unwrap();
     let h = r.headers().unwrap().clone();
     let col = |name: &str| h.iter().position(|c| c == name).unwrap();
@@ -36,7 +36,8 @@ fn totals(dir: &Path) -> Vec<[f64; 5]> {
     out
 }
 
-fn run(dir: &Path, exp: &str, args: &[&str]) {
+/// `rendezvous run exp --out dir args…`, which must succeed.
+pub fn run(dir: &Path, exp: &str, args: &[&str]) {
     bin()
         .args(["run", exp, "--out"])
         .arg(dir)
@@ -155,7 +156,7 @@ fn the_transmit_power_decides_who_hears_whom() {
     assert!(points[3][1] >= 18.0, "{points:?}");
 }
 
-/// A central unit hears the agents' unicasts (with ARP and 802.11 retries)
+/// A central unit hears the agents' unicasts (acknowledged and retried)
 /// at its position: at the fleet's centre nearly every uplink arrives and
 /// the fleet meets; 10 km away none does (and each agent keeps t_f0).
 #[test]

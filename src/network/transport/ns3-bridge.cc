@@ -208,6 +208,9 @@ Reset(std::istringstream& in)
     Ipv4AddressHelper ipv4;
     ipv4.SetBase("10.1.0.0", "255.255.0.0");
     Ipv4InterfaceContainer ifs = ipv4.Assign(devices);
+    // Every node knows every other's MAC address: no ARP traffic.
+    NeighborCacheHelper neighbours;
+    neighbours.PopulateNeighborCache(ifs);
 
     // Every random variable of the run on a stream of its own number, so
     // that a run depends on its seed and run number only, whatever the

@@ -13,11 +13,10 @@
 //! event, and only to the first reception, so that a send the control
 //! side makes at any instant enters ns-3 at that instant.
 
+use super::carrier::{Carrier, Network, Timing, check_common, ns, point};
 use super::{Motion, Packet, Transport, Wire};
 use crate::input::{Check, InputError};
-use crate::network::NodeId;
 use crate::time::Time;
-use rand::RngExt;
 use serde::{Deserialize, Serialize};
 use std::io::{BufRead, BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -157,68 +156,106 @@ pub struct Ns3 {
     /// (s; also ns-3's MAC queue limit; default 0.5).
     #[serde(default = "lifetime")]
     pub lifetime: f64,
-    /// The run state.
+    /// The packets in ns-3 (run state).
     #[serde(skip)]
     #[schemars(skip)]
-    run: RunState,
+    carrier: Carrier,
+    /// The bridge process (run state).
+    #[serde(skip)]
+    #[schemars(skip)]
+    link: Link,
 }
 
-/// An ns-3 time (integer nanoseconds) of an instant.
-fn ns(t: f64) -> i64 {
-    (t * 1e9).round() as i64
-}
-
-/// One message (one send instant of one agent) in ns-3.
-#[derive(Clone, Debug)]
-struct Flight {
-    /// The bridge's packet id.
-    id: u32,
-    /// When it was handed over, and the entry it carries.
-    sent: Time,
-    from: usize,
-    head: (NodeId, u32, Time, u8),
-    /// When it is lost to the receivers that have not received it.
-    expires: Time,
-    /// The message to each receiver still waiting for it.
-    waiting: Vec<Packet>,
-}
-
-/// The run state: the bridge process and the messages in ns-3.
+/// The bridge serving a transport, and the `reset` settings it is given.
 #[derive(Default)]
-struct RunState {
+struct Link {
     bridge: Option<Bridge>,
-    agents: usize,
-    started: bool,
-    next_id: u32,
-    /// In id order.
-    flights: Vec<Flight>,
-    /// The last run command's receptions (id, node, ns).
-    receptions: Vec<(i64, i64, i64)>,
+    config: String,
 }
 
-impl Clone for RunState {
+impl Clone for Link {
     /// A copy has no process of its own (it takes one when it runs).
     fn clone(&self) -> Self {
-        RunState::default()
+        Link::default()
     }
 }
 
-impl PartialEq for RunState {
+impl PartialEq for Link {
     fn eq(&self, _: &Self) -> bool {
         true
     }
 }
 
-impl std::fmt::Debug for RunState {
+impl std::fmt::Debug for Link {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "RunState({} in flight)", self.flights.len())
+        write!(f, "Link({})", if self.bridge.is_some() { "running" } else { "idle" })
     }
 }
 
-impl Drop for RunState {
+impl Drop for Link {
     fn drop(&mut self) {
         if let Some(b) = self.bridge.take() {
             IDLE.lock().unwrap_or_else(|e| e.into_inner()).push(b);
+        }
+    }
+}
+
+impl Link {
+    /// The bridge: an idle one, or a new process.
+    fn bridge(&mut self) -> &mut Bridge {
+        self.bridge.get_or_insert_with(|| {
+            let idle = IDLE.lock().unwrap_or_else(|e| e.into_inner()).pop();
+            idle.unwrap_or_else(|| {
+                bridge_program()
+                    .and_then(|p| Bridge::spawn(&p))
+                    .unwrap_or_else(|e| panic!("{e}"))
+            })
+        })
+    }
+}
+
+impl Network for Link {
+    fn begin(&mut self, nodes: usize, run: u64) {
+        let config = std::mem::take(&mut self.config);
+        let b = self.bridge();
+        b.command(format_args!("reset {nodes} 1 {run} {config}\n"));
+        let ok = b.answer() == "ok";
+        assert!(ok, "the ns-3 bridge refused a run: {}", b.line.trim_end());
+        self.config = config;
+    }
+
+    fn motion(&mut self, at: i64, node: usize, m: &Motion) {
+        let ([x, y, z], [vx, vy, vz]) = (m.position, m.velocity);
+        self.bridge().command(format_args!(
+            "move {at} {node} {x:e} {y:e} {z:e} {vx:e} {vy:e} {vz:e}\n"
+        ));
+    }
+
+    fn send(&mut self, at: i64, id: u32, from: usize, to: Option<usize>) {
+        let to = to.map_or(-1, |t| t as i64);
+        self.bridge()
+            .command(format_args!("send {at} {id} {from} {to}\n"));
+    }
+
+    fn run(&mut self, until: i64, stop: bool, rx: &mut Vec<(u32, usize, i64)>) {
+        let b = self.bridge();
+        b.command(format_args!("run {until} {}\n", u8::from(stop)));
+        loop {
+            let line = b.answer();
+            let mut w = line.split(' ');
+            match w.next() {
+                Some("recv") => {
+                    let id = w.next().and_then(|s| s.parse().ok());
+                    let node = w.next().and_then(|s| s.parse().ok());
+                    let t = w.next().and_then(|s| s.parse().ok());
+                    match (id, node, t) {
+                        (Some(id), Some(node), Some(t)) => rx.push((id, node, t)),
+                        _ => b.died(),
+                    }
+                }
+                Some("done") => return,
+                _ => b.died(),
+            }
         }
     }
 }
@@ -365,6 +402,14 @@ fn cache_dir() -> PathBuf {
 }
 
 impl Ns3 {
+    /// How its packets leave and expire.
+    fn timing(&self) -> Timing {
+        Timing {
+            jitter: self.jitter,
+            lifetime: self.lifetime,
+        }
+    }
+
     /// The `reset` command's arguments after the node count and run number.
     fn config(&self) -> String {
         let (loss, a, b) = match self.propagation {
@@ -411,49 +456,20 @@ impl Ns3 {
         Ok(())
     }
 
-    /// A bridge for this transport: an idle one, or a new process.
-    fn bridge(&mut self) -> &mut Bridge {
-        if self.run.bridge.is_none() {
-            let idle = IDLE.lock().unwrap_or_else(|e| e.into_inner()).pop();
-            let b = match idle {
-                Some(b) => b,
-                None => bridge_program()
-                    .and_then(|p| Bridge::spawn(&p))
-                    .unwrap_or_else(|e| panic!("{e}")),
-            };
-            self.run.bridge = Some(b);
+    /// The carrier, the bridge link (its settings filled in) and the
+    /// unit's position.
+    fn parts(&mut self) -> (&mut Carrier, &mut Link, [f64; 3], Timing) {
+        if self.link.config.is_empty() {
+            self.link.config = self.config();
         }
-        self.run.bridge.as_mut().expect("just set")
-    }
-
-    /// Starts the run's simulation (its seed from the run's stream).
-    fn start(&mut self, wire: &mut Wire) {
-        self.run.started = true;
-        let run: u64 = wire.rng().random::<u64>() >> 1;
-        let nodes = self.run.agents + 1;
-        let config = self.config();
-        let mut unit = [0.0; 3];
-        unit[..self.unit_position.len()].copy_from_slice(&self.unit_position);
-        let b = self.bridge();
-        b.command(format_args!("reset {nodes} 1 {run} {config}\n"));
-        let ok = b.answer() == "ok";
-        assert!(ok, "the ns-3 bridge refused a run: {}", b.line.trim_end());
-        let [x, y, z] = unit;
-        b.command(format_args!("move 0 {} {x:e} {y:e} {z:e} 0 0 0\n", nodes - 1));
-    }
-
-    /// The ns-3 node of a receiver.
-    fn node(&self, to: NodeId) -> usize {
-        to.agent().unwrap_or(self.run.agents)
+        let timing = self.timing();
+        (&mut self.carrier, &mut self.link, point(&self.unit_position), timing)
     }
 }
 
 impl Transport for Ns3 {
     fn reset(&mut self, _links: usize, agents: usize) {
-        self.run.agents = agents;
-        self.run.started = false;
-        self.run.next_id = 0;
-        self.run.flights.clear();
+        self.carrier.reset(agents);
     }
 
     fn follows_motion(&self) -> bool {
@@ -461,126 +477,18 @@ impl Transport for Ns3 {
     }
 
     fn motion(&mut self, t: Time, agents: &[Motion], wire: &mut Wire) {
-        if !self.run.started {
-            self.start(wire);
-        }
-        let at = ns(t.0);
-        let b = self.bridge();
-        for (i, m) in agents.iter().enumerate() {
-            let ([x, y, z], [vx, vy, vz]) = (m.position, m.velocity);
-            b.command(format_args!(
-                "move {at} {i} {x:e} {y:e} {z:e} {vx:e} {vy:e} {vz:e}\n"
-            ));
-        }
+        let (carrier, link, unit, _) = self.parts();
+        carrier.motion(link, unit, t, agents, wire);
     }
 
     fn send(&mut self, p: Packet, wire: &mut Wire) {
-        if !self.run.started {
-            self.start(wire);
-        }
-        let broadcast = p.to.agent().is_some();
-        // The same entry from the same agent at the same instant to other
-        // agents is the same broadcast.
-        if broadcast
-            && let Some(f) = self
-                .run
-                .flights
-                .iter_mut()
-                .rev()
-                .take_while(|f| f.sent == p.sent)
-                .find(|f| {
-                    f.from == p.from
-                        && f.head == p.head
-                        && f.waiting.first().is_some_and(|q| q.to.agent().is_some())
-                })
-        {
-            f.waiting.push(p);
-            return;
-        }
-        let jitter = if self.jitter > 0.0 {
-            self.jitter * wire.rng().random::<f64>()
-        } else {
-            0.0
-        };
-        let leaves = p.sent.0 + jitter;
-        let id = self.run.next_id;
-        self.run.next_id += 1;
-        let to = if broadcast { -1 } else { self.node(p.to) as i64 };
-        self.run.flights.push(Flight {
-            id,
-            sent: p.sent,
-            from: p.from,
-            head: p.head,
-            expires: Time(leaves + self.lifetime),
-            waiting: vec![p],
-        });
-        let from = p.from;
-        self.bridge()
-            .command(format_args!("send {} {id} {from} {to}\n", ns(leaves)));
-        wire.wake_at(wire.now());
+        let (carrier, link, unit, timing) = self.parts();
+        carrier.send(link, unit, timing, p, wire);
     }
 
     fn wake(&mut self, wire: &mut Wire) {
-        let now = wire.now();
-        // Messages not received by their expiry are lost.
-        self.run.flights.retain(|f| {
-            if f.expires.0 > now.0 {
-                return true;
-            }
-            for p in &f.waiting {
-                wire.lose(p);
-            }
-            false
-        });
-        let Some(expiry) = self.run.flights.iter().map(|f| f.expires.0).reduce(f64::min) else {
-            return;
-        };
-        let until = wire.horizon().0.min(expiry);
-        let agents = self.run.agents;
-        let mut receptions = std::mem::take(&mut self.run.receptions);
-        receptions.clear();
-        let b = self.bridge();
-        let stop = u8::from(wire.reactive());
-        b.command(format_args!("run {} {stop}\n", ns(until)));
-        loop {
-            let line = b.answer();
-            let mut w = line.split(' ');
-            let mut num = || w.next().and_then(|s| s.parse::<i64>().ok());
-            match line.split(' ').next() {
-                Some("recv") => {
-                    num();
-                    match (num(), num(), num()) {
-                        (Some(id), Some(node), Some(t)) => receptions.push((id, node, t)),
-                        _ => b.died(),
-                    }
-                }
-                Some("done") => break,
-                _ => b.died(),
-            }
-        }
-        let mut received = None;
-        let flights = &mut self.run.flights;
-        for &(id, node, t) in &receptions {
-            let at = Time((t as f64 * 1e-9).max(now.0));
-            received = Some(at);
-            let Ok(k) = flights.binary_search_by_key(&id, |f| f.id as i64) else {
-                continue;
-            };
-            let f = &mut flights[k];
-            let node = node as usize;
-            if let Some(j) = f.waiting.iter().position(|p| p.to.agent().unwrap_or(agents) == node) {
-                let p = f.waiting.swap_remove(j);
-                wire.deliver(&p, at);
-                if f.waiting.is_empty() {
-                    flights.remove(k);
-                }
-            }
-        }
-        self.run.receptions = receptions;
-        if !self.run.flights.is_empty() {
-            // After a reception that stopped ns-3, at it; else at the horizon.
-            wire.wake_at(if wire.reactive() { received.unwrap_or(Time(until)) } else { Time(until) });
-        }
+        let (carrier, link, _, _) = self.parts();
+        carrier.wake(link, wire);
     }
 
     fn validate(&self, c: &Check, path: &str) -> Result<(), InputError> {
@@ -608,20 +516,7 @@ impl Transport for Ns3 {
                 c.positive(&format!("{path}.propagation.max_range"), max_range)?;
             }
         }
-        if !(4..=1472).contains(&self.packet_size) {
-            return Err(c.err(&format!("{path}.packet_size"), "expected 4 … 1472 bytes (one UDP datagram in one frame)"));
-        }
-        if self.unit_position.len() > 3 {
-            return Err(c.err(&format!("{path}.unit_position"), "expected at most 3 values"));
-        }
-        for (i, x) in self.unit_position.iter().enumerate() {
-            c.finite(&format!("{path}.unit_position.{i}"), *x)?;
-        }
-        c.nonneg(&format!("{path}.jitter"), self.jitter)?;
-        c.positive(&format!("{path}.lifetime"), self.lifetime)?;
-        if self.jitter > 1e3 || self.lifetime > 1e3 {
-            return Err(c.err(&format!("{path}.lifetime"), "expected at most 1000 s"));
-        }
+        check_common(c, path, self.packet_size, &self.unit_position, self.timing())?;
         // The bridge is built (or found) and set up once with these
         // parameters now, so that a missing ns-3 or a setting it refuses is
         // an input error before anything runs.
