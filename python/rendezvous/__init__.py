@@ -136,7 +136,7 @@ def _table(path: Path) -> Table:
     return out
 
 
-_TRACE = re.compile(r"point(\d+)-run(\d+)(?:-(agents|rounds|tf))?\.csv")
+_TRACE = re.compile(r"point(\d+)-run(\d+)(?:-(agents|rounds|tf|messages))?\.csv")
 
 
 class Result:
@@ -147,7 +147,7 @@ class Result:
         runs: runs.csv (one row per run: the metrics of docs/reference/metrics.md).
         metrics: metrics.csv (runs.csv plus the extended metrics).
         points: the resolved sweep points, one dict of swept path -> value each.
-        traces: ``{(point, run): {"events", "agents", "rounds", "tf": table}}``
+        traces: ``{(point, run): {"events", "agents", "rounds", "tf", "messages": table}}``
             for traced runs.
         complete: whether every run finished.
         out: the output folder when ``out=`` was given, else None.

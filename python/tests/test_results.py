@@ -134,12 +134,13 @@ def test_traces_of_traced_runs(root, cli, tmp_path):
     path = root / "experiments/thesis-3.1.1.json"
     r = rendezvous.run(path, runs=4, trace_runs=[(0, 2)], trace=1)
     assert sorted(r.traces) == [(0, 0), (0, 2)]
-    assert set(r.traces[(0, 2)]) == {"events", "agents", "rounds", "tf"}
+    assert set(r.traces[(0, 2)]) == {"events", "agents", "rounds", "tf", "messages"}
     out = tmp_path / "cli"
     p = run_cli(cli, "run", str(path), "--runs", "4", "--trace-run", "0:2", "--trace", "1",
                 "--out", str(out))
     assert p.returncode == 0, p.stderr
     assert_same(r.traces[(0, 2)]["events"], cli_table(out / "traces/point0-run2.csv"))
+    assert_same(r.traces[(0, 2)]["messages"], cli_table(out / "traces/point0-run2-messages.csv"))
 
 
 def test_out_keeps_the_folder_and_force_replaces_it(root, tmp_path):

@@ -12,6 +12,7 @@ use super::plot::{self, SweepPoint};
 use super::{Context, Exporter, Finished, PointReport, num, write_csv};
 use crate::batch::is_sweep;
 use crate::experiment::Point;
+use crate::network::{Node, NodeId};
 use crate::protocol::observe::trace::{Recorder, Trace};
 use std::io;
 use std::path::Path;
@@ -131,6 +132,30 @@ fn write_traces(dir: &Path, prefix: &str, rec: &Recorder) -> io::Result<()> {
                 r.agent.to_string(),
                 num(r.eta),
                 f(r.tf),
+            ]
+        }),
+    )?;
+    let node = |n: NodeId| match n.node() {
+        Node::Agent(i) => i.to_string(),
+        Node::Infra(0) => "unit".to_string(),
+        Node::Infra(k) => format!("infra{k}"),
+    };
+    write_csv(
+        &dir.join(format!("{prefix}-messages.csv")),
+        &[
+            "t", "from", "to", "origin", "round", "sent", "age", "late", "hops",
+        ],
+        rec.messages.iter().map(|m| {
+            vec![
+                f(m.t),
+                node(m.from),
+                node(m.to),
+                node(m.origin),
+                m.round.to_string(),
+                f(m.sent),
+                f(m.t - m.sent),
+                m.late.to_string(),
+                m.hops.to_string(),
             ]
         }),
     )?;

@@ -149,6 +149,9 @@ impl<O: Observer> WithTopology for Messages<'_, O> {
                 if let Some(soon) = net.streams.peek(id, PREFETCH_AHEAD) {
                     topology.prefetch(&soon);
                 }
+                if O::ACTIVE {
+                    self.fleet.obs.message(&msg);
+                }
                 topology.deliver(&msg, &mut self.fleet, net);
             }
             settle(net.streams, net.timers, net.wake, self.fleet.queue);

@@ -4,6 +4,7 @@
 
 pub mod trace;
 
+use crate::network::Msg;
 use crate::plant::Factors;
 use crate::protocol::Scenario;
 use crate::protocol::agent::Agent;
@@ -29,6 +30,8 @@ pub trait Observer {
     fn tf_change(&mut self, _t: f64, _agent: usize, _old: f64, _new: f64, _clamped: bool) {}
     /// Agent `agent` drew disturbance factors at control instant `j`.
     fn draw(&mut self, _agent: usize, _j: u64, _factors: Factors) {}
+    /// A message reaches its receiver (delivered, or late and kept).
+    fn message(&mut self, _msg: &Msg) {}
 }
 
 /// Observes nothing.

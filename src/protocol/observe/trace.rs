@@ -3,6 +3,7 @@
 //! and every change of t_f.
 
 use super::Observer;
+use crate::network::{Msg, NodeId};
 use crate::plant::{Factors, Plant};
 use crate::protocol::Scenario;
 use crate::protocol::agent::Agent;
@@ -75,6 +76,24 @@ pub struct Trace {
     pub miss: Vec<f64>,
 }
 
+/// A message as it reached its receiver.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MessageEntry {
+    /// Arrival.
+    pub t: f64,
+    /// Last hop's sender, receiver, and the node whose value it carries.
+    pub from: NodeId,
+    pub to: NodeId,
+    pub origin: NodeId,
+    /// The origin's round and send time.
+    pub round: u32,
+    pub sent: f64,
+    /// Later than its receiver's timeout (kept by a protocol variant).
+    pub late: bool,
+    /// Hops travelled.
+    pub hops: u8,
+}
+
 /// A traced run's records.
 #[derive(Clone, Debug, Default)]
 pub struct Recorder {
@@ -86,6 +105,8 @@ pub struct Recorder {
     pub changes: Vec<TfChange>,
     /// Disturbance factors drawn: (agent, control index, 1 + w per axis).
     pub draws: Vec<(usize, u64, Factors)>,
+    /// Every message that reached its receiver, in arrival order.
+    pub messages: Vec<MessageEntry>,
     pending_eta: Vec<Option<f64>>,
     last_t: Option<f64>,
     /// Row groups already recorded at `last_t` (1: before its events, 2: after).
@@ -98,6 +119,7 @@ impl Observer for Recorder {
         self.rounds.clear();
         self.changes.clear();
         self.draws.clear();
+        self.messages.clear();
         self.pending_eta.clear();
         self.last_t = None;
         self.groups_at_last = 0;
@@ -105,6 +127,19 @@ impl Observer for Recorder {
 
     fn is_new_time(&self, t: f64) -> bool {
         self.last_t != Some(t)
+    }
+
+    fn message(&mut self, m: &Msg) {
+        self.messages.push(MessageEntry {
+            t: m.time.0,
+            from: m.sender,
+            to: m.to,
+            origin: m.origin,
+            round: m.round,
+            sent: m.sent_at.0,
+            late: m.late,
+            hops: m.hops,
+        });
     }
 
     /// Samples every agent at `t`. At an event time the first call records
