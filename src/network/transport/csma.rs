@@ -68,6 +68,11 @@ pub struct Csma {
     /// every other.
     #[serde(default)]
     pub range: Option<f64>,
+    /// Capture: a frame being received survives a later overlapping one
+    /// received weaker by at least `ratio_db` (powers falling with
+    /// distance^exponent). Default: every overlap loses both.
+    #[serde(default)]
+    pub capture: Option<Capture>,
     /// The slot time (s; default 9 µs).
     #[serde(default = "slot")]
     pub slot: f64,
@@ -103,6 +108,21 @@ pub struct Csma {
     #[serde(skip)]
     #[schemars(skip)]
     dcf: Box<Dcf>,
+}
+
+/// The capture rule of [`Csma::capture`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Capture {
+    /// The power ratio a frame keeps over a later one (dB, ≥ 0).
+    pub ratio_db: f64,
+    /// The path-loss exponent n (> 0; default 3).
+    #[serde(default = "three")]
+    pub exponent: f64,
+}
+
+fn three() -> f64 {
+    3.0
 }
 
 /// The duration of a frame of `bytes` bytes at `rate` Mb/s (ns): 20 µs of
@@ -193,6 +213,7 @@ struct Dcf {
     cw_max: u32,
     retry_limit: u32,
     range: Option<f64>,
+    capture: Option<Capture>,
 }
 
 impl Default for Dcf {
@@ -216,6 +237,7 @@ impl Default for Dcf {
             cw_max: 0,
             retry_limit: 0,
             range: None,
+            capture: None,
         }
     }
 }
@@ -237,6 +259,20 @@ impl Dcf {
         let n = &self.nodes[i];
         let dt = (self.now - n.moved) as f64 * 1e-9;
         std::array::from_fn(|k| n.position[k] + n.velocity[k] * dt)
+    }
+
+    /// Whether node `j`, receiving `a`'s frame, keeps it while `b`'s
+    /// overlaps it: with capture, when a's power at j exceeds b's by the
+    /// capture ratio, i.e. (d_bj / d_aj)^n ≥ 10^(ratio/10).
+    fn captures(&self, a: usize, b: usize, j: usize) -> bool {
+        let Some(c) = self.capture else {
+            return false;
+        };
+        let (pa, pb, pj) = (self.position(a), self.position(b), self.position(j));
+        let d2 = |p: [f64; 3], q: [f64; 3]| -> f64 { (0..3).map(|k| (p[k] - q[k]).powi(2)).sum() };
+        let (da, db) = (d2(pa, pj).sqrt(), d2(pb, pj).sqrt());
+        // Power ratio in dB: 10·n·log10(d_b / d_a).
+        da > 0.0 && 10.0 * c.exponent * (db / da).log10() >= c.ratio_db
     }
 
     /// Whether `a` and `b` hear each other now.
@@ -265,20 +301,14 @@ impl Dcf {
         if n.sending || n.awaiting_ack || n.frames.is_empty() || n.busy > 0 || n.access.is_some() {
             return;
         }
-        let start = n.idle_since + difs;
-        let at = if now >= start {
-            // Slots already counted since the backoff began.
-            let from = n.count_from.max(start);
-            let done = ((now - from) / slot).max(0) as u32;
-            if n.backoff <= done {
-                n.backoff = 0;
-                now
-            } else {
-                from + i64::from(n.backoff) * slot
-            }
+        // The countdown runs from DIFS after the channel became idle, or
+        // from when it was (re)started, whichever is later.
+        let from = n.count_from.max(n.idle_since + difs);
+        let at = if from < now && ((now - from) / slot) >= i64::from(n.backoff) {
+            n.backoff = 0;
+            now
         } else {
-            n.count_from = start;
-            start + i64::from(n.backoff) * slot
+            from + i64::from(n.backoff) * slot
         };
         n.generation += 1;
         n.access = Some(at);
@@ -286,9 +316,42 @@ impl Dcf {
         self.at(at, Ev::Access(i, g));
     }
 
+    /// A frame was queued at node `i` now.
+    fn queued(&mut self, i: usize) {
+        let (now, difs, slot) = (self.now, self.difs, self.slot);
+        let n = &mut self.nodes[i];
+        if n.frames.len() > 1 || n.sending || n.awaiting_ack {
+            return;
+        }
+        if n.busy == 0 {
+            // The slots a backoff counted down meanwhile are spent.
+            let start = n.count_from.max(n.idle_since + difs);
+            if now > start {
+                let done = ((now - start) / slot).min(i64::from(n.backoff));
+                n.backoff -= done as u32;
+                n.count_from = start + done * slot;
+            }
+        }
+        if n.backoff == 0 {
+            if n.busy == 0 && now - n.idle_since >= difs {
+                // Idle for DIFS already: it goes once the channel has
+                // stayed idle DIFS more.
+                n.count_from = now + difs;
+            } else {
+                // Busy, or idle for less than DIFS: a backoff.
+                let cw = n.cw;
+                let b = self.draw(cw);
+                let n = &mut self.nodes[i];
+                n.backoff = b;
+                n.count_from = n.idle_since + difs;
+            }
+        }
+        self.schedule_access(i);
+    }
+
     /// Node `i` starts hearing one more transmission.
     fn busy(&mut self, i: usize) {
-        let (now, slot) = (self.now, self.slot);
+        let (now, slot, difs) = (self.now, self.slot, self.difs);
         let n = &mut self.nodes[i];
         n.busy += 1;
         if n.busy > 1 {
@@ -298,9 +361,9 @@ impl Dcf {
             && a > now
         {
             // Frozen: the slots that passed are spent.
-            let start = n.count_from.max(n.idle_since);
-            let done = ((now - start) / slot).max(0) as u32;
-            n.backoff = n.backoff.saturating_sub(done);
+            let from = n.count_from.max(n.idle_since + difs);
+            let done = ((now - from) / slot).max(0).min(i64::from(n.backoff));
+            n.backoff -= done as u32;
             n.access = None;
             n.generation += 1;
         }
@@ -325,11 +388,17 @@ impl Dcf {
         let mut bad = vec![false; nodes];
         for k in 0..self.air.len() {
             let other = self.air[k].from;
-            // Where both are heard, both are lost; a sender receives nothing.
+            // Where both are heard, the later one is lost, and so is the
+            // earlier unless it is captured (received that much stronger);
+            // a sender receives nothing.
             for &j in &hearers {
-                if j == other || self.air[k].hearers.binary_search(&j).is_ok() {
+                if j == other {
                     bad[j] = true;
-                    self.air[k].bad[j] = true;
+                } else if self.air[k].hearers.binary_search(&j).is_ok() {
+                    bad[j] = true;
+                    if !self.captures(other, from, j) {
+                        self.air[k].bad[j] = true;
+                    }
                 }
             }
             self.air[k].bad[from] = true;
@@ -512,20 +581,7 @@ impl Network for Dcf {
                         queued: t,
                         retries: 0,
                     });
-                    let n = &mut self.nodes[i];
-                    // A frame that finds the channel busy, or idle for less
-                    // than DIFS, with no backoff left, draws one.
-                    if n.frames.len() == 1
-                        && !n.sending
-                        && !n.awaiting_ack
-                        && n.backoff == 0
-                        && (n.busy > 0 || t - n.idle_since < self.difs)
-                    {
-                        let cw = n.cw;
-                        let b = self.draw(cw);
-                        self.nodes[i].backoff = b;
-                    }
-                    self.schedule_access(i);
+                    self.queued(i);
                     false
                 }
                 Ev::Motion(i) => {
@@ -586,6 +642,7 @@ impl Csma {
         d.cw_max = self.cw_max;
         d.retry_limit = self.retry_limit;
         d.range = self.range;
+        d.capture = self.capture;
         let timing = self.timing();
         (&mut self.carrier, &mut self.dcf, point(&self.unit_position), timing)
     }
@@ -597,7 +654,7 @@ impl Transport for Csma {
     }
 
     fn follows_motion(&self) -> bool {
-        self.range.is_some()
+        self.range.is_some() || self.capture.is_some()
     }
 
     fn motion(&mut self, t: Time, agents: &[Motion], wire: &mut Wire) {
@@ -624,6 +681,10 @@ impl Transport for Csma {
         }
         if let Some(r) = self.range {
             c.positive(&format!("{path}.range"), r)?;
+        }
+        if let Some(cap) = self.capture {
+            c.nonneg(&format!("{path}.capture.ratio_db"), cap.ratio_db)?;
+            c.positive(&format!("{path}.capture.exponent"), cap.exponent)?;
         }
         for (key, v) in [("slot", self.slot), ("sifs", self.sifs)] {
             c.positive(&format!("{path}.{key}"), v)?;
@@ -666,7 +727,7 @@ mod tests {
     const S: i64 = 1_000_000_000;
 
     #[test]
-    fn a_frame_on_an_idle_channel_leaves_at_once_and_lasts_its_airtime() {
+    fn a_frame_on_an_idle_channel_leaves_after_difs_and_lasts_its_airtime() {
         // 64 bytes of payload + 64 of headers at 6 Mb/s: 20 µs + 44
         // symbols of 4 µs.
         assert_eq!(airtime(128, 6.0), 196_000);
@@ -674,7 +735,8 @@ mod tests {
         let mut d = channel(3);
         d.send(S, 0, 0, None);
         let rx = run(&mut d, 2 * S);
-        assert_eq!(rx, [(0, 1, S + 196_000), (0, 2, S + 196_000)]);
+        // As ns-3 does: it waits DIFS (16 + 2·9 µs) of idle channel first.
+        assert_eq!(rx, [(0, 1, S + 230_000), (0, 2, S + 230_000)]);
     }
 
     #[test]
@@ -708,6 +770,37 @@ mod tests {
     }
 
     #[test]
+    fn a_near_frame_is_captured_over_a_later_far_one() {
+        // Node 2 is 1 m from node 0 and 10 m from node 1, which are hidden
+        // from each other (11 m apart, range 10.5 m); node 1 starts 10 µs
+        // after node 0: without capture both are lost at 2, with a 4 dB
+        // capture ratio (30·log10(10) = 30 dB here) node 0's frame
+        // survives there.
+        let place = |d: &mut Dcf| {
+            d.range = Some(10.5);
+            for (i, x) in [0.0, 11.0, 1.0].into_iter().enumerate() {
+                let m = Motion {
+                    position: [x, 0.0, 0.0],
+                    velocity: [0.0; 3],
+                };
+                d.motion(0, i, &m);
+            }
+            d.send(S, 0, 0, None);
+            d.send(S + 10_000, 1, 1, None);
+        };
+        let mut d = channel(3);
+        place(&mut d);
+        assert_eq!(run(&mut d, 2 * S), []);
+        let mut d = channel(3);
+        d.capture = Some(Capture {
+            ratio_db: 4.0,
+            exponent: 3.0,
+        });
+        place(&mut d);
+        assert_eq!(run(&mut d, 2 * S), [(0, 2, S + 230_000)]);
+    }
+
+    #[test]
     fn beyond_range_nothing_is_heard_and_a_unicast_is_dropped_after_its_retries() {
         let mut d = channel(2);
         d.range = Some(10.0);
@@ -730,6 +823,6 @@ mod tests {
         };
         d.motion(2 * S, 1, &closing);
         d.send(12 * S, 2, 0, None);
-        assert_eq!(run(&mut d, 13 * S), [(2, 1, 12 * S + 196_000)]);
+        assert_eq!(run(&mut d, 13 * S), [(2, 1, 12 * S + 230_000)]);
     }
 }
