@@ -196,8 +196,9 @@ struct Dcf {
     now: i64,
     seq: u64,
     events: BinaryHeap<Reverse<(i64, u64, Ev)>>,
-    /// Motions waiting for their instant, by sequence number.
-    motions: Vec<(u64, Motion)>,
+    /// Motions waiting for their instant, in the order they come due
+    /// (they are given in time order), with their sequence numbers.
+    motions: VecDeque<(u64, Motion)>,
     nodes: Vec<Node>,
     air: Vec<Tx>,
     next_key: u64,
@@ -222,7 +223,7 @@ impl Default for Dcf {
             now: 0,
             seq: 0,
             events: BinaryHeap::new(),
-            motions: Vec::new(),
+            motions: VecDeque::new(),
             nodes: Vec::new(),
             air: Vec::new(),
             next_key: 0,
@@ -558,7 +559,7 @@ impl Network for Dcf {
 
     fn motion(&mut self, at: i64, node: usize, m: &Motion) {
         self.seq += 1;
-        self.motions.push((self.seq, *m));
+        self.motions.push_back((self.seq, *m));
         self.events.push(Reverse((at.max(self.now), self.seq, Ev::Motion(node))));
     }
 
@@ -585,8 +586,8 @@ impl Network for Dcf {
                     false
                 }
                 Ev::Motion(i) => {
-                    let k = self.motions.iter().position(|(s, _)| *s == seq).expect("queued");
-                    let (_, m) = self.motions.swap_remove(k);
+                    let (s, m) = self.motions.pop_front().expect("queued");
+                    debug_assert_eq!(s, seq, "motions come due in the order given");
                     let n = &mut self.nodes[i];
                     (n.position, n.velocity, n.moved) = (m.position, m.velocity, t);
                     false
