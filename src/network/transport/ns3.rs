@@ -217,10 +217,9 @@ impl Link {
 impl Network for Link {
     fn begin(&mut self, nodes: usize, run: u64) {
         let config = std::mem::take(&mut self.config);
-        let b = self.bridge();
-        b.command(format_args!("reset {nodes} 1 {run} {config}\n"));
-        let ok = b.answer() == "ok";
-        assert!(ok, "the ns-3 bridge refused a run: {}", b.line.trim_end());
+        if let Err(e) = self.bridge().reset(nodes, run, &config) {
+            panic!("{e} (a run needed it)");
+        }
         self.config = config;
     }
 
@@ -306,15 +305,34 @@ impl Bridge {
         }
     }
 
-    /// The next line of the answer (without its newline).
-    fn answer(&mut self) -> &str {
-        if self.to.flush().is_err() {
-            self.died();
-        }
+    /// The next line of the answer (without its newline), or `None` when
+    /// the bridge has stopped.
+    fn try_answer(&mut self) -> Option<&str> {
+        self.to.flush().ok()?;
         self.line.clear();
         match self.from.read_line(&mut self.line) {
-            Ok(n) if n > 0 => self.line.trim_end(),
-            _ => self.died(),
+            Ok(n) if n > 0 => Some(self.line.trim_end()),
+            _ => None,
+        }
+    }
+
+    /// [`Self::try_answer`] of a bridge a run needs.
+    fn answer(&mut self) -> &str {
+        if self.try_answer().is_none() {
+            self.died();
+        }
+        self.line.trim_end()
+    }
+
+    /// Starts a simulation of `nodes` nodes, run number `run`, with the
+    /// `reset` settings `config`; the error says why the bridge refused.
+    fn reset(&mut self, nodes: usize, run: u64, config: &str) -> Result<(), String> {
+        // A write error shows as no answer.
+        let _ = self.to.write_fmt(format_args!("reset {nodes} 1 {run} {config}\n"));
+        match self.try_answer() {
+            Some("ok") => Ok(()),
+            Some(answer) => Err(format!("the ns-3 bridge refused these settings: {answer}")),
+            None => Err("the ns-3 bridge stopped when set up with these settings (its message is above)".into()),
         }
     }
 
@@ -438,20 +456,7 @@ impl Ns3 {
             Some(b) => b,
             None => Bridge::spawn(&bridge_program()?)?,
         };
-        b.to
-            .write_fmt(format_args!("reset 2 1 1 {}\n", self.config()))
-            .and_then(|_| b.to.flush())
-            .map_err(|e| format!("the ns-3 bridge stopped: {e}"))?;
-        b.line.clear();
-        let answered = b.from.read_line(&mut b.line).unwrap_or(0) > 0;
-        let answer = b.line.trim_end().to_string();
-        if answer != "ok" {
-            return Err(if answered {
-                format!("the ns-3 bridge refused these settings: {answer}")
-            } else {
-                "the ns-3 bridge stopped when set up with these settings (its message is above)".into()
-            });
-        }
+        b.reset(2, 1, &self.config())?;
         IDLE.lock().unwrap_or_else(|e| e.into_inner()).push(b);
         Ok(())
     }
