@@ -269,23 +269,20 @@ impl Dcf {
         let Some(c) = self.capture else {
             return false;
         };
-        let (pa, pb, pj) = (self.position(a), self.position(b), self.position(j));
-        let d2 = |p: [f64; 3], q: [f64; 3]| -> f64 { (0..3).map(|k| (p[k] - q[k]).powi(2)).sum() };
-        let (da, db) = (d2(pa, pj).sqrt(), d2(pb, pj).sqrt());
+        let (da, db) = (self.distance2(a, j).sqrt(), self.distance2(b, j).sqrt());
         // Power ratio in dB: 10·n·log10(d_b / d_a).
         da > 0.0 && 10.0 * c.exponent * (db / da).log10() >= c.ratio_db
     }
 
+    /// The squared distance between nodes `a` and `b` now.
+    fn distance2(&self, a: usize, b: usize) -> f64 {
+        let (p, q) = (self.position(a), self.position(b));
+        (0..3).map(|k| (p[k] - q[k]).powi(2)).sum()
+    }
+
     /// Whether `a` and `b` hear each other now.
     fn hear(&self, a: usize, b: usize) -> bool {
-        match self.range {
-            None => true,
-            Some(r) => {
-                let (p, q) = (self.position(a), self.position(b));
-                let d2: f64 = (0..3).map(|k| (p[k] - q[k]).powi(2)).sum();
-                d2 <= r * r
-            }
-        }
+        self.range.is_none_or(|r| self.distance2(a, b) <= r * r)
     }
 
     fn draw(&mut self, cw: u32) -> u32 {
@@ -631,7 +628,8 @@ impl Csma {
         }
     }
 
-    fn parts(&mut self) -> (&mut Carrier, &mut Dcf, [f64; 3], Timing) {
+    /// The channel's settings in ns, given to it once per run.
+    fn configure(&mut self) {
         let d = &mut *self.dcf;
         d.slot = ns(self.slot).max(1);
         d.sifs = ns(self.sifs);
@@ -644,6 +642,9 @@ impl Csma {
         d.retry_limit = self.retry_limit;
         d.range = self.range;
         d.capture = self.capture;
+    }
+
+    fn parts(&mut self) -> (&mut Carrier, &mut Dcf, [f64; 3], Timing) {
         let timing = self.timing();
         (&mut self.carrier, &mut self.dcf, point(&self.unit_position), timing)
     }
@@ -652,6 +653,7 @@ impl Csma {
 impl Transport for Csma {
     fn reset(&mut self, _links: usize, agents: usize) {
         self.carrier.reset(agents);
+        self.configure();
     }
 
     fn follows_motion(&self) -> bool {
@@ -713,8 +715,8 @@ mod tests {
     /// A channel of `nodes` nodes with the default settings, all in range.
     fn channel(nodes: usize) -> Dcf {
         let mut c: Csma = serde_json::from_str("{}").unwrap();
-        let (_, dcf, _, _) = c.parts();
-        let mut d = (*dcf).clone();
+        c.configure();
+        let mut d = (*c.dcf).clone();
         d.begin(nodes, 7);
         d
     }
