@@ -241,13 +241,7 @@ fn the_peak_bound_changes_no_feasible_horizon() {
             goal.position[ax] = 5.0 * next();
             goal.velocity[ax] = 0.5 * next();
         }
-        let at = |h: f64| {
-            let mut g = goal;
-            for ax in 0..d {
-                g.position[ax] += goal.velocity[ax] * h;
-            }
-            g
-        };
+        let at = moving(goal, d);
         let span = 20.0 + 40.0 * next().abs();
         let h0 = span * next().abs().max(0.01);
         let bound = plant.plan_peak(&x, &at(h0), h0);
@@ -259,6 +253,18 @@ fn the_peak_bound_changes_no_feasible_horizon() {
         "{fast_evals} vs {plain_evals}"
     );
     eprintln!("peak evaluations: {fast_evals} with the bound, {plain_evals} without");
+}
+
+/// The goal of a target moving at `goal.velocity`, `h` seconds on, on the
+/// first `axes` axes.
+fn moving(goal: Goal, axes: usize) -> impl Fn(f64) -> Goal {
+    move |h| {
+        let mut g = goal;
+        for ax in 0..axes {
+            g.position[ax] += goal.velocity[ax] * h;
+        }
+        g
+    }
 }
 
 /// T_feas of `plant` from `x` towards a goal now at `goal` (`at(h)`: the
@@ -332,13 +338,7 @@ fn the_lti_hull_bound_changes_no_feasible_horizon() {
             goal.position[ax] = 5.0 * next();
             goal.velocity[ax] = 0.5 * next();
         }
-        let at = |h: f64| {
-            let mut g = goal;
-            for ax in 0..2 {
-                g.position[ax] += goal.velocity[ax] * h;
-            }
-            g
-        };
+        let at = moving(goal, 2);
         let span = 8.0 + 8.0 * next().abs();
         let h0 = span * next().abs().max(0.05);
         let bound = if case % 5 == 4 {
