@@ -318,8 +318,8 @@ pub struct Net<'a> {
     pub(crate) transport: Option<&'a mut TransportModel>,
     /// The wake-up that transport asked for.
     pub(crate) wake: &'a mut Wakes,
-    /// Whether the topology can send at a delivery's instant.
-    pub(crate) reactive: bool,
+    /// What a transport may rely on about the topology.
+    pub(crate) shape: transport::Shape,
     /// The current instant.
     pub(crate) now: Time,
 }
@@ -451,7 +451,7 @@ impl Net<'_> {
             let mut wire = Wire {
                 now: self.now,
                 horizon,
-                reactive: self.reactive,
+                shape: self.shape,
                 counters: self.counters,
                 streams: self.streams,
                 wake: self.wake,

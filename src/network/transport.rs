@@ -82,11 +82,30 @@ pub struct Motion {
     pub velocity: [f64; 3],
 }
 
+/// What a transport may rely on about a run's topology.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Shape {
+    /// A delivery can make its receiver send at that instant.
+    pub(crate) reactive: bool,
+    /// Messages go to or come from a central unit.
+    pub(crate) unit: bool,
+}
+
+impl Default for Shape {
+    /// The safe answers.
+    fn default() -> Self {
+        Shape {
+            reactive: true,
+            unit: true,
+        }
+    }
+}
+
 /// What a transport reports through, while it handles a send or a wake.
 pub struct Wire<'a> {
     pub(crate) now: Time,
     pub(crate) horizon: Time,
-    pub(crate) reactive: bool,
+    pub(crate) shape: Shape,
     pub(crate) counters: &'a mut Counters,
     pub(crate) streams: &'a mut Streams<Msg>,
     pub(crate) wake: &'a mut Wakes,
@@ -114,7 +133,14 @@ impl Wire<'_> {
     /// there; otherwise it may deliver everything up to the horizon at
     /// once.
     pub fn reactive(&self) -> bool {
-        self.reactive
+        self.shape.reactive
+    }
+
+    /// Whether the topology has a central unit that messages go to or
+    /// come from (a transport that simulates nodes needs one for it only
+    /// then).
+    pub fn has_unit(&self) -> bool {
+        self.shape.unit
     }
 
     /// The run's network stream: a stochastic transport draws from it (and

@@ -32,7 +32,7 @@ use crate::kernel::streams::Streams;
 use crate::network::delay::DelayModel;
 use crate::network::loss::LossModel;
 use crate::network::medium::MediumModel;
-use crate::network::transport::{TransportModel, Wakes};
+use crate::network::transport::{Shape, TransportModel, Wakes};
 use crate::network::{Counters, Msg, Net, TimerRequest};
 use crate::rng::{Purpose, Stream, stream};
 use crate::time::Time;
@@ -62,8 +62,8 @@ pub(crate) struct NetState {
     t0: f64,
     pub(crate) transport: Option<TransportModel>,
     pub(crate) wakes: Wakes,
-    /// Whether the topology can send at a delivery's instant.
-    pub(crate) reactive: bool,
+    /// What a transport may rely on about the topology.
+    pub(crate) shape: Shape,
 }
 
 impl NetState {
@@ -80,7 +80,7 @@ impl NetState {
             t0,
             transport: None,
             wakes: Wakes::default(),
-            reactive: true,
+            shape: Shape::default(),
         }
     }
 
@@ -119,7 +119,7 @@ impl NetState {
             medium: &mut self.medium,
             transport: self.transport.as_mut(),
             wake: &mut self.wakes,
-            reactive: self.reactive,
+            shape: self.shape,
             now,
         }
     }

@@ -12,7 +12,7 @@ use super::separation::Separation;
 use super::{NetEvent, NetState, network_event};
 use crate::estimate::AnyEstimator;
 use crate::kernel::{Queue, Slot};
-use crate::network::transport::Motion;
+use crate::network::transport::{Motion, Shape};
 use crate::plant::{Factors, MAX_INPUTS, Plant};
 use crate::protocol::metrics::RunMetrics;
 use crate::protocol::observe::Observer;
@@ -242,7 +242,10 @@ impl<'a> Runner<'a> {
         self.queue.clear();
         self.topology.draw(n_agents, id.seed, id.run);
         self.topology.reset(n_agents, sc.tf0);
-        self.net.reactive = self.topology.sends_on_delivery();
+        self.net.shape = Shape {
+            reactive: self.topology.sends_on_delivery(),
+            unit: self.topology.has_unit(),
+        };
         self.estimator.reset(n_agents);
         self.agents.clear();
         self.dist_rngs.clear();

@@ -34,6 +34,10 @@ impl Topology for AllToAll {
         false
     }
 
+    fn has_unit(&self) -> bool {
+        false
+    }
+
     fn validate(model: &NetworkModel, c: &Check, agents: usize) -> Result<(), InputError> {
         reject_foreign_settings(model, c)?;
         if agents > MAX_AGENTS {

@@ -461,6 +461,10 @@ impl Topology for Graph {
         self.relay.is_some()
     }
 
+    fn has_unit(&self) -> bool {
+        false
+    }
+
     fn validate(model: &NetworkModel, c: &Check, agents: usize) -> Result<(), InputError> {
         reject_foreign_settings(model, c)?;
         match &model.graph {

@@ -131,6 +131,12 @@ pub trait Topology: Sized {
     fn sends_on_delivery(&self) -> bool {
         true
     }
+    /// Whether messages go to or come from a central unit: a transport
+    /// that simulates nodes gives the unit one only then (default yes, the
+    /// safe answer).
+    fn has_unit(&self) -> bool {
+        true
+    }
     /// Communication round `k` at `t`.
     fn round<F: Fleet>(&mut self, k: u32, t: Time, fleet: &mut F, net: &mut Net);
     /// A delivered message reaches its receiver.
@@ -220,6 +226,10 @@ macro_rules! topologies {
             /// See [`Topology::sends_on_delivery`].
             pub fn sends_on_delivery(&self) -> bool {
                 match self { $(Self::$name(t) => t.sends_on_delivery(),)* Self::Program(t) => t.sends_on_delivery() }
+            }
+            /// See [`Topology::has_unit`].
+            pub fn has_unit(&self) -> bool {
+                match self { $(Self::$name(t) => t.has_unit(),)* Self::Program(t) => t.has_unit() }
             }
             /// See [`Topology::components`].
             pub fn components(&self) -> Option<u64> {

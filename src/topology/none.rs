@@ -19,6 +19,10 @@ impl Topology for NoNetwork {
         false
     }
 
+    fn has_unit(&self) -> bool {
+        false
+    }
+
     fn validate(model: &NetworkModel, c: &Check, _agents: usize) -> Result<(), InputError> {
         reject_foreign_settings(model, c)
     }

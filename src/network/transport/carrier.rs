@@ -22,8 +22,9 @@ pub(crate) fn ns(t: f64) -> i64 {
 }
 
 /// A packet network simulated ahead of the run. Nodes are the agents, in
-/// order, then the central unit; times are integer nanoseconds, and no
-/// call carries a time before the network's clock.
+/// order, then the central unit when the topology has one; times are
+/// integer nanoseconds, and no call carries a time before the network's
+/// clock.
 pub(crate) trait Network {
     /// Starts a run of `nodes` nodes; `run` is the run's own number for
     /// the network's random draws.
@@ -127,17 +128,20 @@ impl Carrier {
     }
 
     /// The network's run starts: its number is the run's network stream's
-    /// first draw; the central unit's node is placed at `unit`.
+    /// first draw; the central unit's node, when the topology has a unit,
+    /// is placed at `unit`.
     fn start(&mut self, net: &mut impl Network, unit: [f64; 3], wire: &mut Wire) {
         self.started = true;
         let run: u64 = wire.rng().random::<u64>() >> 1;
-        let nodes = self.agents + 1;
-        net.begin(nodes, run);
-        let m = Motion {
-            position: unit,
-            velocity: [0.0; 3],
-        };
-        net.motion(0, nodes - 1, &m);
+        let with_unit = wire.has_unit();
+        net.begin(self.agents + usize::from(with_unit), run);
+        if with_unit {
+            let m = Motion {
+                position: unit,
+                velocity: [0.0; 3],
+            };
+            net.motion(0, self.agents, &m);
+        }
     }
 
     /// After a control instant at `t`: each agent's node moves.
@@ -173,6 +177,10 @@ impl Carrier {
         }
         let broadcast = p.to.agent().is_some();
         let node = p.to.agent().unwrap_or(self.agents);
+        debug_assert!(
+            broadcast || wire.has_unit(),
+            "a message to a unit the topology has not"
+        );
         if broadcast
             && let Some(f) = self
                 .flights

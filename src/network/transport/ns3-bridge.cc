@@ -3,14 +3,18 @@
 // One process serves one worker: it reads commands on stdin, one per line,
 // and answers `reset` and `run` on stdout. Every run is a fresh ns-3
 // simulation of 802.11 ad hoc nodes (the agents, then the central unit)
-// that exchange UDP packets on port 9. Times are integer nanoseconds.
+// that exchange frames through packet sockets (no IP stack: one-hop
+// traffic needs none). Times are integer nanoseconds.
 //
 //   reset <nodes> <seed> <run> <standard> <mode> <tx_dbm> <loss> <a> <b>
 //         <size> <queue_ns>                        -> "ok" | "error <why>"
-//   move <t> <node> <x> <y> <z> <vx> <vy> <vz>     (at t: position, velocity)
+//   move <t> <node> <x> <y> <z> <vx> <vy> <vz>     (at t: position, velocity;
+//                                                   each an f64's bits in hex)
 //   send <t> <id> <from> <to>                      (to = -1: broadcast)
 //   run <until> <stop>                             -> "recv <id> <node> <t>"*
 //                                                     then "done <now>"
+//
+// <size> is the frame body after the LLC/SNAP header (bytes, >= 4).
 //
 // `run` processes the simulation's events before `until`; with stop = 1 it
 // stops early, after the first event in which a packet is received. Commands carry
@@ -18,13 +22,14 @@
 // scheduled at their own time.
 
 #include "ns3/core-module.h"
-#include "ns3/internet-module.h"
 #include "ns3/mobility-module.h"
 #include "ns3/network-module.h"
 #include "ns3/wifi-module.h"
 
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <iostream>
 #include <sstream>
 #include <string>
@@ -35,13 +40,15 @@ using namespace ns3;
 namespace
 {
 
-const uint16_t PORT = 9;
+// An EtherType of the IEEE's range for local experiments.
+const uint16_t PROTOCOL = 0x88B5;
 
 struct World
 {
     std::vector<Ptr<Socket>> sockets;
     std::vector<Ptr<ConstantVelocityMobilityModel>> mobility;
-    std::vector<Ipv4Address> addresses;
+    std::vector<Mac48Address> addresses;
+    std::vector<uint32_t> devices;
     uint32_t size = 64;
     EventId stop;
     bool stopOnReceive = true;
@@ -83,8 +90,11 @@ Send(uint32_t id, uint32_t from, int64_t to)
         payload[b] = uint8_t(id >> (8 * b));
     }
     Ptr<Packet> p = Create<Packet>(payload.data(), world.size);
-    Ipv4Address dest = to < 0 ? Ipv4Address("255.255.255.255") : world.addresses.at(to);
-    world.sockets.at(from)->SendTo(p, 0, InetSocketAddress(dest, PORT));
+    PacketSocketAddress dest;
+    dest.SetSingleDevice(world.devices.at(from));
+    dest.SetPhysicalAddress(to < 0 ? Mac48Address::GetBroadcast() : world.addresses.at(to));
+    dest.SetProtocol(PROTOCOL);
+    world.sockets.at(from)->SendTo(p, 0, dest);
 }
 
 void
@@ -147,7 +157,6 @@ Reset(std::istringstream& in)
         return "error unknown standard " + standardName;
     }
     Simulator::Destroy();
-    Ipv4AddressGenerator::Reset();
     Mac48Address::ResetAllocationIndex();
     world = World();
     world.size = size < 4 ? 4 : size;
@@ -203,14 +212,8 @@ Reset(std::istringstream& in)
     mobility.SetMobilityModel("ns3::ConstantVelocityMobilityModel");
     mobility.Install(c);
 
-    InternetStackHelper internet;
-    internet.Install(c);
-    Ipv4AddressHelper ipv4;
-    ipv4.SetBase("10.1.0.0", "255.255.0.0");
-    Ipv4InterfaceContainer ifs = ipv4.Assign(devices);
-    // Every node knows every other's MAC address: no ARP traffic.
-    NeighborCacheHelper neighbours;
-    neighbours.PopulateNeighborCache(ifs);
+    PacketSocketHelper packetSockets;
+    packetSockets.Install(c);
 
     // Every random variable of the run on a stream of its own number, so
     // that a run depends on its seed and run number only, whatever the
@@ -218,15 +221,18 @@ Reset(std::istringstream& in)
     int64_t stream = 0;
     stream += wifi.AssignStreams(devices, stream);
     stream += channel.AssignStreams(ch, stream);
-    stream += internet.AssignStreams(c, stream);
 
     for (uint32_t i = 0; i < nodes; ++i)
     {
         world.mobility.push_back(c.Get(i)->GetObject<ConstantVelocityMobilityModel>());
-        world.addresses.push_back(ifs.GetAddress(i));
-        Ptr<Socket> s = Socket::CreateSocket(c.Get(i), UdpSocketFactory::GetTypeId());
-        s->SetAllowBroadcast(true);
-        s->Bind(InetSocketAddress(Ipv4Address::GetAny(), PORT));
+        Ptr<NetDevice> device = devices.Get(i);
+        world.addresses.push_back(Mac48Address::ConvertFrom(device->GetAddress()));
+        world.devices.push_back(device->GetIfIndex());
+        Ptr<Socket> s = Socket::CreateSocket(c.Get(i), PacketSocketFactory::GetTypeId());
+        PacketSocketAddress local;
+        local.SetSingleDevice(device->GetIfIndex());
+        local.SetProtocol(PROTOCOL);
+        s->Bind(local);
         s->SetRecvCallback(MakeBoundCallback(&Receive, i));
         world.sockets.push_back(s);
     }
@@ -242,22 +248,35 @@ main(int argc, char** argv)
     std::string line;
     while (std::getline(std::cin, line))
     {
+        if (line.compare(0, 5, "move ") == 0)
+        {
+            // The hot command: read without a stream.
+            const char* p = line.c_str() + 4;
+            char* end;
+            int64_t t = std::strtoll(p, &end, 10);
+            uint64_t node = std::strtoull(end, &end, 10);
+            double v[6];
+            for (double& x : v)
+            {
+                uint64_t bits = std::strtoull(end, &end, 16);
+                std::memcpy(&x, &bits, sizeof x);
+            }
+            if (node < world.mobility.size())
+            {
+                Simulator::Schedule(At(t),
+                                    &Move,
+                                    uint32_t(node),
+                                    Vector(v[0], v[1], v[2]),
+                                    Vector(v[3], v[4], v[5]));
+            }
+            continue;
+        }
         std::istringstream in(line);
         std::string cmd;
         in >> cmd;
         if (cmd == "reset")
         {
             std::cout << Reset(in) << "\n" << std::flush;
-        }
-        else if (cmd == "move")
-        {
-            int64_t t;
-            uint32_t node;
-            double x, y, z, vx, vy, vz;
-            if (in >> t >> node >> x >> y >> z >> vx >> vy >> vz && node < world.mobility.size())
-            {
-                Simulator::Schedule(At(t), &Move, node, Vector(x, y, z), Vector(vx, vy, vz));
-            }
         }
         else if (cmd == "send")
         {

@@ -6,7 +6,8 @@
 //! central unit) are its nodes; their mobility follows the agents' exact
 //! trajectories, handed over after every control instant as position and
 //! velocity (constant velocity in between). An agent's messages of one
-//! send instant are one UDP broadcast (one unicast to the central unit);
+//! send instant are one broadcast frame (one unicast to the central unit)
+//! the size of a UDP datagram's;
 //! each receiver's reception in ns-3 delivers the message to it at that
 //! instant, and a message not received within `lifetime` of leaving is
 //! lost. The bridge is advanced conservatively: never past the run's next
@@ -26,7 +27,11 @@ use std::sync::{Mutex, OnceLock};
 /// The bridge's C++ source, compiled on first use.
 const SOURCE: &str = include_str!("ns3-bridge.cc");
 /// The ns-3 modules the bridge links.
-const MODULES: [&str; 5] = ["ns3-core", "ns3-network", "ns3-mobility", "ns3-wifi", "ns3-internet"];
+const MODULES: [&str; 4] = ["ns3-core", "ns3-network", "ns3-mobility", "ns3-wifi"];
+/// The bytes of the IPv4 (20) and UDP (8) headers a datagram would carry:
+/// the frames carry them as padding, with no IP stack simulated (one-hop
+/// traffic needs none, and it only costs time).
+const IP_UDP_HEADERS: u32 = 28;
 /// What to install when ns-3 is missing.
 pub const INSTALL: &str = "apt-get install -y libns3-dev libgsl-dev libsqlite3-dev";
 /// Names a prebuilt bridge program instead of the compiled one.
@@ -224,9 +229,11 @@ impl Network for Link {
     }
 
     fn motion(&mut self, at: i64, node: usize, m: &Motion) {
-        let ([x, y, z], [vx, vy, vz]) = (m.position, m.velocity);
+        // Each value as its bits: exact, and cheap to write and read.
+        let bits = |v: [f64; 3]| v.map(f64::to_bits);
+        let ([x, y, z], [vx, vy, vz]) = (bits(m.position), bits(m.velocity));
         self.bridge().command(format_args!(
-            "move {at} {node} {x:e} {y:e} {z:e} {vx:e} {vy:e} {vz:e}\n"
+            "move {at} {node} {x:x} {y:x} {z:x} {vx:x} {vy:x} {vz:x}\n"
         ));
     }
 
@@ -443,7 +450,7 @@ impl Ns3 {
             self.standard.name(),
             self.standard.mode(self.data_rate),
             self.tx_power,
-            self.packet_size,
+            self.packet_size + IP_UDP_HEADERS,
             ns(self.lifetime)
         )
     }
