@@ -163,16 +163,30 @@ pub fn prepare(doc: Document, request: Request) -> Result<Invocation, Error> {
             ));
         }
     }
-    let most = points
+    // The points traced: every one with --trace, else those --trace-run names.
+    let traced = points
         .iter()
-        .map(|p| p.scenario.agents())
-        .max()
-        .unwrap_or(0);
-    if (request.trace > 0 || !request.trace_runs.is_empty()) && most > MAX_TRACED_AGENTS {
+        .enumerate()
+        .filter(|(k, _)| request.trace > 0 || request.trace_runs.iter().any(|&(p, _)| p == *k));
+    if let Some((k, most)) = traced
+        .map(|(k, p)| (k, p.scenario.agents()))
+        .max_by_key(|&(_, n)| n)
+        .filter(|&(_, n)| n > MAX_TRACED_AGENTS)
+    {
+        let (which, whose) = if request.trace > 0 {
+            (Arg::Trace, "this experiment has".to_string())
+        } else {
+            let r = request
+                .trace_runs
+                .iter()
+                .find(|&&(p, _)| p == k)
+                .map_or(0, |t| t.1);
+            (Arg::TraceRun(k, r), format!("point {k} has"))
+        };
         return Err(arg(
-            Arg::Trace,
+            which,
             format!(
-                "traces record every agent at every event; at most {MAX_TRACED_AGENTS} agents, this experiment has {most}"
+                "traces record every agent at every event; at most {MAX_TRACED_AGENTS} agents, {whose} {most}"
             ),
         ));
     }

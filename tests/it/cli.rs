@@ -698,8 +698,9 @@ fn scale_experiments_validate_and_the_small_ones_run() {
     }
 }
 
-/// Every shipped experiment validates and runs with --trace 1, producing
-/// non-empty SVG figures.
+/// Every shipped experiment validates and runs with --trace 1 (with
+/// --trace-run 0:0 when a point has more agents than a trace may hold),
+/// producing non-empty SVG figures.
 #[test]
 fn every_shipped_experiment_validates_and_traces() {
     let tmp = tempfile::tempdir().unwrap();
@@ -707,10 +708,19 @@ fn every_shipped_experiment_validates_and_traces() {
         let rel = file.strip_prefix(root()).unwrap().to_path_buf();
         bin().arg("validate").arg(&rel).assert().success();
         let out = tmp.path().join(file.file_stem().unwrap());
+        let p = crate::common::points(&rel, &[]);
+        let most = p.iter().map(|p| p.scenario.agents()).max().unwrap();
+        let trace = if most > 100 {
+            ["--trace-run", "0:0"]
+        } else {
+            ["--trace", "1"]
+        };
         bin()
             .arg("run")
             .arg(&rel)
-            .args(["--runs", "2", "--trace", "1", "--out"])
+            .args(["--runs", "2"])
+            .args(trace)
+            .arg("--out")
             .arg(&out)
             .assert()
             .success();
@@ -730,7 +740,6 @@ fn every_shipped_experiment_validates_and_traces() {
         }
         assert!(Path::new(&out.join("traces/point0-run0.csv")).exists());
         let agents = std::fs::read_to_string(out.join("traces/point0-run0-agents.csv")).unwrap();
-        let p = crate::common::points(&rel, &[]);
         assert_eq!(
             agents.lines().count(),
             1 + p[0].scenario.agents(),
@@ -738,4 +747,40 @@ fn every_shipped_experiment_validates_and_traces() {
             rel.display()
         );
     }
+}
+
+/// A trace holds at most 100 agents: --trace over a sweep with a point of
+/// 200 is refused naming the count, --trace-run of that point names it,
+/// and --trace-run of a small point runs.
+#[test]
+fn traces_of_too_many_agents_are_refused_per_traced_point() {
+    let tmp = tempfile::tempdir().unwrap();
+    let exp = "experiments/csma-density-sweep.json";
+    let out = tmp.path().join("o");
+    let refused = |args: &[&str], says: &str| {
+        let o = bin()
+            .args(["run", exp, "--runs", "1", "--out"])
+            .arg(&out)
+            .args(args)
+            .output()
+            .unwrap();
+        let said = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{said}");
+        assert!(said.contains(says), "{said}");
+        assert!(!out.exists());
+    };
+    refused(
+        &["--trace", "1"],
+        "at most 100 agents, this experiment has 200",
+    );
+    refused(
+        &["--trace-run", "7:0"],
+        "at most 100 agents, point 7 has 200",
+    );
+    bin()
+        .args(["run", exp, "--runs", "1", "--trace-run", "5:0", "--out"])
+        .arg(&out)
+        .assert()
+        .success();
+    assert!(out.join("traces/point5-run0-agents.csv").exists());
 }

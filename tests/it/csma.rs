@@ -9,10 +9,10 @@ use std::path::Path;
 
 /// csma-density-sweep: on one channel, more senders per round crowd the
 /// jitter window and collide (broadcasts are not retried): the delivered
-/// fraction falls at every step from 10 to 100 agents (measured, 200
-/// runs: delivered 0.997, 0.974, 0.872, 0.678, 0.390, 0.235; success
-/// 1.000, 0.985, 0.925, 0.835, 0.600, 0.435). One and two threads give the
-/// same bytes.
+/// fraction falls at every step from 10 to 200 agents (measured, 200
+/// runs: delivered 0.997, 0.974, 0.872, 0.678, 0.390, 0.235, 0.115,
+/// 0.073; success 1.000, 0.985, 0.925, 0.835, 0.600, 0.435, 0.220,
+/// 0.095). One and two threads give the same bytes.
 #[test]
 fn contention_collapses_as_the_fleet_grows() {
     let tmp = tempfile::tempdir().unwrap();
@@ -29,13 +29,19 @@ fn contention_collapses_as_the_fleet_grows() {
     );
     assert_same_results(&tmp.path().join("1"), &tmp.path().join("2"));
     let t = totals(&tmp.path().join("1"));
-    assert_eq!(t.len(), 6);
+    assert_eq!(t.len(), 8);
     let delivered: Vec<f64> = t.iter().map(|t| t[3] / t[2]).collect();
     for w in delivered.windows(2) {
         assert!(w[1] < w[0], "{delivered:?}");
     }
-    assert!(delivered[0] > 0.98 && delivered[5] < 0.35, "{delivered:?}");
-    assert!(t[0][1] >= 58.0 && t[5][1] <= 36.0, "{t:?}");
+    assert!(
+        delivered[0] > 0.98 && delivered[5] < 0.35 && delivered[7] < 0.12,
+        "{delivered:?}"
+    );
+    assert!(
+        t[0][1] >= 58.0 && t[5][1] <= 36.0 && t[7][1] <= 18.0,
+        "{t:?}"
+    );
 }
 
 /// csma-vs-ns3: the embedded channel and ns-3 on the same 802.11a channel
