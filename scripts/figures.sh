@@ -18,7 +18,7 @@ one() { # experiment figure…
 sweep() { # experiment runs figure…
   local exp=$1 runs=$2
   shift 2
-  "$bin" run "experiments/$exp.json" --runs "$runs" --out "$tmp/$exp" >/dev/null
+  "$bin" run "experiments/$exp.json" --runs "$runs" --trace "${TRACE:-0}" --out "$tmp/$exp" >/dev/null
   for f in "$@"; do cp "$tmp/$exp/plots/sweep-$f.svg" "docs/figures/$exp-$f.svg"; done
 }
 one thesis-3.1.1 positions
@@ -33,3 +33,4 @@ sweep protocol-delay-comparison 2000 success
 sweep protocol-delay-comparison-central 2000 success
 sweep ns3-range-sweep 100 success
 sweep csma-density-sweep 200 success
+TRACE=20 sweep csma-vs-ns3 200 delays

@@ -299,6 +299,14 @@ pub fn prepare_dir(dir: &Path, force: bool, force_is: &str) -> Result<(), String
     fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))
 }
 
+/// The quantiles 0 %, 0.5 %, …, 100 % of sorted values (an ECDF drawn
+/// with a bounded number of points; empty for no values).
+pub(crate) fn ecdf_grid(sorted: &[f64]) -> Vec<f64> {
+    (0..=ECDF_STEPS)
+        .filter_map(|s| quantile_sorted(sorted, s as f64 / ECDF_STEPS as f64))
+        .collect()
+}
+
 /// Aggregates of one point, computed once for every output.
 pub struct PointReport {
     /// Swept parameters.
@@ -328,9 +336,7 @@ impl PointReport {
                 let mut sorted = v.clone();
                 let summary = summarize(&mut sorted); // sorts `sorted`
                 if let Some(k) = ecdf_of.iter().position(|e| *e == Some(i)) {
-                    ecdf[k] = (0..=ECDF_STEPS)
-                        .filter_map(|s| quantile_sorted(&sorted, s as f64 / ECDF_STEPS as f64))
-                        .collect();
+                    ecdf[k] = ecdf_grid(&sorted);
                 }
                 summary
             })

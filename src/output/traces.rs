@@ -6,10 +6,11 @@
 //! hands each one's [`Trace`] over after its metrics: files are written for
 //! the first K runs of each point in this shard (`--trace K`) and every
 //! `--trace-run P:R` in this shard; run 0 of every point of a sweep is kept
-//! for the overlay figure.
+//! for the overlay figure, and the ages of the messages of every traced
+//! run of a point make its line of the sweep's delay ECDF.
 
 use super::plot::{self, SweepPoint};
-use super::{Context, Exporter, Finished, PointReport, num, write_csv};
+use super::{Context, Exporter, Finished, PointReport, ecdf_grid, num, write_csv};
 use crate::batch::is_sweep;
 use crate::experiment::Point;
 use crate::network::{Node, NodeId};
@@ -18,10 +19,11 @@ use std::io;
 use std::path::Path;
 
 /// The traces and plots exporter: run 0 of each point, kept for a sweep's
-/// overlay figure.
+/// overlay figure, and per point the ages of the traced runs' messages.
 #[derive(Default)]
 pub struct Traces {
     overlay: Vec<Option<Recorder>>,
+    ages: Vec<Vec<f64>>,
 }
 
 impl Exporter for Traces {
@@ -31,6 +33,7 @@ impl Exporter for Traces {
 
     fn begin(&mut self, ctx: &Context) -> io::Result<()> {
         self.overlay = vec![None; ctx.points.len()];
+        self.ages = vec![Vec::new(); ctx.points.len()];
         Ok(())
     }
 
@@ -53,6 +56,9 @@ impl Exporter for Traces {
         {
             *slot = Some(t.records.clone());
         }
+        if let Some(ages) = self.ages.get_mut(pi) {
+            ages.extend(t.records.messages.iter().map(|m| m.t - m.sent));
+        }
         Ok(())
     }
 
@@ -67,6 +73,7 @@ impl Exporter for Traces {
                 ctx.points,
                 done.reports,
                 &self.overlay,
+                &mut self.ages,
             )?;
         }
         Ok(())
@@ -80,12 +87,22 @@ fn sweep_plots(
     points: &[Point],
     reports: &[PointReport],
     overlay: &[Option<Recorder>],
+    ages: &mut [Vec<f64>],
 ) -> io::Result<()> {
+    // Sorted, the ages do not depend on the order the runs came in.
+    let ages: Vec<Vec<f64>> = ages
+        .iter_mut()
+        .map(|a| {
+            a.sort_by(f64::total_cmp);
+            ecdf_grid(a)
+        })
+        .collect();
     let pts: Vec<SweepPoint> = points
         .iter()
         .zip(reports)
         .zip(overlay)
-        .map(|((p, r), rec)| {
+        .zip(&ages)
+        .map(|(((p, r), rec), ages)| {
             let s = r.metric("arrival_spread");
             let rv = r.metric("rendezvous_time");
             SweepPoint {
@@ -95,6 +112,7 @@ fn sweep_plots(
                 spread: [s.p05, s.p50, s.p95],
                 rendezvous: [rv.p05, rv.p50, rv.p95],
                 ecdf: [&r.ecdf[0], &r.ecdf[1]],
+                ages,
                 trace: rec.as_ref().map(|rec| (&p.scenario, rec)),
             }
         })

@@ -44,6 +44,63 @@ fn contention_collapses_as_the_fleet_grows() {
     );
 }
 
+/// A sweep's traced runs give `sweep-delays.svg`, the ECDF of their
+/// messages' ages per point: the same bytes at one and two threads (the
+/// runs reach it in any order), a line for each point with traced runs
+/// (0–5 here; 6 and 7 have 150 and 200 agents, more than a trace holds,
+/// so only their legend entries), and no figure when every message is
+/// lost.
+#[test]
+fn traced_message_ages_make_the_delay_figure() {
+    let tmp = tempfile::tempdir().unwrap();
+    let exp = "experiments/csma-density-sweep.json";
+    let traced: Vec<String> = (0..6)
+        .flat_map(|p| (0..3).map(move |r| format!("{p}:{r}")))
+        .collect();
+    let mut args = vec!["--runs", "4"];
+    for t in &traced {
+        args.extend(["--trace-run", t]);
+    }
+    for threads in ["1", "2"] {
+        let mut a = args.clone();
+        a.extend(["--threads", threads]);
+        run(&tmp.path().join(threads), exp, &a);
+    }
+    let svg = |d: &str| std::fs::read_to_string(tmp.path().join(d).join("plots/sweep-delays.svg"));
+    let one = svg("1").unwrap();
+    assert_eq!(one, svg("2").unwrap());
+    assert!(one.contains("message age at arrival"));
+    // Each point's colour: its line and its legend sample, or the sample alone.
+    let mut strokes = std::collections::BTreeMap::<&str, usize>::new();
+    for line in one.split("<polyline").skip(1) {
+        let colour = line
+            .split("stroke=\"")
+            .nth(1)
+            .unwrap()
+            .split('"')
+            .next()
+            .unwrap();
+        if colour != "#000000" {
+            *strokes.entry(colour).or_default() += 1;
+        }
+    }
+    let drawn = strokes.values().filter(|&&n| n >= 2).count();
+    assert_eq!((drawn, strokes.len()), (6, 8), "{strokes:?}");
+    run(
+        &tmp.path().join("lost"),
+        exp,
+        &[
+            "--runs",
+            "2",
+            "--set",
+            "network.transport.lifetime=1e-6",
+            "--trace-run",
+            "0:0",
+        ],
+    );
+    assert!(svg("lost").is_err());
+}
+
 /// csma-vs-ns3: the embedded channel and ns-3 on the same 802.11a channel
 /// give the same success rate within 0.03 at 0, 1 and 10 ms of jitter
 /// (measured, 2 000 runs a point: 0.000/0.000, 0.7935/0.7940,

@@ -12,6 +12,9 @@
 //!   `sweep-heatmap.svg`, the success rate on the grid x × group.
 //! * `sweep-ecdf.svg`: per point, the ECDFs of rendezvous_time and
 //!   arrival_spread.
+//! * `sweep-delays.svg` (when traced runs received messages): per point,
+//!   the ECDF of the age at arrival (arrival − send time) of every message
+//!   of its traced runs.
 //! * `sweep-overlay.svg`: one panel per point of the run-0 trajectories
 //!   (thesis Figs. 3.29–3.34), plane paths with equal scales and markers.
 //!
@@ -45,6 +48,9 @@ pub struct SweepPoint<'a> {
     pub rendezvous: [Option<f64>; 3],
     /// Quantile grids (sorted) of rendezvous_time and arrival_spread.
     pub ecdf: [&'a [f64]; 2],
+    /// Quantile grid (sorted) of the traced runs' message ages (empty:
+    /// none).
+    pub ages: &'a [f64],
     /// Run-0 trace.
     pub trace: Option<(&'a Scenario, &'a Recorder)>,
 }
@@ -320,12 +326,12 @@ pub fn sweep_figures(
         .enumerate()
         .map(|(i, p)| format!("{i}: {}", point_label(p.params)))
         .collect();
-    let ecdf = |k: usize, what: &str, xdesc: &str| {
-        let lines = pts
-            .iter()
+    // One line per point of its quantile grid `grids[i]`.
+    let ecdf = |grids: Vec<&[f64]>, what: &str, xdesc: &str, of: &str| {
+        let lines = grids
+            .into_iter()
             .enumerate()
-            .map(|(i, p)| {
-                let q = p.ecdf[k];
+            .map(|(i, q)| {
                 let n = q.len().max(2) - 1;
                 let pts = q
                     .iter()
@@ -338,7 +344,7 @@ pub fn sweep_figures(
         Chart {
             title: format!("ECDF of {what}"),
             xdesc: xdesc.into(),
-            ydesc: "fraction of runs ≤ x".into(),
+            ydesc: format!("fraction of {of} ≤ x"),
             lines,
             yrange: Some((-0.02, 1.02)),
             caption: 18,
@@ -346,8 +352,18 @@ pub fn sweep_figures(
         }
     };
     let panels = [
-        ecdf(0, "rendezvous_time", "rendezvous time t* (s)"),
-        ecdf(1, "arrival_spread", "arrival spread (s)"),
+        ecdf(
+            pts.iter().map(|p| p.ecdf[0]).collect(),
+            "rendezvous_time",
+            "rendezvous time t* (s)",
+            "runs",
+        ),
+        ecdf(
+            pts.iter().map(|p| p.ecdf[1]).collect(),
+            "arrival_spread",
+            "arrival spread (s)",
+            "runs",
+        ),
     ];
     let legend = entries(&panels[0].lines);
     emit(
@@ -360,6 +376,24 @@ pub fn sweep_figures(
             &legend,
         )?,
     )?;
+    if pts.iter().any(|p| !p.ages.is_empty()) {
+        let c = ecdf(
+            pts.iter().map(|p| p.ages).collect(),
+            "message age at arrival (traced runs)",
+            "arrival − send time (s)",
+            "messages",
+        );
+        emit(
+            "sweep-delays.svg",
+            figure(
+                Some(&format!("{title}: message delays")),
+                &[c],
+                1,
+                (640, 460),
+                &legend,
+            )?,
+        )?;
+    }
 
     // Overlay panels of run-0 trajectories.
     let traced: Vec<(usize, &Scenario, &Recorder)> = pts
