@@ -267,9 +267,21 @@ where
     match pick(&tag, Value::Object(map)) {
         Some(r) => r.map_err(D::Error::custom),
         None => Err(D::Error::custom(format!(
-            "{MARK}model{MARK}unknown variant `{tag}`, expected one of {}",
-            known()
+            "{MARK}model{MARK}unknown variant `{tag}`, expected one of {}{}",
+            known(),
+            elsewhere(&tag)
         ))),
+    }
+}
+
+/// For a name that belongs to another family: where it goes.
+fn elsewhere(tag: &str) -> String {
+    match tag {
+        "csma" | "ns3" => format!(
+            " (`{tag}` is a transport, which replaces delay, loss, link and medium: \
+             `network.transport: {{\"model\": \"{tag}\", …}}`, docs/reference/{tag}.md)"
+        ),
+        _ => String::new(),
     }
 }
 

@@ -186,6 +186,11 @@ fn cases() -> Vec<(Case, &'static str)> {
             ),
             "`network.transport.range`",
         ),
+        // What the issue called a medium is a transport: the refusal says so.
+        (
+            Set("network.medium", json!({"model": "csma"})),
+            "`network.transport: {\"model\": \"csma\", …}`",
+        ),
         (Set("network.h_max", json!(5)), "`network.h_max`"),
         (Set("network.h_max", json!(0)), "`network.h_max`"),
         (Set("network.topology", json!("ring")), "`network.topology`"),
