@@ -123,7 +123,7 @@ for c in cycles:
 LAYERS = [
     ["input"],
     ["time", "rng", "stats", "poly", "metric"],
-    ["kernel", "plant", "actuation", "network", "target", "guidance"],
+    ["kernel", "plant", "actuation", "network", "target", "sensing", "guidance"],
     ["estimate", "topology"],
     ["protocol"],
     ["experiment", "registry"],

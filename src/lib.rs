@@ -64,6 +64,7 @@ pub mod poly;
 pub mod protocol;
 pub mod registry;
 pub mod rng;
+pub mod sensing;
 pub mod stats;
 pub mod target;
 pub mod time;

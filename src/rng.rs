@@ -47,6 +47,8 @@ pub enum Purpose {
     Network = 2,
     /// Random communication graphs (index 0; protocol.md "Topologies", rev. 4).
     Graph = 3,
+    /// Measurements of the target (index: agent; docs/reference/sensing.md).
+    Sensing = 4,
 }
 
 /// The stream for (seed, run, purpose, index).

@@ -48,6 +48,10 @@ pub struct AgentView<'a> {
     pub target_v: [f64; MAX_AXES],
     /// The target, for an estimator that looks ahead ([`AgentView::goal_poly`]).
     pub target: &'a AnyTarget,
+    /// With measured target knowledge (docs/reference/sensing.md): the
+    /// agent's tracker; `target_p` and `target_v` are then its prediction,
+    /// not the true target's. `None`: exact knowledge.
+    pub tracked: Option<&'a crate::sensing::Track>,
 }
 
 impl AgentView<'_> {
@@ -55,8 +59,13 @@ impl AgentView<'_> {
     /// target's motion from now ([`Target::poly`], exact up to its next
     /// manoeuvre, which no agent foresees) moved to the goal's position
     /// now, `target_p` (the formation offset). For a target at constant
-    /// velocity: `target_p + target_v·τ`.
+    /// velocity: `target_p + target_v·τ`. A tracked target's is its
+    /// tracker's prediction, `target_p + target_v·τ + a·τ²/2`.
     pub fn goal_poly(&self, axis: usize) -> Poly {
+        if let Some(tr) = self.tracked {
+            let a = tr.predict(self.t).acceleration[axis];
+            return Poly::new(&[self.target_p[axis], self.target_v[axis], 0.5 * a]);
+        }
         let mut p = self.target.poly(axis, self.t);
         match p.coeffs_mut().first_mut() {
             Some(c0) => *c0 = self.target_p[axis],

@@ -45,6 +45,7 @@ impl ScenarioBuilder {
                 runs: super::runs::Runs::Fixed(1),
                 dynamics: DynamicsModel::chain(2, 1),
                 target: TargetModel::default(),
+                sensing: None,
                 network: NetworkModel {
                     topology: Choice::Builtin(TopologyKind::None),
                     ..NetworkModel::default()

@@ -211,6 +211,10 @@ pub struct ExperimentDoc {
     /// Target model (default: fixed at the origin).
     #[serde(default)]
     pub target: TargetModel,
+    /// What the agents know of the target (default: its exact state;
+    /// docs/reference/sensing.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensing: Option<crate::sensing::SensingCfg>,
     /// Network model (default: the perfect network).
     #[serde(default)]
     pub network: NetworkModel,

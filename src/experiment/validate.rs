@@ -80,6 +80,10 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
         convex_consensus(&network, &c, eps, count)?;
     }
     let target = e.target.build(&c, "target", d, tm.t0)?;
+    let sensing = match &e.sensing {
+        Some(s) => s.validate(&c, "sensing")?,
+        None => None,
+    };
     network_models(net, &c, count, dc)?;
     e.disturbance.get().validate(&c, "disturbance")?;
     let limits = match &e.actuation {
@@ -104,6 +108,7 @@ pub fn validate(e: &ExperimentDoc, doc: &Document) -> Result<Scenario, InputErro
         avoidance,
         initial,
         target,
+        sensing,
         clock: Clock {
             t0: tm.t0,
             du: tm.du,

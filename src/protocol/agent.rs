@@ -43,6 +43,9 @@ pub struct Agent {
     pub(crate) earliest: f64,
     /// Proposals raised to `earliest` (protocol.md "Actuator limits").
     pub(crate) infeasible: u64,
+    /// The agent's tracker of the target, with measured knowledge
+    /// (docs/reference/sensing.md; `None`: it knows the target exactly).
+    pub(crate) track: Option<Box<crate::sensing::Track>>,
 }
 
 impl Agent {

@@ -12,9 +12,10 @@ use crate::estimate::{AgentView, AnyEstimator};
 use crate::guidance::GuidanceView;
 use crate::kernel::{Key, Queue, Slot};
 use crate::network::Net;
-use crate::plant::{Factors, Goal, HorizonGrid, MAX_AXES, Plant};
+use crate::plant::{AnyPlant, AnySignal, AnyState, Factors, Goal, HorizonGrid, MAX_AXES, Plant};
 use crate::protocol::observe::Observer;
 use crate::rng::Stream;
+use crate::sensing::Track;
 use crate::target::{AnyTarget, Target};
 use crate::time::{Time, tf_tolerance};
 use crate::topology::{Fleet, Topology, WithTopology};
@@ -58,19 +59,28 @@ impl<O: Observer> FleetView<'_, O> {
             }
             let plant = sc.plant(i);
             a.advance(plant, t.0);
-            let view = AgentView {
-                plant,
-                x: &a.x,
-                applied: None,
-                t: t.0,
-                tf: a.tf,
-                target_p: if with_goal {
-                    goal_now(sc, i, t.0)
-                } else {
-                    [f64::NAN; MAX_AXES]
+            if let Some(tr) = a.track.as_deref_mut()
+                && let Some(s) = &sc.sensing
+            {
+                tr.measure(s, &sc.target, t.0, sc.axes());
+            }
+            let view = match a.track.as_deref() {
+                None => AgentView {
+                    plant,
+                    x: &a.x,
+                    applied: None,
+                    t: t.0,
+                    tf: a.tf,
+                    target_p: if with_goal {
+                        goal_now(sc, i, t.0)
+                    } else {
+                        [f64::NAN; MAX_AXES]
+                    },
+                    target_v: sc.target.velocity_at(t.0),
+                    target: &sc.target,
+                    tracked: None,
                 },
-                target_v: sc.target.velocity_at(t.0),
-                target: &sc.target,
+                Some(tr) => tracked_view(sc, i, tr, plant, &a.x, None, (t.0, a.tf), with_goal),
             };
             self.est.on_control(i, &view);
             if a.tf - t.0 >= sc.t_min {
@@ -245,7 +255,7 @@ pub fn agents_beyond_limits(sc: &Scenario) -> Vec<usize> {
 #[inline(always)]
 fn replan(sc: &Scenario, i: usize, a: &mut Agent, t: f64) {
     let plant = sc.plant(i);
-    let own = goal(sc, i, a.tf);
+    let own = aim(sc, i, a.track.as_deref(), a.tf);
     if sc.guidance.is_default() {
         a.replan(plant, &own);
     } else {
@@ -268,6 +278,54 @@ fn steered(sc: &Scenario, i: usize, a: &mut Agent, t: f64, own: Goal) {
     };
     let g = sc.guidance.steer(&view);
     a.replan(plant, &g);
+}
+
+/// Agent `i`'s goal at `tf` as it knows the target: exactly ([`goal`]), or
+/// its tracker's prediction (docs/reference/sensing.md).
+#[inline(always)]
+pub(super) fn aim(sc: &Scenario, i: usize, track: Option<&Track>, tf: f64) -> Goal {
+    let Some(tr) = track else {
+        return goal(sc, i, tf);
+    };
+    let p = tr.predict(tf);
+    Goal {
+        position: std::array::from_fn(|ax| sc.offset_goal(i, ax, p.position[ax])),
+        velocity: p.velocity,
+    }
+}
+
+/// Agent `i`'s estimator view at `t` (with `tf` its t_f) when it tracks
+/// the target with `tr`: the goal's position now (NaN unless `with_goal`)
+/// and the target's velocity are the tracker's prediction.
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn tracked_view<'a>(
+    sc: &'a Scenario,
+    i: usize,
+    tr: &'a Track,
+    plant: &'a AnyPlant,
+    x: &'a AnyState,
+    applied: Option<&'a AnySignal>,
+    (t, tf): (f64, f64),
+    with_goal: bool,
+) -> AgentView<'a> {
+    let g = aim(sc, i, Some(tr), t);
+    let mut target_p = [f64::NAN; MAX_AXES];
+    if with_goal {
+        target_p[..sc.axes()].copy_from_slice(&g.position[..sc.axes()]);
+        target_p[sc.axes()..].fill(0.0);
+    }
+    AgentView {
+        plant,
+        x,
+        applied,
+        t,
+        tf,
+        target_p,
+        target_v: g.velocity,
+        target: &sc.target,
+        tracked: Some(tr),
+    }
 }
 
 #[inline(always)]
@@ -307,15 +365,19 @@ impl<O: Observer> Fleet for FleetView<'_, O> {
         // The input applied just before t_k (protocol.md "ETA estimators"), even when a message
         // at t_k replanned first.
         let applied = a.held_input(plant, t.0);
-        let view = AgentView {
-            plant,
-            x: &a.x,
-            applied: Some(&applied),
-            t: t.0,
-            tf: a.tf,
-            target_p: goal_now(sc, i, t.0),
-            target_v: sc.target.velocity_at(t.0),
-            target: &sc.target,
+        let view = match a.track.as_deref() {
+            None => AgentView {
+                plant,
+                x: &a.x,
+                applied: Some(&applied),
+                t: t.0,
+                tf: a.tf,
+                target_p: goal_now(sc, i, t.0),
+                target_v: sc.target.velocity_at(t.0),
+                target: &sc.target,
+                tracked: None,
+            },
+            Some(tr) => tracked_view(sc, i, tr, plant, &a.x, Some(&applied), (t.0, a.tf), true),
         };
         let eta = self.est.eta(i, &view);
         self.obs.eta(i, eta);
@@ -333,13 +395,18 @@ impl<O: Observer> Fleet for FleetView<'_, O> {
         // The plants' bound assumes a goal at constant velocity; another
         // target's horizons are all scanned.
         let grid = HorizonGrid::new(sc.t_max - t.0, sc.clock.du / 8.0, sc.t_min);
-        let mut bound = if sc.target.is_linear() {
-            plant.scan_bound(&x, &goal(sc, i, t.0), &grid)
+        let track = a.track.as_deref();
+        let linear = match &sc.sensing {
+            None => sc.target.is_linear(),
+            Some(s) => s.is_linear(),
+        };
+        let mut bound = if linear {
+            plant.scan_bound(&x, &aim(sc, i, track, t.0), &grid)
         } else {
             None
         };
         let horizon = feasible_horizon(
-            |h| plant.plan_peak(&x, &goal(sc, i, t.0 + h), h),
+            |h| plant.plan_peak(&x, &aim(sc, i, track, t.0 + h), h),
             |first, last, target| {
                 bound
                     .as_mut()

@@ -251,8 +251,12 @@ impl<'a> Runner<'a> {
         self.dist_rngs.clear();
         let draws = sc.disturbance.get().draws();
         for (i, x) in sc.initial.iter().enumerate() {
-            self.agents
-                .push(Agent::start(sc.plant(i), *x, sc.tf0, sc.clock.t0));
+            let mut a = Agent::start(sc.plant(i), *x, sc.tf0, sc.clock.t0);
+            if sc.sensing.is_some() {
+                let rng = stream(id.seed, id.run, Purpose::Sensing, i as u64);
+                a.track = Some(Box::new(crate::sensing::Track::new(rng)));
+            }
+            self.agents.push(a);
             if draws {
                 self.dist_rngs
                     .push(stream(id.seed, id.run, Purpose::Disturbance, i as u64));

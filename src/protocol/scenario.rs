@@ -38,6 +38,9 @@ pub struct Scenario {
     pub avoidance: Option<super::avoidance::Avoidance>,
     /// The target.
     pub target: AnyTarget,
+    /// What the agents measure of the target and how they track it
+    /// (`None`: they know it exactly; docs/reference/sensing.md).
+    pub sensing: Option<crate::sensing::Sensing>,
     /// Time grid.
     pub clock: Clock,
     /// tf0 (s).

@@ -14,10 +14,13 @@ fn undisturbed_agents_reach_their_goal_exactly_in_every_shipped_experiment() {
     for file in shipped() {
         // Below u_max = 0.01 the actuator-limit sweep has no feasible
         // horizon: the clipped input flies to t_max and misses by design
-        // (actuation.rs tests those levels).
+        // (actuation.rs tests those levels). Agents that measure the
+        // target aim at their tracker's prediction, not the true goal the
+        // errors are measured against (sensing.rs tests those).
         for point in points(&file, &[NO_DISTURBANCE])
             .into_iter()
             .filter(|p| p.scenario.limits.is_none_or(|l| l.u_max >= 0.01))
+            .filter(|p| p.scenario.sensing.is_none())
         {
             for (k, m) in run(&point, 3).iter().enumerate() {
                 let name = format!("{} {:?} run {k}", file.display(), point.params);

@@ -20,5 +20,6 @@ mod protocol;
 mod robustness;
 mod roots;
 mod schema;
+mod sensing;
 mod strategies;
 mod sweeps;
