@@ -41,18 +41,15 @@ pub fn assert_same_results(a: &Path, b: &Path) {
 #[test]
 fn thread_count_does_not_change_results() {
     const { assert!(5000 > 2 * rendezvous::batch::CHUNK) };
+    assert_same_at_one_and_two_threads("experiments/thesis-3.1.2-all-to-all.json", "5000");
+}
+
+/// `runs` runs of `exp` at one and at two threads give the same bytes.
+pub fn assert_same_at_one_and_two_threads(exp: &str, runs: &str) {
     let tmp = tempfile::tempdir().unwrap();
     for t in ["1", "2"] {
         bin()
-            .args([
-                "run",
-                "experiments/thesis-3.1.2-all-to-all.json",
-                "--runs",
-                "5000",
-                "--threads",
-                t,
-                "--out",
-            ])
+            .args(["run", exp, "--runs", runs, "--threads", t, "--out"])
             .arg(tmp.path().join(t))
             .assert()
             .success();

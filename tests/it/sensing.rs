@@ -3,7 +3,7 @@
 //! tracker otherwise, and the refusals of settings that mean nothing.
 
 use crate::common::*;
-use crate::montecarlo::{assert_same_results, bin};
+use crate::montecarlo::{assert_same_at_one_and_two_threads, assert_same_results, bin};
 use serde_json::json;
 
 /// `"sensing": {"target_knowledge": "exact"}` is the default: the same
@@ -65,23 +65,7 @@ fn a_kalman_tracker_meets_a_target_the_latest_measurement_misses() {
 /// threads.
 #[test]
 fn measured_runs_are_the_same_at_any_thread_count() {
-    let tmp = tempfile::tempdir().unwrap();
-    for t in ["1", "2"] {
-        bin()
-            .args([
-                "run",
-                "experiments/target-tracking.json",
-                "--runs",
-                "300",
-                "--threads",
-                t,
-                "--out",
-            ])
-            .arg(tmp.path().join(t))
-            .assert()
-            .success();
-    }
-    assert_same_results(&tmp.path().join("1"), &tmp.path().join("2"));
+    assert_same_at_one_and_two_threads("experiments/target-tracking.json", "300");
 }
 
 /// Settings that mean nothing are refused at their path.
