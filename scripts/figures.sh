@@ -34,3 +34,4 @@ sweep protocol-delay-comparison-central 2000 success
 sweep ns3-range-sweep 100 success
 sweep csma-density-sweep 200 success
 TRACE=20 sweep csma-vs-ns3 200 delays
+sweep target-tracking 2000 success
