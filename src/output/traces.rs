@@ -56,7 +56,9 @@ impl Exporter for Traces {
         {
             *slot = Some(t.records.clone());
         }
-        if let Some(ages) = self.ages.get_mut(pi) {
+        if is_sweep(ctx.points)
+            && let Some(ages) = self.ages.get_mut(pi)
+        {
             ages.extend(t.records.messages.iter().map(|m| m.t - m.sent));
         }
         Ok(())

@@ -98,22 +98,42 @@ pub(crate) struct Carrier {
     receptions: Vec<(u32, usize, i64)>,
 }
 
-impl Clone for Carrier {
-    /// A copy starts with nothing in flight.
+/// A transport's run state kept beside its parameters, which are cloned
+/// (one copy per worker), compared and printed as the model: a copy starts
+/// afresh, any two are equal, and it prints as its type's name, so that
+/// only the parameters identify a transport.
+#[derive(Default)]
+pub(crate) struct RunState<T>(pub(crate) T);
+
+impl<T: Default> Clone for RunState<T> {
     fn clone(&self) -> Self {
-        Carrier::default()
+        RunState::default()
     }
 }
 
-impl PartialEq for Carrier {
+impl<T> PartialEq for RunState<T> {
     fn eq(&self, _: &Self) -> bool {
         true
     }
 }
 
-impl std::fmt::Debug for Carrier {
+impl<T> std::fmt::Debug for RunState<T> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "Carrier({} in flight)", self.flights.len())
+        let name = std::any::type_name::<T>();
+        write!(f, "RunState<{}>", name.rsplit("::").next().unwrap_or(name))
+    }
+}
+
+impl<T> std::ops::Deref for RunState<T> {
+    type Target = T;
+    fn deref(&self) -> &T {
+        &self.0
+    }
+}
+
+impl<T> std::ops::DerefMut for RunState<T> {
+    fn deref_mut(&mut self) -> &mut T {
+        &mut self.0
     }
 }
 

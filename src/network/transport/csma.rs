@@ -10,7 +10,7 @@
 //! on frames sent after it (a later transmission can collide with it), so
 //! its fate cannot be decided when it is sent.
 
-use super::carrier::{Carrier, Network, Timing, check_common, ns, point};
+use super::carrier::{Carrier, Network, RunState, Timing, check_common, ns, point};
 use super::{Motion, Packet, Transport, Wire};
 use crate::input::{Check, InputError};
 use crate::time::Time;
@@ -103,11 +103,11 @@ pub struct Csma {
     /// The packets in the channel (run state).
     #[serde(skip)]
     #[schemars(skip)]
-    carrier: Carrier,
+    carrier: RunState<Carrier>,
     /// The channel (run state).
     #[serde(skip)]
     #[schemars(skip)]
-    dcf: Box<Dcf>,
+    dcf: RunState<Box<Dcf>>,
 }
 
 /// The capture rule of [`Csma::capture`].
@@ -240,12 +240,6 @@ impl Default for Dcf {
             range: None,
             capture: None,
         }
-    }
-}
-
-impl PartialEq for Dcf {
-    fn eq(&self, _: &Self) -> bool {
-        true
     }
 }
 
@@ -716,7 +710,7 @@ mod tests {
     fn channel(nodes: usize) -> Dcf {
         let mut c: Csma = serde_json::from_str("{}").unwrap();
         c.configure();
-        let mut d = (*c.dcf).clone();
+        let mut d = (**c.dcf).clone();
         d.begin(nodes, 7);
         d
     }

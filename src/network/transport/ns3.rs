@@ -14,7 +14,7 @@
 //! event, and only to the first reception, so that a send the control
 //! side makes at any instant enters ns-3 at that instant.
 
-use super::carrier::{Carrier, Network, Timing, check_common, ns, point};
+use super::carrier::{Carrier, Network, RunState, Timing, check_common, ns, point};
 use super::{Motion, Packet, Transport, Wire};
 use crate::input::{Check, InputError};
 use crate::time::Time;
@@ -164,11 +164,12 @@ pub struct Ns3 {
     /// The packets in ns-3 (run state).
     #[serde(skip)]
     #[schemars(skip)]
-    carrier: Carrier,
-    /// The bridge process (run state).
+    carrier: RunState<Carrier>,
+    /// The bridge process (run state; a copy has no process of its own
+    /// and takes one when it runs).
     #[serde(skip)]
     #[schemars(skip)]
-    link: Link,
+    link: RunState<Link>,
 }
 
 /// The bridge serving a transport, and the `reset` settings it is given.
@@ -176,25 +177,6 @@ pub struct Ns3 {
 struct Link {
     bridge: Option<Bridge>,
     config: String,
-}
-
-impl Clone for Link {
-    /// A copy has no process of its own (it takes one when it runs).
-    fn clone(&self) -> Self {
-        Link::default()
-    }
-}
-
-impl PartialEq for Link {
-    fn eq(&self, _: &Self) -> bool {
-        true
-    }
-}
-
-impl std::fmt::Debug for Link {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "Link({})", if self.bridge.is_some() { "running" } else { "idle" })
-    }
 }
 
 impl Drop for Link {
