@@ -2,7 +2,10 @@
 //! a 10 000-run batch on 1 and 2 threads (runs per second), and one run of
 //! the thesis-3.2.2 protocol with its triple integrators as a 6-state LTI
 //! plant (protocol.md "Agents") under the `plan` and `held-input` estimators, beside
-//! the chain fast path with the same estimators.
+//! the chain fast path with the same estimators; and one run under actuator
+//! limits beside the same run without them (issue 34 item 5's targets):
+//! lti-quadrotor-moving-target at u_max 100 (never binds) and 0.395 (half
+//! its unconstrained p50 peak), thesis-3.1.1 at 100, 0.1 and 0.01.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use rendezvous::batch::{Options, Shard, execute};
@@ -96,5 +99,44 @@ fn lti(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, one_run, batch, lti);
+fn actuation(c: &mut Criterion) {
+    let mut g = c.benchmark_group("actuation");
+    g.throughput(Throughput::Elements(16));
+    let cases: [(&str, &[Option<f64>]); 2] = [
+        (
+            "lti-quadrotor-moving-target",
+            &[None, Some(100.0), Some(0.395)],
+        ),
+        ("thesis-3.1.1", &[None, Some(100.0), Some(0.1), Some(0.01)]),
+    ];
+    for (name, limits) in cases {
+        for &u in limits {
+            let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("experiments")
+                .join(format!("{name}.json"));
+            let mut doc = Document::load(&path).unwrap();
+            if let Some(u) = u {
+                doc.patch("actuation", serde_json::json!({ "u_max": u }), "bench")
+                    .unwrap();
+            }
+            let p = doc.points().unwrap();
+            let sc = &p[0].scenario;
+            let seed = p[0].seed;
+            let mut r = Runner::new(sc);
+            let label = u.map_or("unlimited".to_string(), |u| format!("u_max-{u}"));
+            // The same 16 runs every iteration: their costs differ widely,
+            // and two builds must be timed on the same work.
+            g.bench_function(format!("{name}/{label}"), |b| {
+                b.iter(|| {
+                    for run in 0..16 {
+                        black_box(r.run(RunId { seed, run }, &mut ()));
+                    }
+                })
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, one_run, batch, lti, actuation);
 criterion_main!(benches);

@@ -10,21 +10,57 @@
 /// (`lti.rs` checks it against its `MAX_STATES` at compile time).
 pub const N: usize = 24;
 
-/// A square matrix of order ≤ [`N`], row-major.
-#[derive(Clone)]
+/// A square matrix of order ≤ [`N`], row-major. Its buffer comes from and
+/// returns to a per-thread pool: the exponential of a Van Loan block is a
+/// dozen products, and the allocator (a Van Loan block of a 6-state plant
+/// is above glibc's per-thread cache size) was a quarter of an LTI run
+/// under actuator limits.
 pub struct Sq {
     n: usize,
     v: Vec<f64>,
+}
+
+/// Most buffers the pool keeps per thread (an exponential holds ~10 live).
+const POOLED: usize = 32;
+
+thread_local! {
+    static POOL: std::cell::RefCell<Vec<Vec<f64>>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+impl Drop for Sq {
+    fn drop(&mut self) {
+        let v = std::mem::take(&mut self.v);
+        // During thread teardown the pool may be gone: the buffer is freed.
+        let _ = POOL.try_with(|p| {
+            if let Ok(mut p) = p.try_borrow_mut()
+                && p.len() < POOLED
+            {
+                p.push(v);
+            }
+        });
+    }
+}
+
+impl Clone for Sq {
+    fn clone(&self) -> Sq {
+        let mut c = Sq::zeros(self.n);
+        c.v.copy_from_slice(&self.v);
+        c
+    }
 }
 
 impl Sq {
     /// The n×n zero matrix (n ≤ [`N`]; larger is clamped).
     pub fn zeros(n: usize) -> Sq {
         let n = n.min(N);
-        Sq {
-            n,
-            v: vec![0.0; n * n],
-        }
+        let mut v = POOL
+            .try_with(|p| p.try_borrow_mut().ok().and_then(|mut p| p.pop()))
+            .ok()
+            .flatten()
+            .unwrap_or_default();
+        v.clear();
+        v.resize(n * n, 0.0);
+        Sq { n, v }
     }
 
     /// Entry (i, j).
