@@ -35,7 +35,7 @@ pub struct DelayedCfg {
     #[serde(default)]
     pub age_compensation: bool,
     /// An entry not refreshed this round: `fallback` (default, protocol.md "Fusion") or
-    /// `predict` (last value + ρ × its age).
+    /// `predict` (last value + its sender's damped trend × its age).
     #[serde(default)]
     pub missing: Missing,
     /// `{"fixed": h_max}` (default) or `{"adaptive": {"quantile", "window", "cap"}}`.
@@ -333,12 +333,71 @@ impl EtaRates {
     }
 }
 
-/// The last message applied to an entry (for predictions).
+/// The last message applied to an entry and its sender's trend (for
+/// predictions, protocol.md "Protocol variants"): the rate of its last
+/// increment, (ETA − previous ETA)/(send time − previous send time), and
+/// the sums Σ r_k·r_{k−1}, Σ r_{k−1}² of successive rates, whose ratio
+/// (clamped to [0, 1]) damps the trend.
 #[derive(Clone, Copy, Debug)]
 struct Last {
     eta: f64,
-    rho: f64,
     sent_at: f64,
+    rate: Option<f64>,
+    sxy: f64,
+    sxx: f64,
+}
+
+impl Last {
+    /// A first message: no trend yet.
+    fn first(eta: f64, sent_at: f64) -> Last {
+        Last {
+            eta,
+            sent_at,
+            rate: None,
+            sxy: 0.0,
+            sxx: 0.0,
+        }
+    }
+
+    /// `self` followed by `next` (a message sent later; an earlier or
+    /// simultaneous one replaces the value and keeps the trend).
+    fn then(self, next: Last) -> Last {
+        if !(next.sent_at > self.sent_at) {
+            return Last {
+                eta: next.eta,
+                sent_at: next.sent_at,
+                ..self
+            };
+        }
+        let r = (next.eta - self.eta) / (next.sent_at - self.sent_at);
+        let (sxy, sxx) = match self.rate {
+            Some(p) => (self.sxy + r * p, self.sxx + p * p),
+            None => (0.0, 0.0),
+        };
+        Last {
+            eta: next.eta,
+            sent_at: next.sent_at,
+            rate: Some(r),
+            sxy,
+            sxx,
+        }
+    }
+
+    /// The ETA predicted at `at`: the last ETA plus the damped trend
+    /// φ·r·(at − send time), φ = Σ r_k r_{k−1} / Σ r_{k−1}² in [0, 1] (the
+    /// least-squares AR(1) coefficient of the increments; 0 when they
+    /// are uncorrelated or alternate, and before three messages).
+    fn predict(&self, at: f64) -> f64 {
+        let phi = if self.sxx > 0.0 {
+            (self.sxy / self.sxx).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        match self.rate {
+            Some(r) if phi > 0.0 => self.eta + phi * r * (at - self.sent_at),
+            _ => self.eta,
+        }
+    }
 }
 
 /// One receiver's side of the protocol.
@@ -447,15 +506,26 @@ impl Inbox {
     /// predictions, compensated under age compensation) with its sender's
     /// earliest arrival; returns F(K).
     #[inline]
-    fn enter(&mut self, slot: usize, last: Last, earliest: f64, k: u32, policy: &Delayed) -> f64 {
+    #[allow(clippy::too_many_arguments)]
+    fn enter(
+        &mut self,
+        slot: usize,
+        eta: f64,
+        rho: f64,
+        sent_at: f64,
+        earliest: f64,
+        k: u32,
+        policy: &Delayed,
+    ) -> f64 {
         self.table.set_floor(slot, earliest);
         if let Some(l) = self.last.get_mut(slot) {
-            *l = Some(last);
+            let next = Last::first(eta, sent_at);
+            *l = Some(l.map_or(next, |p| p.then(next)));
         }
         if let Some(r) = self.rounds.get_mut(slot) {
             *r = k;
         }
-        self.table.set(slot, policy.entry(last.eta, last.rho))
+        self.table.set(slot, policy.entry(eta, rho))
     }
 
     /// The receiver's own ETA of this round (peer topologies) with its
@@ -470,12 +540,7 @@ impl Inbox {
         earliest: f64,
         policy: &Delayed,
     ) -> Option<f64> {
-        let last = Last {
-            eta,
-            rho,
-            sent_at: self.t_k,
-        };
-        let fused = self.enter(slot, last, earliest, self.k, policy);
+        let fused = self.enter(slot, eta, rho, self.t_k, earliest, self.k, policy);
         (!policy.defers()).then_some(fused)
     }
 
@@ -503,12 +568,15 @@ impl Inbox {
         if self.rounds.get(slot).is_some_and(|&r| msg.round < r) {
             return Receipt::Ignored;
         }
-        let last = Last {
-            eta: msg.value,
-            rho: msg.rho,
-            sent_at: msg.sent_at.0,
-        };
-        let fused = self.enter(slot, last, msg.earliest, msg.round, policy);
+        let fused = self.enter(
+            slot,
+            msg.value,
+            msg.rho,
+            msg.sent_at.0,
+            msg.earliest,
+            msg.round,
+            policy,
+        );
         if msg.late {
             counters.late_applied += 1;
         }
@@ -547,7 +615,7 @@ impl Inbox {
                     continue;
                 }
                 if let Some(l) = self.last[slot] {
-                    self.table.set(slot, l.eta + l.rho * (at - l.sent_at));
+                    self.table.set(slot, l.predict(at));
                 }
             }
         }
@@ -693,8 +761,11 @@ mod tests {
         assert!(values.iter().all(|v| v.to_bits() == values[0].to_bits()));
     }
 
-    /// Missing entries are the sender's last ETA plus ρ × its age at the
-    /// commit instant; fresh ones and those of arrived senders are kept.
+    /// Missing entries are the sender's last ETA plus its damped trend ×
+    /// the age at the commit instant; fresh ones and those of arrived
+    /// senders are kept. Sender 1 drifts steadily (increments −1 every
+    /// 2 s: φ = 1, the drift is extrapolated), sender 0 alternates (+1, −1:
+    /// φ clamps to 0, its last ETA is kept), sender 2 has arrived.
     #[test]
     fn predictions_replace_only_stale_entries() {
         let policy = Delayed {
@@ -705,19 +776,28 @@ mod tests {
         let mut inbox = Inbox::default();
         let mut c = Counters::default();
         inbox.reset(3, 20.0, &Rule::Max.into(), &policy, 0.5);
-        inbox.begin_round(1, 2.0, &policy, 0.5, None);
-        for s in 0..3 {
-            let m = msg(s, 1, 2.0, 2.1, 10.0, -0.5, false);
-            inbox.receive(s as usize, &m, &policy, &mut c);
+        let etas = [[10.0, 11.0, 10.0], [10.0, 9.0, 8.0], [10.0, 10.0, 10.0]];
+        for k in 0..3 {
+            let t = 2.0 * (k + 1) as f64;
+            inbox.begin_round(k + 1, t, &policy, 0.5, None);
+            for (s, e) in etas.iter().enumerate() {
+                let m = msg(s as u32, k + 1, t, t + 0.1, e[k as usize], 0.0, false);
+                inbox.receive(s, &m, &policy, &mut c);
+            }
+            inbox.commit(&policy, 20.0, |_| false);
         }
-        inbox.commit(&policy, 20.0, |_| false);
-        inbox.begin_round(2, 4.0, &policy, 0.5, None);
-        let m = msg(0, 2, 4.0, 4.1, 9.0, -0.5, false);
-        inbox.receive(0, &m, &policy, &mut c);
-        // Sender 2 has arrived: not predicted.
+        // Round 4 at t = 8: nothing arrives; the commit is at 9.
+        inbox.begin_round(4, 8.0, &policy, 0.5, None);
         inbox.commit(&policy, 20.0, |s| s == 2);
-        // Entry 1: 10 − 0.5 × (4 + 1 − 2) = 8.5.
-        assert_eq!(inbox.table.entries(), &[9.0, 8.5, 10.0]);
+        // Entry 1: 8 + 1 × (−0.5/s) × (9 − 6) = 6.5; entry 0 keeps 10.
+        assert_eq!(inbox.table.entries(), &[10.0, 6.5, 10.0]);
+        // Two messages give no trend yet: a first increment alone is not
+        // extrapolated.
+        let two = Last::first(10.0, 2.0).then(Last::first(9.0, 4.0));
+        assert_eq!(two.predict(9.0), 9.0);
+        // A message not sent later keeps the trend and replaces the value.
+        let drift = two.then(Last::first(8.0, 6.0));
+        assert_eq!(drift.then(Last::first(7.5, 6.0)).predict(9.0), 6.0);
     }
 
     #[test]

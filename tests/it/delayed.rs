@@ -204,3 +204,30 @@ fn a_commit_delay_and_a_decision_mode_are_refused_together() {
     let e = doc.points().unwrap_err();
     assert_eq!(e.path, "protocol.delayed.commit");
 }
+
+/// `missing: "predict"` is no worse than the thesis protocol by more than
+/// 0.02 in success at μ = 0.1 s (protocol-delay-comparison, 2000 runs, the
+/// file's seed): the damped trend keeps the last ETA when a sender's
+/// increments do not persist. The undamped ρ-extrapolation it replaced
+/// lost 0.031 here (0.878 vs 0.909).
+#[test]
+fn predicting_missing_entries_costs_the_thesis_protocol_nothing() {
+    let all = points("experiments/protocol-delay-comparison.json", &[]);
+    let at = |label: &str| {
+        all.iter()
+            .find(|p| {
+                p.params[0].1 == serde_json::json!(label) && p.params[1].1 == serde_json::json!(0.1)
+            })
+            .unwrap_or_else(|| panic!("no point {label} at μ = 0.1"))
+    };
+    let rate = |p: &Point| {
+        let v = run(p, 2000);
+        v.iter().filter(|m| m.success).count() as f64 / v.len() as f64
+    };
+    let (thesis, predict) = (rate(at("thesis")), rate(at("predict-missing")));
+    assert!(
+        predict >= thesis - 0.02,
+        "predict {predict} vs thesis {thesis}"
+    );
+    assert!(thesis > 0.85 && thesis < 0.95, "thesis {thesis}");
+}
