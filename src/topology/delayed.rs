@@ -333,6 +333,14 @@ impl EtaRates {
     }
 }
 
+/// An ETA as sent: its value, its sender's rate ρ and its send time.
+#[derive(Clone, Copy, Debug)]
+struct Sent {
+    eta: f64,
+    rho: f64,
+    sent_at: f64,
+}
+
 /// The last message applied to an entry and its sender's trend (for
 /// predictions, protocol.md "Protocol variants"): the rate of its last
 /// increment, (ETA − previous ETA)/(send time − previous send time), and
@@ -506,17 +514,8 @@ impl Inbox {
     /// predictions, compensated under age compensation) with its sender's
     /// earliest arrival; returns F(K).
     #[inline]
-    #[allow(clippy::too_many_arguments)]
-    fn enter(
-        &mut self,
-        slot: usize,
-        eta: f64,
-        rho: f64,
-        sent_at: f64,
-        earliest: f64,
-        k: u32,
-        policy: &Delayed,
-    ) -> f64 {
+    fn enter(&mut self, slot: usize, sent: Sent, earliest: f64, k: u32, policy: &Delayed) -> f64 {
+        let Sent { eta, rho, sent_at } = sent;
         self.table.set_floor(slot, earliest);
         if let Some(l) = self.last.get_mut(slot) {
             let next = Last::first(eta, sent_at);
@@ -540,7 +539,12 @@ impl Inbox {
         earliest: f64,
         policy: &Delayed,
     ) -> Option<f64> {
-        let fused = self.enter(slot, eta, rho, self.t_k, earliest, self.k, policy);
+        let sent = Sent {
+            eta,
+            rho,
+            sent_at: self.t_k,
+        };
+        let fused = self.enter(slot, sent, earliest, self.k, policy);
         (!policy.defers()).then_some(fused)
     }
 
@@ -568,15 +572,12 @@ impl Inbox {
         if self.rounds.get(slot).is_some_and(|&r| msg.round < r) {
             return Receipt::Ignored;
         }
-        let fused = self.enter(
-            slot,
-            msg.value,
-            msg.rho,
-            msg.sent_at.0,
-            msg.earliest,
-            msg.round,
-            policy,
-        );
+        let sent = Sent {
+            eta: msg.value,
+            rho: msg.rho,
+            sent_at: msg.sent_at.0,
+        };
+        let fused = self.enter(slot, sent, msg.earliest, msg.round, policy);
         if msg.late {
             counters.late_applied += 1;
         }
