@@ -8,7 +8,8 @@ command line's exactly for the same experiment, seed and runs::
     import rendezvous
     r = rendezvous.run("experiments/thesis-3.1.1.json", runs=100, seed=1)
     r.summary["points"][0]["success_rate"]
-    r.runs.head()            # pandas DataFrame (dict of numpy arrays without pandas)
+    r.runs.head()            # pandas DataFrame
+    r.summary_table          # one row per point and metric
 
 Bad input raises :class:`InputError` (``.file``, ``.path``, ``.msg``).
 """
@@ -28,7 +29,7 @@ import numpy as np
 from . import _native
 from ._errors import InputError
 
-try:  # pandas is optional: without it tables are dicts of numpy arrays.
+try:  # a dependency; should it be missing, tables are dicts of numpy arrays.
     import pandas as _pandas
 
     # Exact float parsing: pandas ≥ 3.1 always parses exactly (and deprecates
@@ -114,17 +115,23 @@ def _column(cells: List[str]) -> np.ndarray:
 
 
 _REAL = frozenset(_native.REAL_METRICS)
+_COUNTS = frozenset(_native.COUNT_METRICS)
 
 
 def _table(path: Path) -> Table:
     """A CSV output file as a DataFrame (floats parsed to round-trip), or as
     a dict of numpy arrays without pandas. Real-valued metrics are float64
-    even when every value is an integer; undefined values are NaN."""
+    even when every value is an integer, undefined values NaN; counts are
+    int64, or nullable Int64 (pandas.NA) when some are undefined."""
     if _pandas is not None:
         df = _pandas.read_csv(path, **_READ_CSV)
         for name in df.columns:
             if name in _REAL:
                 df[name] = df[name].astype(np.float64)
+            elif name in _COUNTS and df[name].dtype == np.float64:
+                # A count with undefined values (read as float64 with NaN):
+                # nullable Int64, every defined value exact (< 2^53).
+                df[name] = df[name].astype("Int64")
         return df
     with open(path, newline="") as f:
         rows = list(csv.reader(f))
@@ -149,6 +156,8 @@ class Result:
         points: the resolved sweep points, one dict of swept path -> value each.
         traces: ``{(point, run): {"events", "agents", "rounds", "tf", "messages": table}}``
             for traced runs.
+        summary_table: the summary in tidy form, one row per point and metric
+            (see :attr:`Result.summary_table`).
         complete: whether every run finished.
         out: the output folder when ``out=`` was given, else None.
     """
@@ -169,6 +178,37 @@ class Result:
                     self.traces.setdefault(key, {})[m.group(3) or "events"] = _table(p)
         self.complete = complete
         self.out = out
+
+    @property
+    def summary_table(self) -> Table:
+        """summary.json in tidy form: one row per point and metric, with the
+        point's index and swept values, then ``metric``, ``n`` (runs in which
+        it is defined), ``mean``, ``std``, ``min``, ``p05``, ``p50``, ``p95``,
+        ``max`` and ``ci95_lo``/``ci95_hi`` (the Wilson interval, for the
+        ``success`` row only). A point's ``success`` row comes first (its
+        mean is the success rate, n its runs); statistics that are undefined
+        — no run, or the metric defined in none — are NaN. The values are
+        summary.json's, bit for bit."""
+        nan = float("nan")
+        stats = ("mean", "std", "min", "p05", "p50", "p95", "max")
+        rows: List[Dict[str, Any]] = []
+        for i, p in enumerate(self.summary["points"]):
+            head = {"point": i, **p["params"]}
+            ci = p.get("success_ci95") or [None, None]
+            rate = p.get("success_rate")
+            rows.append({**head, "metric": "success", "n": p["runs"],
+                         "mean": nan if rate is None else rate,
+                         **{k: nan for k in stats[1:]},
+                         "ci95_lo": nan if ci[0] is None else ci[0],
+                         "ci95_hi": nan if ci[1] is None else ci[1]})
+            for name, m in p["metrics"].items():
+                rows.append({**head, "metric": name, "n": m.get("n", 0),
+                             **{k: nan if m.get(k) is None else m[k] for k in stats},
+                             "ci95_lo": nan, "ci95_hi": nan})
+        if _pandas is not None:
+            return _pandas.DataFrame(rows)
+        names = list(rows[0]) if rows else []
+        return {k: np.array([r.get(k) for r in rows]) for k in names}
 
     def __repr__(self) -> str:
         s = self.summary

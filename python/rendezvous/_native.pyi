@@ -3,7 +3,8 @@
 from typing import List, Optional, Tuple
 
 VERSION: str
-REAL_METRICS: List[str]  # metrics that are real numbers (the rest are counts)
+REAL_METRICS: List[str]  # metrics that are real numbers
+COUNT_METRICS: List[str]  # the other metrics: counts and flags
 
 def validate(
     path: Optional[str],

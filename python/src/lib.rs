@@ -256,5 +256,11 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
         .filter_map(|(n, r)| r.then_some(*n))
         .collect();
     m.add("REAL_METRICS", real)?;
+    let counts: Vec<&str> = rendezvous::metrics::RunMetrics::NAMES
+        .iter()
+        .zip(rendezvous::metrics::RunMetrics::REAL)
+        .filter_map(|(n, r)| (!r).then_some(*n))
+        .collect();
+    m.add("COUNT_METRICS", counts)?;
     Ok(())
 }

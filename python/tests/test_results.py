@@ -36,7 +36,8 @@ def assert_same(table, cli_cols):
         assert len(got) == len(want), name
         for k, (g, w) in enumerate(zip(got, want)):
             if isinstance(w, float) and math.isnan(w):
-                assert math.isnan(g), (name, k, g)
+                # Undefined: NaN, or pandas.NA in a nullable count column.
+                assert g is pd.NA or math.isnan(g), (name, k, g)
             else:
                 # Exact: the same bits, not approximately.
                 assert g == w, (name, k, g, w)
@@ -186,3 +187,36 @@ def test_progress_bar_does_not_change_results(root):
     shown = rendezvous.run(path, runs=50, progress=True)
     plain = rendezvous.run(path, runs=50)
     pd.testing.assert_frame_equal(shown.metrics, plain.metrics)
+
+
+def test_counts_with_undefined_values_are_nullable_integers(root):
+    # Without actuator limits `infeasible_updates` is defined in no run, and
+    # `messages_late_applied` only under late acceptance: both are counts.
+    r = rendezvous.run(root / "experiments/thesis-3.3.2-delay-sweep.json", runs=10, seed=3)
+    col = r.metrics["infeasible_updates"]
+    assert str(col.dtype) == "Int64" and col.isna().all()
+    assert r.metrics["events"].dtype == np.int64
+    assert r.metrics["arrival_spread"].dtype == np.float64
+
+
+def test_summary_table_is_tidy_and_equals_summary_json(root):
+    r = rendezvous.run(root / "experiments/thesis-3.3.2-delay-sweep.json", runs=30, seed=5)
+    t = r.summary_table
+    assert isinstance(t, pd.DataFrame)
+    pts = r.summary["points"]
+    assert len(t) == sum(1 + len(p["metrics"]) for p in pts)
+    for i, p in enumerate(pts):
+        rows = t[t["point"] == i]
+        first = rows.iloc[0]
+        assert first["metric"] == "success"
+        assert first["mean"] == p["success_rate"] and first["n"] == p["runs"]
+        assert [first["ci95_lo"], first["ci95_hi"]] == p["success_ci95"]
+        assert first["network.delay.mu"] == p["params"]["network.delay.mu"]
+        for name, m in p["metrics"].items():
+            row = rows[rows["metric"] == name].iloc[0]
+            for k in ("n", "mean", "std", "min", "p05", "p50", "p95", "max"):
+                want = m[k]
+                if want is None:
+                    assert math.isnan(row[k]), (i, name, k)
+                else:
+                    assert row[k] == want, (i, name, k, row[k], want)
