@@ -243,12 +243,16 @@ def run(
         set: ``{dotted.path: value}`` patches, as ``--set``.
         trace: trace the first K runs of each point.
         trace_runs: exactly traced runs, as ``(point, run)`` pairs.
-        progress: draw a progress bar on the terminal.
+        progress: show progress: a ``tqdm.auto`` bar (a widget in Jupyter, a
+            text bar in a terminal), or the command line's bar on the
+            terminal when tqdm is not installed.
         out, force: keep the output folder (``--out``, ``--force``);
             without ``out`` the outputs go to a temporary folder.
 
-    The GIL is released while the runs execute. Ctrl-C stops the batch at
-    the next chunk and raises KeyboardInterrupt.
+    The GIL is released while the runs execute. Ctrl-C stops the batch
+    within about a second (a run under way is abandoned) and raises
+    KeyboardInterrupt with the runs finished so far attached as its
+    ``result`` attribute (a :class:`Result` with ``complete`` False).
     """
     path, document, base = _source(experiment)
     patches = _patches(set)
@@ -263,6 +267,7 @@ def run(
     for name, v in (("runs", runs), ("seed", seed), ("threads", threads), ("set", set)):
         if v is not None:
             command.append(f"{name}={v!r}")
+    bar = _tqdm_bar() if progress else None
     args = dict(
         path=path,
         document=document,
@@ -274,16 +279,60 @@ def run(
         trace=_uint("trace", trace, False),
         trace_runs=pairs,
         force=bool(force),
-        progress=bool(progress),
+        progress=bool(progress) and bar is None,
         command=command,
+        report=bar.report if bar is not None else None,
     )
-    if out is not None:
-        folder = Path(os.fspath(out))
+    try:
+        if out is not None:
+            folder = Path(os.fspath(out))
+            return _run_into(folder, folder, args)
+        with tempfile.TemporaryDirectory(prefix="rendezvous-") as tmp:
+            return _run_into(Path(tmp), None, args)
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _run_into(folder: Path, out: Optional[Path], args: Dict[str, Any]) -> Result:
+    """Runs into ``folder``; an interruption (Ctrl-C, or an exception from
+    the progress report) is re-raised with the runs finished so far as its
+    ``result`` when the folder holds them."""
+    try:
         complete = _native.run(out=str(folder), **args)
-        return Result(folder, complete, folder)
-    with tempfile.TemporaryDirectory(prefix="rendezvous-") as tmp:
-        complete = _native.run(out=tmp, **args)
-        return Result(Path(tmp), complete, None)
+    except BaseException as e:
+        if (folder / "summary.json").is_file() and not isinstance(e, InputError):
+            try:
+                e.result = Result(folder, False, out)  # type: ignore[attr-defined]
+            except Exception:  # pragma: no cover - a half-written folder
+                pass
+        raise
+    return Result(folder, complete, out)
+
+
+class _TqdmBar:
+    """A ``tqdm.auto`` bar fed by the native run's ``report(done, total)``."""
+
+    def __init__(self, tqdm: Any) -> None:
+        self._tqdm = tqdm
+        self._bar: Any = None
+
+    def report(self, done: int, total: int) -> None:
+        if self._bar is None:
+            self._bar = self._tqdm(total=total, unit="run", smoothing=0.1)
+        self._bar.update(done - self._bar.n)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+def _tqdm_bar() -> Optional[_TqdmBar]:
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:
+        return None
+    return _TqdmBar(tqdm)
 
 
 def validate(experiment: Experiment, set: Optional[Mapping[str, Any]] = None) -> Dict[str, Any]:

@@ -1,6 +1,6 @@
 """Type stubs of the native module (the Rust half of the package)."""
 
-from typing import List, Optional, Tuple
+from typing import Callable, List, Optional, Tuple
 
 VERSION: str
 REAL_METRICS: List[str]  # metrics that are real numbers
@@ -26,6 +26,7 @@ def run(
     force: bool,
     progress: bool,
     command: List[str],
+    report: Optional[Callable[[int, int], None]] = None,
 ) -> bool: ...
 def fuse(path: Optional[str], text: Optional[str]) -> str: ...
 def schema() -> str: ...

@@ -14,7 +14,7 @@ use rendezvous::app::{self, Arg, Patch};
 use rendezvous::experiment::{Document, InputError};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Duration;
 
 /// How often the waiting thread looks for Ctrl-C while a batch runs.
@@ -132,9 +132,14 @@ fn validate(
 
 /// Runs an experiment into the folder `out` (as `rendezvous run --out`)
 /// with the GIL released; returns whether every run finished. Ctrl-C
-/// stops the batch after the current chunk and raises KeyboardInterrupt.
+/// stops the batch (a run under way is abandoned), leaves the finished
+/// runs written with `complete: false`, and raises KeyboardInterrupt.
+/// `progress` draws the command line's bar on the terminal; `report`, when
+/// given, is called on the calling thread as `report(done, total)` each
+/// time the count of finished runs changes (at most every 50 ms); an
+/// exception it raises stops the batch like Ctrl-C.
 #[pyfunction]
-#[pyo3(signature = (path, document, base, set, runs, seed, threads, trace, trace_runs, out, force, progress, command))]
+#[pyo3(signature = (path, document, base, set, runs, seed, threads, trace, trace_runs, out, force, progress, command, report=None))]
 #[allow(clippy::too_many_arguments)]
 fn run(
     py: Python<'_>,
@@ -151,6 +156,7 @@ fn run(
     force: bool,
     progress: bool,
     command: Vec<String>,
+    report: Option<Py<PyAny>>,
 ) -> PyResult<bool> {
     guarded(|| {
         let request = app::Request {
@@ -172,8 +178,11 @@ fn run(
         let dir = Path::new(&out);
         rendezvous::output::prepare_dir(dir, force, "force=True")
             .map_err(|msg| input_error(py, &InputError::new(ARGUMENTS, "out", msg)))?;
-        let bar = progress.then(|| app::progress_bar(app::total_runs(&inv)));
+        let total = app::total_runs(&inv);
+        let bar = progress.then(|| app::progress_bar(total));
+        let finished = AtomicU64::new(0);
         let show = |done: u64| {
+            finished.store(done, Ordering::Relaxed);
             if let Some(b) = &bar {
                 b.set_position(done);
             }
@@ -189,6 +198,21 @@ fn run(
                 r
             });
             let mut signal = None;
+            let mut reported = None;
+            let mut tell = |signal: &mut Option<PyErr>| {
+                let done = finished.load(Ordering::Relaxed);
+                if let Some(f) = &report
+                    && signal.is_none()
+                    && reported != Some(done)
+                {
+                    reported = Some(done);
+                    if let Err(e) = f.call1(py, (done, total)) {
+                        interrupt.store(true, Ordering::SeqCst);
+                        *signal = Some(e);
+                    }
+                }
+            };
+            tell(&mut signal);
             while !worker.is_finished() {
                 py.detach(|| std::thread::park_timeout(SIGNAL_POLL));
                 if signal.is_none()
@@ -197,8 +221,11 @@ fn run(
                     interrupt.store(true, Ordering::SeqCst);
                     signal = Some(e);
                 }
+                tell(&mut signal);
             }
-            (worker.join(), signal)
+            let joined = worker.join();
+            tell(&mut signal);
+            (joined, signal)
         });
         if let Some(b) = &bar {
             b.finish_and_clear();

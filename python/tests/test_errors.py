@@ -163,7 +163,7 @@ def test_ctrl_c_stops_a_long_run_within_two_seconds(root):
     timer = threading.Timer(1.0, interrupt)
     timer.start()
     try:
-        with pytest.raises(KeyboardInterrupt):
+        with pytest.raises(KeyboardInterrupt) as info:
             # Minutes of work on one thread if not interrupted.
             rendezvous.run(root / "experiments/thesis-3.1.2-all-to-all.json",
                            runs=5_000_000, threads=1)
@@ -173,3 +173,44 @@ def test_ctrl_c_stops_a_long_run_within_two_seconds(root):
         signal.signal(signal.SIGINT, previous)
     assert sent, "the interrupt was never sent"
     assert back - sent[0] < 2.0, back - sent[0]
+    # The runs finished before the interrupt come with it.
+    r = info.value.result
+    assert r.complete is False and r.summary["complete"] is False
+    assert 0 < len(r.runs) < 5_000_000
+    assert len(r.runs) == r.summary["points"][0]["runs"]
+    assert list(r.runs["run"]) == list(range(len(r.runs)))
+
+
+class _Recorder:
+    def __init__(self, stop_at=None):
+        self.calls, self.closed, self.stop_at = [], False, stop_at
+
+    def report(self, done, total):
+        self.calls.append((done, total))
+        if self.stop_at is not None and done >= self.stop_at:
+            raise RuntimeError("stop here")
+
+    def close(self):
+        self.closed = True
+
+
+def test_progress_reports_reach_the_total(root, monkeypatch):
+    bar = _Recorder()
+    monkeypatch.setattr(rendezvous, "_tqdm_bar", lambda: bar)
+    r = rendezvous.run(root / "experiments/thesis-3.3.2-delay-sweep.json", runs=300,
+                       threads=1, progress=True)
+    assert r.complete and bar.closed
+    total = 300 * len(r.points)
+    assert bar.calls[-1] == (total, total)
+    done = [d for d, _ in bar.calls]
+    assert done == sorted(done) and len(set(done)) == len(done)
+
+
+def test_an_exception_in_the_progress_report_stops_the_batch(root, monkeypatch):
+    bar = _Recorder(stop_at=1)
+    monkeypatch.setattr(rendezvous, "_tqdm_bar", lambda: bar)
+    with pytest.raises(RuntimeError, match="stop here") as info:
+        rendezvous.run(root / "experiments/thesis-3.1.2-all-to-all.json",
+                       runs=5_000_000, threads=1, progress=True)
+    assert bar.closed
+    assert info.value.result.complete is False
