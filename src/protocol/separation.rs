@@ -7,7 +7,11 @@
 //! whose minimum over [0, τ] is at an end or at a real root of its
 //! derivative (exact). A pair with another plant, or with an agent whose
 //! input is clipped inside the interval (actuator limits, protocol.md "Actuator limits"), is
-//! sampled at both ends and [`SAMPLES`] interior points. The cost is one pass over the N(N−1)/2
+//! sampled at both ends and [`SAMPLES`] interior points, and every interior
+//! local minimum of the sampled squared distances that could matter is
+//! refined by parabolic interpolation between its neighbouring samples
+//! ([`refine`]): two agents passing through each other between samples
+//! give a distance near 0, not half a sample step's travel. The cost is one pass over the N(N−1)/2
 //! pairs per event, so validation limits the feature to 1 000 agents.
 
 use super::Scenario;
@@ -21,6 +25,100 @@ use nalgebra::Complex;
 
 /// Interior sample points per interval for pairs without polynomial motion.
 pub const SAMPLES: usize = 32;
+
+/// Most evaluations of [`refine`].
+const REFINE_STEPS: usize = 40;
+
+/// The smallest value of `f` found on [a, b] from the bracket's interior
+/// point `x` (value `fx` ≤ f(a), f(b), given as `fa`, `fb`): successive
+/// parabolic interpolation through the bracket and its best point — exact
+/// in one step for a quadratic, which a squared distance is near its
+/// minimum — with a golden-section step into the larger side whenever the
+/// parabola's vertex is not strictly inside or its step is not under half
+/// the step before the last (Brent's rule), until the step or the bracket
+/// is below 10⁻¹³ of the interval or [`REFINE_STEPS`] evaluations.
+fn refine(
+    mut f: impl FnMut(f64) -> f64,
+    (a, fa): (f64, f64),
+    (x, fx): (f64, f64),
+    (b, fb): (f64, f64),
+) -> f64 {
+    const G: f64 = 0.381_966_011_250_105_1; // (3 − √5)/2
+    let (mut a, mut fa, mut x, mut fx, mut b, mut fb) = (a, fa, x, fx, b, fb);
+    let tol = 1e-13 * (b - a);
+    // The last two steps (Brent's rule: a parabolic step must be under half
+    // the one before the last, else it creeps, as on a quartic's flat
+    // minimum, and a golden step is taken).
+    let (mut last, mut before) = (b - a, b - a);
+    for _ in 0..REFINE_STEPS {
+        if !(b - a > tol) {
+            break;
+        }
+        // Vertex of the parabola through (a, fa), (x, fx), (b, fb).
+        let (p, q) = ((x - a) * (fx - fb), (x - b) * (fx - fa));
+        let den = 2.0 * (p - q);
+        let mut u = x - ((x - a) * p - (x - b) * q) / den;
+        let inside = u > a && u < b && u != x && den != 0.0 && (u - x).abs() < 0.5 * before;
+        if !inside {
+            u = if x - a > b - x {
+                x - G * (x - a)
+            } else {
+                x + G * (b - x)
+            };
+        }
+        let fu = f(u);
+        let step = (u - x).abs();
+        (before, last) = (last, step);
+        if fu <= fx {
+            if u < x {
+                (b, fb) = (x, fx);
+            } else {
+                (a, fa) = (x, fx);
+            }
+            (x, fx) = (u, fu);
+        } else if u < x {
+            (a, fa) = (u, fu);
+        } else {
+            (b, fb) = (u, fu);
+        }
+        if inside && step <= tol {
+            break;
+        }
+    }
+    fx.min(fa).min(fb)
+}
+
+/// The minimum near sample `j` of squared distances `d2` sampled on an
+/// interval of length `tau`, refined by [`refine`] with `at(s)` when `j`
+/// is an interior strict local minimum that could come below `matters` (within
+/// twice the larger distance step next to it); `d2[j]` otherwise.
+fn refined(
+    d2: &[f64; SAMPLES + 2],
+    j: usize,
+    tau: f64,
+    matters: f64,
+    at: impl FnMut(f64) -> f64,
+) -> f64 {
+    // A strict minimum on one side at least: on a plateau (agents at rest)
+    // every sample would be one.
+    let (l, n) = (d2[j - 1], d2[j + 1]);
+    if !(d2[j] <= l && d2[j] <= n && (d2[j] < l || d2[j] < n)) {
+        return d2[j];
+    }
+    let (r, l, n) = (d2[j].sqrt(), d2[j - 1].sqrt(), d2[j + 1].sqrt());
+    let reach = 2.0 * (l - r).max(n - r);
+    if !(r - reach < matters.sqrt()) {
+        return d2[j];
+    }
+    let h = tau / (SAMPLES + 1) as f64;
+    let s = |k: usize| h * k as f64;
+    refine(
+        at,
+        (s(j - 1), d2[j - 1]),
+        (s(j), d2[j]),
+        (s(j + 1), d2[j + 1]),
+    )
+}
 
 /// Σ_{k≥1} |c_k| t^k: a bound on |p(τ) − p(0)| over τ ∈ [0, t] for the
 /// polynomial with coefficients `c`.
@@ -245,13 +343,23 @@ impl Separation {
                             None => continue,
                         }
                     }
-                    _ => (0..SAMPLES + 2)
-                        .map(|j| {
+                    _ => {
+                        let d2: [f64; SAMPLES + 2] = std::array::from_fn(|j| {
                             (0..d)
                                 .map(|ax| (position(i, j, ax) - position(k, j, ax)).powi(2))
                                 .sum::<f64>()
-                        })
-                        .fold(f64::INFINITY, f64::min),
+                        });
+                        let mut m = d2.iter().copied().fold(f64::INFINITY, f64::min);
+                        for j in 1..=SAMPLES {
+                            let at = |s: f64| {
+                                let (p, q) =
+                                    (self.position_at(sc, i, s), self.position_at(sc, k, s));
+                                (0..d).map(|ax| (p[ax] - q[ax]).powi(2)).sum()
+                            };
+                            m = m.min(refined(&d2, j, tau, matters, at));
+                        }
+                        m
+                    }
                 };
                 self.min_d2 = self.min_d2.min(m);
                 if watch && m < collision_sq {
@@ -261,9 +369,32 @@ impl Separation {
             }
         }
         if let Some(a) = avoidance {
-            self.obstacles(a, tau, d, &sampled);
+            self.obstacles(a, tau, sc, &sampled);
         }
         self.t_a = t;
+    }
+
+    /// Agent `a`'s position at `s` into the open interval (its exact flow,
+    /// or its position polynomials).
+    fn position_at(&self, sc: &Scenario, a: usize, s: f64) -> [f64; MAX_AXES] {
+        let d = sc.axes();
+        let mut p = [0.0; MAX_AXES];
+        match &self.polys[a] {
+            Some(q) => {
+                for (ax, v) in p.iter_mut().enumerate().take(d) {
+                    *v = q[ax].eval(s);
+                }
+            }
+            None => {
+                let plant = sc.plant(a);
+                let (x, u) = &self.snaps[a];
+                let xs = plant.flow(x, u, s);
+                for (ax, v) in p.iter_mut().enumerate().take(d) {
+                    *v = plant.position(&xs, ax);
+                }
+            }
+        }
+        p
     }
 
     /// Folds the open interval of length `tau` into the obstacle hits:
@@ -273,9 +404,10 @@ impl Separation {
         &mut self,
         a: &Avoidance,
         tau: f64,
-        d: usize,
+        sc: &Scenario,
         sampled: &[Option<Vec<[f64; MAX_AXES]>>],
     ) {
+        let d = sc.axes();
         let no = a.obstacles.len();
         for (i, samples) in sampled.iter().enumerate() {
             for (j, o) in a.obstacles.iter().enumerate() {
@@ -297,10 +429,19 @@ impl Separation {
                             None => continue,
                         }
                     }
-                    None => samples.iter().flatten().fold(f64::INFINITY, |m, p| {
-                        let d2 = (0..d).map(|ax| (p[ax] - o.center[ax]).powi(2)).sum::<f64>();
-                        m.min(d2)
-                    }),
+                    None => {
+                        let Some(samples) = samples else { continue };
+                        let to = |p: &[f64; MAX_AXES]| -> f64 {
+                            (0..d).map(|ax| (p[ax] - o.center[ax]).powi(2)).sum()
+                        };
+                        let d2: [f64; SAMPLES + 2] = std::array::from_fn(|j| to(&samples[j]));
+                        let mut m = d2.iter().copied().fold(f64::INFINITY, f64::min);
+                        for j in 1..=SAMPLES {
+                            let at = |s: f64| to(&self.position_at(sc, i, s));
+                            m = m.min(refined(&d2, j, tau, hit_sq, at));
+                        }
+                        m
+                    }
                 };
                 if m < hit_sq {
                     self.hit[i * no + j] = true;
@@ -335,5 +476,40 @@ metric_group! {
         /// arrival or t_max (protocol.md "Agents"; defined with offsets or
         /// `success.min_separation`).
         min_separation: Option<f64> = "L",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::refine;
+
+    /// A squared distance of two points crossing at c (relative speed v,
+    /// miss m): the minimum m² is found to 1e-18 for crossings anywhere in
+    /// the bracket, and a quartic's (not a parabola) to 1e-13; the
+    /// golden-section fallback keeps a flat-bottomed function's minimum.
+    #[test]
+    fn refinement_finds_the_minimum_between_samples() {
+        let bracket =
+            |f: &dyn Fn(f64) -> f64, x: f64| refine(f, (0.0, f(0.0)), (x, f(x)), (0.012, f(0.012)));
+        for k in 1..40 {
+            let c = 0.012 * k as f64 / 40.0;
+            for (v, m) in [(4.0, 0.0), (4.0, 0.3), (0.01, 1e-3)] {
+                let f = |s: f64| (v * (s - c)).powi(2) + m * m;
+                let x = if c < 0.006 {
+                    0.006 - 0.0002
+                } else {
+                    0.006 + 0.0002
+                };
+                let x = if f(x) <= f(0.0).min(f(0.012)) { x } else { c };
+                let got = bracket(&f, x);
+                assert!(
+                    got >= m * m && got - m * m < 1e-18,
+                    "c {c} v {v} m {m}: {got}"
+                );
+            }
+            let quartic = |s: f64| ((s - c) * 1e2).powi(4) + 0.25;
+            let got = bracket(&quartic, c + 1e-4);
+            assert!(got >= 0.25 && got - 0.25 < 1e-13, "quartic at {c}: {got}");
+        }
     }
 }

@@ -330,12 +330,6 @@ fn chain_as_lti_reproduces_the_chain_fast_path() {
         if doc["sweep"].get("protocol.estimator").is_some() {
             continue;
         }
-        // An LTI pair's distance is sampled (32 points an interval): where
-        // agents pass through each other between samples (the antipodal
-        // case) its min_separation is not the chain's exact 0.
-        if doc.get("avoidance").is_some() {
-            continue;
-        }
         let order = dynamics["order"].as_u64().unwrap() as usize;
         let axes = dynamics["axes"].as_u64().unwrap() as usize;
         // Accelerations given per agent are a chain-only field.
