@@ -133,39 +133,37 @@ fn an_lti_pair_crossing_between_samples_is_found_to_1e_9() {
         "B": [[0, 0], [1, 0], [0, 0], [0, 1]],
         "position": [0, 2], "velocity": [1, 3]
     });
-    let with = |mut doc: Value| {
+    let measure = |starts, offsets, obstacles| {
+        let mut doc = pair(starts, offsets, obstacles);
         doc["dynamics"] = lti.clone();
-        doc
+        run(&inline_points(doc)[0], 1).swap_remove(0)
     };
     // From 12 to −5 against −10 to 5 on one line: they meet where
     // 3s² − 2s³ = 22/32 (s = t/10), at t ≈ 6.28, between two control
     // instants and between samples.
-    let crossing = with(pair(
+    let m = measure(
         [[-10.0, 0.0], [12.0, 0.0]],
         [[5.0, 0.0], [-5.0, 0.0]],
         json!([]),
-    ));
-    let m = &run(&inline_points(crossing)[0], 1)[0];
+    );
     assert_eq!(m.get("collisions"), Some(1.0));
     let sep = m.get("min_separation").unwrap();
     assert!(sep < 1e-9, "{sep}");
-    let passing = with(pair(
+    let m = measure(
         [[-10.0, 0.0], [10.0, 1.2]],
         [[5.0, 0.0], [-5.0, 1.2]],
         json!([]),
-    ));
-    let m = &run(&inline_points(passing)[0], 1)[0];
+    );
     assert_eq!(m.get("collisions"), Some(0.0));
     let sep = m.get("min_separation").unwrap();
     assert!((sep - 1.2).abs() < 1e-9, "{sep}");
     for (y, hit) in [(1.499, 1.0), (1.501, 0.0)] {
         let obstacles = json!([{"center": [-5.0, y], "radius": 1.0}]);
-        let doc = with(pair(
+        let m = measure(
             [[-10.0, 0.0], [-10.0, 6.0]],
             [[0.0, 0.0], [0.0, 6.0]],
             obstacles,
-        ));
-        let m = &run(&inline_points(doc)[0], 1)[0];
+        );
         assert_eq!(m.get("obstacle_hits"), Some(hit), "obstacle at {y}");
     }
 }
