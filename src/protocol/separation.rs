@@ -10,7 +10,7 @@
 //! sampled at both ends and [`SAMPLES`] interior points, and every interior
 //! local minimum of the sampled squared distances that could matter is
 //! refined by parabolic interpolation between its neighbouring samples
-//! ([`refine`]): two agents passing through each other between samples
+//! (a private `refine`): two agents passing through each other between samples
 //! give a distance near 0, not half a sample step's travel. The cost is one pass over the N(N−1)/2
 //! pairs per event, so validation limits the feature to 1 000 agents.
 
