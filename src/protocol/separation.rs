@@ -101,23 +101,18 @@ fn refined(
 ) -> f64 {
     // A strict minimum on one side at least: on a plateau (agents at rest)
     // every sample would be one.
-    let (l, n) = (d2[j - 1], d2[j + 1]);
-    if !(d2[j] <= l && d2[j] <= n && (d2[j] < l || d2[j] < n)) {
-        return d2[j];
+    let (g, gl, gn) = (d2[j], d2[j - 1], d2[j + 1]);
+    if !(g <= gl && g <= gn && (g < gl || g < gn)) {
+        return g;
     }
-    let (r, l, n) = (d2[j].sqrt(), d2[j - 1].sqrt(), d2[j + 1].sqrt());
+    let (r, l, n) = (g.sqrt(), gl.sqrt(), gn.sqrt());
     let reach = 2.0 * (l - r).max(n - r);
     if !(r - reach < matters.sqrt()) {
-        return d2[j];
+        return g;
     }
     let h = tau / (SAMPLES + 1) as f64;
     let s = |k: usize| h * k as f64;
-    refine(
-        at,
-        (s(j - 1), d2[j - 1]),
-        (s(j), d2[j]),
-        (s(j + 1), d2[j + 1]),
-    )
+    refine(at, (s(j - 1), gl), (s(j), g), (s(j + 1), gn))
 }
 
 /// Σ_{k≥1} |c_k| t^k: a bound on |p(τ) − p(0)| over τ ∈ [0, t] for the
@@ -292,19 +287,9 @@ impl Separation {
                 if self.polys[i].is_some() {
                     return None;
                 }
-                let plant = sc.plant(i);
-                let (x, u) = &self.snaps[i];
                 Some(
                     (0..SAMPLES + 2)
-                        .map(|j| {
-                            let s = tau * j as f64 / (SAMPLES + 1) as f64;
-                            let xs = plant.flow(x, u, s);
-                            let mut p = [0.0; MAX_AXES];
-                            for (ax, v) in p.iter_mut().enumerate().take(d) {
-                                *v = plant.position(&xs, ax);
-                            }
-                            p
-                        })
+                        .map(|j| self.position_at(sc, i, tau * j as f64 / (SAMPLES + 1) as f64))
                         .collect(),
                 )
             })

@@ -367,24 +367,25 @@ impl Last {
         }
     }
 
-    /// `self` followed by `next` (a message sent later; an earlier or
-    /// simultaneous one replaces the value and keeps the trend).
-    fn then(self, next: Last) -> Last {
-        if !(next.sent_at > self.sent_at) {
+    /// `self` followed by the ETA `eta` sent at `sent_at` (later; one sent
+    /// earlier or at the same instant replaces the value and keeps the
+    /// trend).
+    fn then(self, eta: f64, sent_at: f64) -> Last {
+        if !(sent_at > self.sent_at) {
             return Last {
-                eta: next.eta,
-                sent_at: next.sent_at,
+                eta,
+                sent_at,
                 ..self
             };
         }
-        let r = (next.eta - self.eta) / (next.sent_at - self.sent_at);
+        let r = (eta - self.eta) / (sent_at - self.sent_at);
         let (sxy, sxx) = match self.rate {
             Some(p) => (self.sxy + r * p, self.sxx + p * p),
             None => (0.0, 0.0),
         };
         Last {
-            eta: next.eta,
-            sent_at: next.sent_at,
+            eta,
+            sent_at,
             rate: Some(r),
             sxy,
             sxx,
@@ -518,8 +519,7 @@ impl Inbox {
         let Sent { eta, rho, sent_at } = sent;
         self.table.set_floor(slot, earliest);
         if let Some(l) = self.last.get_mut(slot) {
-            let next = Last::first(eta, sent_at);
-            *l = Some(l.map_or(next, |p| p.then(next)));
+            *l = Some(l.map_or(Last::first(eta, sent_at), |p| p.then(eta, sent_at)));
         }
         if let Some(r) = self.rounds.get_mut(slot) {
             *r = k;
@@ -794,11 +794,11 @@ mod tests {
         assert_eq!(inbox.table.entries(), &[10.0, 6.5, 10.0]);
         // Two messages give no trend yet: a first increment alone is not
         // extrapolated.
-        let two = Last::first(10.0, 2.0).then(Last::first(9.0, 4.0));
+        let two = Last::first(10.0, 2.0).then(9.0, 4.0);
         assert_eq!(two.predict(9.0), 9.0);
         // A message not sent later keeps the trend and replaces the value.
-        let drift = two.then(Last::first(8.0, 6.0));
-        assert_eq!(drift.then(Last::first(7.5, 6.0)).predict(9.0), 6.0);
+        let drift = two.then(8.0, 6.0);
+        assert_eq!(drift.then(7.5, 6.0).predict(9.0), 6.0);
     }
 
     #[test]
